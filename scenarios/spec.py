@@ -93,7 +93,12 @@ class Network(_Frozen):
 
 
 class TurnRatios(_Frozen):
-    """Shares of vehicles going straight, left and right at the junction (sum to 1)."""
+    """Shares of vehicles going straight, left and right at the junction (sum to 1).
+
+    On a ``tee`` a movement that does not exist from an approach (straight from the south
+    stem, left from the east arm, right from the west arm) is dropped and the remaining
+    shares of that approach are renormalised.
+    """
 
     straight: Probability = 0.6
     left: Probability = 0.2
@@ -207,7 +212,14 @@ class Episode(_Frozen):
         return self
 
 
-SHIFT_AXES: tuple[str, ...] = ("behavior", "composition", "geometry", "demand", "sensing", "signals")
+SHIFT_AXES: tuple[str, ...] = (
+    "behavior",
+    "composition",
+    "geometry",
+    "demand",
+    "sensing",
+    "signals",
+)
 
 
 class Shift(_Frozen):
