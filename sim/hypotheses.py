@@ -1,0 +1,155 @@
+"""What the planners assume other road users will do: a set of future trajectories.
+
+A hypothesis is one trajectory of one agent at ``t = 0, 0.5, ..., 3.0 s`` (now plus the
+``TF`` predicted frames) with its footprint and a safety margin that may grow with time.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from predictors.base import FRAME_DT_S, TF, Prediction
+from sim.route import Route, wrap_angle
+from sim.state import Snapshot
+
+if TYPE_CHECKING:
+    from sim.planning import PlannerConfig
+
+
+@dataclass(frozen=True)
+class Hypotheses:
+    """``H`` agent trajectories.
+
+    Attributes:
+        xy: ``(H, TF + 1, 2)`` positions at 0 ... 3 s, metres.
+        heading: ``(H, TF + 1)`` radians.
+        size: ``(H, 2)`` length and width, metres.
+        margin: ``(H, TF + 1)`` extra clearance, metres.
+        agent_id: ``(H,)`` the agent each hypothesis belongs to.
+    """
+
+    xy: np.ndarray
+    heading: np.ndarray
+    size: np.ndarray
+    margin: np.ndarray
+    agent_id: np.ndarray
+
+    @property
+    def count(self) -> int:
+        return int(self.agent_id.shape[0])
+
+
+def _headings(xy: np.ndarray, heading0: np.ndarray) -> np.ndarray:
+    """``(H, F)`` heading along each trajectory, the current heading where it barely moves."""
+    step = np.diff(xy, axis=1)  # (H, F-1, 2)
+    moving = np.hypot(step[..., 0], step[..., 1]) > 0.2
+    ang = np.arctan2(step[..., 1], step[..., 0])
+    out = np.empty(xy.shape[:2])
+    out[:, 0] = heading0
+    for i in range(1, xy.shape[1]):
+        out[:, i] = np.where(moving[:, i - 1], ang[:, i - 1], out[:, i - 1])
+    return out
+
+
+def constant_velocity(xy: np.ndarray, heading: np.ndarray, speed: np.ndarray) -> np.ndarray:
+    """``(A, TF + 1, 2)`` straight-line futures at constant speed."""
+    t = np.arange(TF + 1) * FRAME_DT_S
+    vel = np.stack([np.cos(heading), np.sin(heading)], axis=-1) * speed[:, None]  # (A, 2)
+    return xy[:, None, :] + vel[:, None, :] * t[None, :, None]
+
+
+def followers(observed: Snapshot, route: Route, ego_s: float, rows: np.ndarray) -> np.ndarray:
+    """``(len(rows),)`` True for agents behind the ego in its lane (they follow it)."""
+    s, d, h = route.project(observed.xy[rows])
+    aligned = np.abs(wrap_angle(observed.heading[rows] - h)) < np.pi / 4
+    return (np.abs(d) < 2.0) & aligned & (s < ego_s)
+
+
+def build_hypotheses(
+    observed: Snapshot,
+    prediction: Prediction | None,
+    *,
+    conservative: bool,
+    config: PlannerConfig,
+    route: Route,
+    ego_s: float,
+) -> Hypotheses:
+    """Hypotheses of every agent near the ego (not the ego, not its followers).
+
+    Nominal: the ensemble-mean trajectory of each agent's most probable maneuver.
+    Conservative: every (member, maneuver) with probability above ``config.prob_eps``, with a
+    margin of ``spread_gain`` times the RMS distance of the members from their mean under that
+    maneuver. Agents without a valid prediction: constant velocity (conservative: with
+    ``invalid_margin_m``).
+    """
+    c = config
+    e = observed.ego
+    rows = np.flatnonzero(np.arange(observed.num_agents) != e)
+    if rows.size:
+        reach = 3.0 * (observed.speed[rows] + c.target_speed_mps) + 20.0
+        near = np.hypot(*(observed.xy[rows] - observed.xy[e]).T) < reach
+        rows = rows[near]
+    if rows.size:
+        rows = rows[~followers(observed, route, ego_s, rows)]
+
+    xys, margins, rows_of = [], [], []
+    pred_row = np.full(rows.size, -1)
+    if prediction is not None and prediction.num_agents and rows.size:
+        order = np.argsort(prediction.ids)
+        pos = np.clip(np.searchsorted(prediction.ids[order], observed.ids[rows]), 0, order.size - 1)
+        hit = prediction.ids[order][pos] == observed.ids[rows]
+        pred_row = np.where(hit, order[pos], -1)
+        finite = np.all(np.isfinite(prediction.traj), axis=(0, 2, 3, 4)) & np.all(
+            np.isfinite(prediction.probs), axis=(0, 2)
+        )
+        good = prediction.valid & finite
+        pred_row = np.where((pred_row >= 0) & good[np.maximum(pred_row, 0)], pred_row, -1)
+
+    has = pred_row >= 0
+    if np.any(has):
+        r_obs, r_pred = rows[has], pred_row[has]
+        now = observed.xy[r_obs]  # (A, 2)
+        traj = prediction.traj[:, r_pred]  # (K, A, Z, TF, 2)
+        probs = prediction.probs[:, r_pred]  # (K, A, Z)
+        full = np.concatenate(
+            [np.broadcast_to(now[None, :, None, None], (*traj.shape[:3], 1, 2)), traj], axis=3
+        )  # (K, A, Z, TF+1, 2)
+        if not conservative:
+            z_star = np.argmax(probs.mean(axis=0), axis=-1)  # (A,)
+            mean = full.mean(axis=0)[np.arange(r_obs.size), z_star]  # (A, TF+1, 2)
+            xys.append(mean)
+            margins.append(np.zeros(mean.shape[:2]))
+            rows_of.append(r_obs)
+        else:
+            mean_z = full.mean(axis=0, keepdims=True)  # (1, A, Z, TF+1, 2)
+            spread = np.sqrt(np.mean(np.sum((full - mean_z) ** 2, axis=-1), axis=0))  # (A, Z, TF+1)
+            k_i, a_i, z_i = np.nonzero(probs > c.prob_eps)
+            xys.append(full[k_i, a_i, z_i])
+            margins.append(c.spread_gain * spread[a_i, z_i])
+            rows_of.append(r_obs[a_i])
+    cv_rows = rows[~has]
+    if cv_rows.size:
+        cv = constant_velocity(
+            observed.xy[cv_rows], observed.heading[cv_rows], observed.speed[cv_rows]
+        )
+        xys.append(cv)
+        extra = c.invalid_margin_m if conservative else 0.0
+        margins.append(np.full((cv_rows.size, TF + 1), extra))
+        rows_of.append(cv_rows)
+
+    if not rows_of:
+        empty = np.zeros((0, TF + 1))
+        none = np.zeros(0, np.int64)
+        return Hypotheses(np.zeros((0, TF + 1, 2)), empty, np.zeros((0, 2)), empty, none)
+    xy = np.concatenate(xys)
+    src = np.concatenate(rows_of)
+    return Hypotheses(
+        xy=xy,
+        heading=_headings(xy, observed.heading[src]),
+        size=observed.size[src],
+        margin=np.concatenate(margins),
+        agent_id=observed.ids[src].astype(np.int64),
+    )

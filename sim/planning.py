@@ -1,0 +1,330 @@
+"""Longitudinal planners for the ego: a nominal one and a conservative fallback.
+
+Both plan speed along the ego route (``RoadMap.ego_route``) by sampling candidate
+acceleration profiles over a 3 s horizon and keeping the one with the most progress that
+stays clear of every hypothesis of every nearby agent (an "s-t" check on the route):
+
+- each candidate ramps from the last command to a target acceleration at the jerk limit,
+  then holds it; speed stays in ``[0, cap]`` (the cap slows the ego down at the comfortable
+  rate ahead of a lower cap); an extra candidate brakes at the emergency rate at once;
+- an agent hypothesis is a trajectory at 0 ... 3 s (2 Hz, interpolated to the 0.1 s plan
+  grid), projected onto the route: it blocks the ego where it is within the route corridor
+  laterally and its along-route extent, grown by a margin, overlaps the ego's footprint;
+- stop walls (a red or stoppable yellow signal, a conflict zone to yield to) must not be
+  crossed by the front bumper, and the ego must still be able to stop comfortably before
+  them at the end of the horizon;
+- no feasible candidate: brake at the emergency rate ("emergency").
+
+Nominal: each predicted agent's most probable maneuver (ensemble mean of probabilities),
+its ensemble-mean trajectory; agents without a prediction move at constant velocity.
+Fallback: every (member, maneuver) with probability above ``prob_eps``, margins grown by
+the spread of the members' positions, a lower speed cap inside the junction, and a stop
+wall before every conflict zone that any agent hypothesis reaches within the horizon.
+
+Values (metres, seconds, m/s, m/s^2, m/s^3) are in :class:`PlannerConfig`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from predictors.base import FRAME_DT_S, TF, Prediction
+from sim.hypotheses import Hypotheses, build_hypotheses
+from sim.route import Route, wrap_angle
+from sim.state import GateDecision, RoadMap, Snapshot
+
+STOP_SIGNALS = ("r", "u")
+"""SUMO signal letters that always mean stop (red, red-yellow); ``y`` stops if it can."""
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    """Every number the planners use (defaults are documented comfort and safety values)."""
+
+    horizon_s: float = 3.0  # matches the prediction horizon TF * FRAME_DT_S
+    dt_s: float = 0.1  # plan grid, finer than the 2 Hz predictions
+    target_speed_mps: float = 10.0  # desired cruise speed (scenario.ego.target_speed_mps)
+    accel_max_mps2: float = 2.0  # comfortable acceleration
+    comfort_decel_mps2: float = 3.0  # comfortable braking (stop lines, speed caps)
+    emergency_decel_mps2: float = 6.0  # strongest braking
+    jerk_max_mps3: float = 8.0  # ramp rate between commands (emergency ignores it)
+    candidate_accels_mps2: tuple[float, ...] = (
+        *(2.0, 1.5, 1.0, 0.5, 0.0),
+        *(-0.5, -1.0, -2.0, -3.0, -4.5),
+    )  # highest first: ties in progress go to the first
+    stop_margin_m: float = 1.0  # the front bumper stops this far before a stop wall
+    long_margin_m: float = 2.0  # clear distance kept to an agent along the route
+    headway_s: float = 0.5  # ... plus this many seconds of the ego's speed
+    lat_margin_m: float = 0.4  # clearance added to the half widths across the route
+    # fallback only
+    prob_eps: float = 0.05  # keep every (member, maneuver) above this probability
+    spread_gain: float = 1.5  # margin added per metre of member spread
+    invalid_margin_m: float = 2.0  # extra margin for agents whose prediction is invalid
+    junction_speed_mps: float = 5.0  # speed cap inside the junction
+    yield_margin_m: float = 2.0  # an agent within zone radius + this "reaches" the zone
+    junction_radius_m: float = 20.0  # junction extent along the route when no zones exist
+
+
+@dataclass(frozen=True)
+class PlanResult:
+    """One plan.
+
+    Attributes:
+        accel_mps2: commanded longitudinal acceleration for the next step.
+        planned_speed_mps: ``(T,)`` speed at ``t = 0, dt, ..., horizon``.
+        planned_s_m: ``(T,)`` ego centre arc length along the route.
+        planned_xy: ``(T, 2)`` ego centre positions, metres.
+        candidate: index into the candidate accelerations; ``len(...)`` is emergency braking,
+            -1 when there was nothing to plan (no ego).
+        reason: ``"free"``, ``"agent"`` (an agent limited the plan), ``"stop_line"``,
+            ``"yield"`` (a conflict-zone wall), ``"speed_cap"``, ``"emergency"`` or ``"no_ego"``.
+    """
+
+    accel_mps2: float
+    planned_speed_mps: np.ndarray
+    planned_s_m: np.ndarray
+    planned_xy: np.ndarray
+    candidate: int
+    reason: str
+
+
+@runtime_checkable
+class Planner(Protocol):
+    """Turns what the ego observes (and predicts) into an acceleration."""
+
+    name: str
+
+    def reset(self) -> None:
+        """Forget the previous command (new episode)."""
+        ...
+
+    def plan(
+        self,
+        observed: Snapshot,
+        road_map: RoadMap,
+        prediction: Prediction | None,
+        gate: GateDecision,
+    ) -> PlanResult: ...
+
+
+class _RouteCache:
+    """One :class:`Route` per road map (the road is static within an episode)."""
+
+    def __init__(self) -> None:
+        self._key: int | None = None
+        self._route: Route | None = None
+
+    def get(self, road_map: RoadMap) -> Route:
+        if self._key != id(road_map.ego_route) or self._route is None:
+            self._route = Route(road_map.ego_route)
+            self._key = id(road_map.ego_route)
+        return self._route
+
+
+class SpeedPlanner:
+    """The shared machinery; ``conservative`` selects the fallback behaviour."""
+
+    def __init__(self, config: PlannerConfig | None = None, *, conservative: bool = False) -> None:
+        self.config = config or PlannerConfig()
+        self.conservative = conservative
+        self.name = "fallback" if conservative else "nominal"
+        c = self.config
+        self.times = np.arange(round(c.horizon_s / c.dt_s) + 1) * c.dt_s  # (T,)
+        self.accels = np.array([*c.candidate_accels_mps2, -c.emergency_decel_mps2])  # (C,)
+        self._routes = _RouteCache()
+        self._last_accel = 0.0
+
+    def reset(self) -> None:
+        self._last_accel = 0.0
+
+    # -- profiles -------------------------------------------------------------------
+    def profiles(
+        self, s0: float, v0: float, caps: list[tuple[float, float, float]], half_len: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Speed and centre arc length ``(C, T)`` of every candidate.
+
+        ``caps``: ``(s_start, s_end, cap_mps)`` speed caps on stretches of the route
+        (front bumper inside the stretch), on top of the cruise cap.
+        """
+        c = self.config
+        cruise = c.target_speed_mps
+        n_c, n_t = self.accels.size, self.times.size
+        v = np.empty((n_c, n_t))
+        s = np.empty((n_c, n_t))
+        v[:, 0], s[:, 0] = v0, s0
+        ramp = c.jerk_max_mps3 * c.dt_s
+        a = np.full(n_c, self._last_accel)
+        for i in range(1, n_t):
+            a = np.clip(self.accels, a - ramp, a + ramp)
+            a[-1] = self.accels[-1]  # emergency braking is not jerk limited
+            front = s[:, i - 1] + half_len + v[:, i - 1] * c.dt_s  # where this step ends
+            cap = np.full(n_c, cruise)
+            for s_start, s_end, cap_z in caps:
+                ahead = front < s_end
+                gap = np.maximum(0.0, s_start - front)
+                reach = np.sqrt(cap_z**2 + 2.0 * c.comfort_decel_mps2 * gap)
+                cap = np.where(ahead, np.minimum(cap, reach), cap)
+            vi = v[:, i - 1] + a * c.dt_s
+            upper = np.maximum(cap, v[:, i - 1] - c.comfort_decel_mps2 * c.dt_s)
+            v[:, i] = np.clip(vi, 0.0, upper)
+            v[-1, i] = max(0.0, v[-1, i - 1] + a[-1] * c.dt_s)
+            s[:, i] = s[:, i - 1] + 0.5 * (v[:, i] + v[:, i - 1]) * c.dt_s
+        return v, s
+
+    # -- constraints ----------------------------------------------------------------
+    def _wall_ok(
+        self, s: np.ndarray, v: np.ndarray, wall_front_s: float, half_len: float
+    ) -> np.ndarray:
+        """``(C,)`` True where the front bumper stays before the wall and can still stop."""
+        front = s + half_len
+        stop_dist = v[:, -1] ** 2 / (2.0 * self.config.comfort_decel_mps2)
+        before = np.all(front <= wall_front_s + 1e-6, axis=1)
+        return before & (front[:, -1] + stop_dist <= wall_front_s + 0.05)
+
+    def _can_stop_before(self, front0: float, v0: float, wall: float) -> bool:
+        return front0 + v0**2 / (2.0 * self.config.comfort_decel_mps2) <= wall + 0.5
+
+    def _agent_ok(
+        self, s: np.ndarray, v: np.ndarray, hyp: Hypotheses, route: Route, ego_size: np.ndarray
+    ) -> np.ndarray:
+        """``(C,)`` True where no hypothesis overlaps the ego footprint grown by the margins."""
+        n_c = s.shape[0]
+        if hyp.count == 0:
+            return np.ones(n_c, dtype=bool)
+        c = self.config
+        half_len, half_wid = 0.5 * ego_size[0], 0.5 * ego_size[1]
+        hs, hd, hh = route.project(hyp.xy)  # (H, 7) each
+        rel = wrap_angle(hyp.heading - hh)
+        cos, sin = np.abs(np.cos(rel)), np.abs(np.sin(rel))
+        ext = 0.5 * hyp.size[:, None, 0] * cos + 0.5 * hyp.size[:, None, 1] * sin  # (H, 7)
+        lat = 0.5 * hyp.size[:, None, 0] * sin + 0.5 * hyp.size[:, None, 1] * cos
+        # interpolate the 2 Hz hypotheses onto the plan grid (T,)
+        t_h = np.arange(hyp.xy.shape[1]) * FRAME_DT_S
+        idx = np.clip(np.searchsorted(t_h, self.times, side="right") - 1, 0, t_h.size - 2)
+        w = (self.times - t_h[idx]) / FRAME_DT_S
+
+        def grid(x: np.ndarray) -> np.ndarray:
+            return x[:, idx] * (1.0 - w) + x[:, idx + 1] * w  # (H, T)
+
+        hs_t, hd_t, ext_t, lat_t = grid(hs), grid(hd), grid(ext), grid(lat)
+        margin_t = grid(hyp.margin)  # (H, T)
+        in_corridor = np.abs(hd_t) < half_wid + lat_t + c.lat_margin_m + margin_t  # (H, T)
+        ego_rear = s - half_len  # (C, T)
+        ego_front = s + half_len + c.long_margin_m + c.headway_s * v
+        a_lo = hs_t - ext_t - margin_t  # (H, T)
+        a_hi = hs_t + ext_t + margin_t
+        # agents behind the ego's rear are its followers: not the ego's to avoid
+        ahead = hs_t[None] >= ego_rear[:, None, :]
+        overlap = (a_lo[None] <= ego_front[:, None, :]) & (a_hi[None] >= ego_rear[:, None, :])
+        hit = overlap & ahead & in_corridor[None]  # (C, H, T)
+        return ~np.any(hit, axis=(1, 2))
+
+    # -- the plan -------------------------------------------------------------------
+    def plan(
+        self,
+        observed: Snapshot,
+        road_map: RoadMap,
+        prediction: Prediction | None,
+        gate: GateDecision,
+    ) -> PlanResult:
+        c = self.config
+        if not observed.has_ego or road_map.ego_route.shape[0] < 2:
+            z = np.zeros(self.times.size)
+            return PlanResult(0.0, z, z, np.zeros((self.times.size, 2)), -1, "no_ego")
+        route = self._routes.get(road_map)
+        e = observed.ego
+        ego_size = observed.size[e]
+        half_len = 0.5 * float(ego_size[0])
+        s0 = float(route.project(observed.xy[e])[0])
+        v0 = float(observed.speed[e])
+        front0 = s0 + half_len
+
+        caps = [(-np.inf, np.inf, float(road_map.speed_limit_mps))]
+        if self.conservative:
+            lo, hi = junction_span(route, road_map, c.junction_radius_m)
+            caps.append((lo, hi, c.junction_speed_mps))
+        v, s = self.profiles(s0, v0, caps, half_len)
+
+        hyp = build_hypotheses(
+            observed, prediction, conservative=self.conservative, config=c, route=route, ego_s=s0
+        )
+        feasible = np.ones(self.accels.size, dtype=bool)
+        limits: list[tuple[str, np.ndarray]] = []
+
+        walls: list[tuple[str, float]] = []
+        sig = observed.ego_signal
+        stop_line = float(road_map.ego_stop_s_m)
+        if np.isfinite(stop_line) and front0 < stop_line + 0.5:
+            wall = stop_line - c.stop_margin_m
+            if sig in STOP_SIGNALS or (sig == "y" and self._can_stop_before(front0, v0, wall)):
+                walls.append(("stop_line", wall))
+        if self.conservative:
+            for wall in yield_walls(road_map, hyp, front0, c):
+                if self._can_stop_before(front0, v0, wall):
+                    walls.append(("yield", wall))
+        for reason, wall in walls:
+            ok = self._wall_ok(s, v, wall, half_len)
+            limits.append((reason, ok))
+            feasible &= ok
+        ok = self._agent_ok(s, v, hyp, route, ego_size)
+        limits.append(("agent", ok))
+        feasible &= ok
+        feasible[-1] = False  # emergency braking only when nothing else works
+
+        if feasible.any():
+            progress = np.where(feasible, s[:, -1], -np.inf)
+            k = int(np.argmax(progress))
+            reason = "free"
+            better = np.arange(self.accels.size) < k
+            for name, ok_l in limits:
+                if np.any(better & ~ok_l):
+                    reason = name
+                    break
+            if reason == "free" and self.accels[k] < c.candidate_accels_mps2[0] and v0 > 0.1:
+                reason = "speed_cap"
+        else:
+            k, reason = self.accels.size - 1, "emergency"
+        accel = float((v[k, 1] - v[k, 0]) / c.dt_s)
+        self._last_accel = accel
+        xy, _ = route.point_at(s[k])
+        return PlanResult(accel, v[k].copy(), s[k].copy(), xy, k, reason)
+
+
+def junction_span(route: Route, road_map: RoadMap, radius_m: float) -> tuple[float, float]:
+    """Arc-length stretch ``(lo, hi)`` of the route inside the junction (metres)."""
+    zones = road_map.conflict_zones
+    if zones:
+        return (
+            min(z.ego_s_m - z.radius_m for z in zones),
+            max(z.ego_s_m + z.radius_m for z in zones),
+        )
+    d = np.hypot(*(route.points - road_map.junction_center).T)
+    inside = route.s[d <= radius_m]
+    return (float(inside.min()), float(inside.max())) if inside.size else (np.inf, np.inf)
+
+
+def yield_walls(road_map: RoadMap, hyp: Hypotheses, front0: float, c: PlannerConfig) -> list[float]:
+    """Front-bumper walls before every conflict zone ahead that a hypothesis reaches."""
+    walls = []
+    for zone in road_map.conflict_zones:
+        entry = zone.ego_s_m - zone.radius_m
+        if front0 >= entry or hyp.count == 0:
+            continue  # already in (or past) the zone: clear it rather than stop in it
+        d = np.hypot(*(hyp.xy - zone.center).transpose(2, 0, 1))  # (H, 7)
+        if np.any(d <= zone.radius_m + c.yield_margin_m + hyp.margin + 0.5 * hyp.size[:, None, 0]):
+            walls.append(entry - c.stop_margin_m)
+    return walls
+
+
+def nominal_planner(config: PlannerConfig | None = None) -> SpeedPlanner:
+    return SpeedPlanner(config, conservative=False)
+
+
+def fallback_planner(config: PlannerConfig | None = None) -> SpeedPlanner:
+    return SpeedPlanner(config, conservative=True)
+
+
+_ = TF  # the hypotheses carry TF + 1 frames (now and the 2 Hz future)

@@ -1,0 +1,108 @@
+"""A polyline path with arc length: project points onto it, and walk along it.
+
+Used by the planner (ego progress along ``RoadMap.ego_route``), the gate (which agents come
+near the ego route) and the surrogate safety measures (distances to conflict points).
+Everything is vectorised numpy; metres and radians.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+class Route:
+    """A polyline ``(P, 2)`` with cumulative arc length ``s`` (metres).
+
+    Consecutive duplicate points are dropped; a single point is a degenerate route of
+    length 0 (projections then measure the distance to that point).
+    """
+
+    def __init__(self, points: np.ndarray) -> None:
+        pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+        if pts.shape[0] == 0:
+            raise ValueError("a route needs at least one point")
+        keep = np.ones(pts.shape[0], dtype=bool)
+        keep[1:] = np.any(np.abs(np.diff(pts, axis=0)) > 1e-9, axis=1)
+        pts = pts[keep]
+        if pts.shape[0] == 1:
+            pts = np.vstack([pts, pts + [1e-6, 0.0]])
+        self.points = pts  # (P, 2)
+        seg = np.diff(pts, axis=0)  # (P-1, 2)
+        self.seg_len = np.hypot(seg[:, 0], seg[:, 1])  # (P-1,)
+        self.seg_dir = seg / self.seg_len[:, None]  # (P-1, 2) unit tangents
+        self.seg_heading = np.arctan2(seg[:, 1], seg[:, 0])  # (P-1,)
+        self.s = np.concatenate([[0.0], np.cumsum(self.seg_len)])  # (P,)
+
+    @property
+    def length_m(self) -> float:
+        return float(self.s[-1])
+
+    def project(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Project points onto the route (nearest point on the polyline).
+
+        Args:
+            xy: ``(..., 2)`` metres.
+
+        Returns:
+            ``s (...)`` arc length of the foot point (extrapolated linearly before the start
+            and after the end), ``d (...)`` signed lateral offset (left of the route is
+            positive) and ``heading (...)`` of the route at the foot point.
+        """
+        q = np.asarray(xy, dtype=np.float64)
+        shape = q.shape[:-1]
+        q = q.reshape(-1, 2)  # (M, 2)
+        rel = q[:, None, :] - self.points[None, :-1, :]  # (M, S, 2)
+        along = np.einsum("msk,sk->ms", rel, self.seg_dir)  # (M, S)
+        t = np.clip(along, 0.0, self.seg_len[None, :])
+        foot = self.points[None, :-1, :] + t[..., None] * self.seg_dir[None]  # (M, S, 2)
+        dist2 = np.sum((q[:, None, :] - foot) ** 2, axis=-1)  # (M, S)
+        best = np.argmin(dist2, axis=1)  # (M,)
+        rows = np.arange(q.shape[0])
+        a = along[rows, best]
+        # clamp to the foot segment, but extrapolate past the ends (before the start: s < 0)
+        lo = np.where(best == 0, -np.inf, 0.0)
+        hi = np.where(best == self.seg_len.size - 1, np.inf, self.seg_len[best])
+        a = np.clip(a, lo, hi)
+        s = self.s[best] + a
+        d_vec = rel[rows, best]
+        tang = self.seg_dir[best]
+        d = tang[:, 0] * d_vec[:, 1] - tang[:, 1] * d_vec[:, 0]
+        return s.reshape(shape), d.reshape(shape), self.seg_heading[best].reshape(shape)
+
+    def point_at(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Position ``(..., 2)`` and heading ``(...)`` at arc length ``s (...)``.
+
+        Beyond either end the route continues straight along its end segment.
+        """
+        s = np.asarray(s, dtype=np.float64)
+        seg = np.clip(np.searchsorted(self.s, s, side="right") - 1, 0, self.seg_len.size - 1)
+        off = s - self.s[seg]
+        xy = self.points[seg] + off[..., None] * self.seg_dir[seg]
+        return xy, self.seg_heading[seg]
+
+
+def wrap_angle(a: np.ndarray) -> np.ndarray:
+    """Angles wrapped to ``[-pi, pi)``."""
+    return (np.asarray(a) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def segment_intersections(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Where two polylines cross.
+
+    Args:
+        a: ``(P, 2)`` and b: ``(Q, 2)`` polylines, metres.
+
+    Returns:
+        ``(ia, ta)`` and ``(ib, tb)`` packed as two ``(M, 2)`` arrays: for each crossing,
+        the segment index in ``a`` and the fraction along it, and the same for ``b``.
+    """
+    p, r = a[:-1], np.diff(a, axis=0)  # (P-1, 2)
+    q, s = b[:-1], np.diff(b, axis=0)  # (Q-1, 2)
+    denom = r[:, None, 0] * s[None, :, 1] - r[:, None, 1] * s[None, :, 0]  # (P-1, Q-1)
+    qp = q[None, :, :] - p[:, None, :]  # (P-1, Q-1, 2)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (qp[..., 0] * s[None, :, 1] - qp[..., 1] * s[None, :, 0]) / denom
+        u = (qp[..., 0] * r[:, None, 1] - qp[..., 1] * r[:, None, 0]) / denom
+    hit = (np.abs(denom) > 1e-12) & (t >= 0) & (t < 1) & (u >= 0) & (u < 1)
+    ia, ib = np.nonzero(hit)
+    return np.stack([ia, t[ia, ib]], axis=1), np.stack([ib, u[ia, ib]], axis=1)

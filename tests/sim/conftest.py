@@ -1,0 +1,71 @@
+"""Constructed scenes for the loop's unit tests: a straight road along +x."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from predictors.base import TF, Z, Prediction
+from sim.state import ConflictZone, RoadMap, Snapshot
+
+
+def straight_map(stop_s: float = np.inf, zones: tuple[ConflictZone, ...] = ()) -> RoadMap:
+    route = np.stack([np.linspace(0.0, 200.0, 41), np.zeros(41)], axis=1)
+    return RoadMap(
+        lanes=(route,),
+        lane_ids=("r0",),
+        crossings=(),
+        stop_lines=np.zeros((0, 2, 2)),
+        ego_route=route,
+        ego_stop_s_m=stop_s,
+        conflict_zones=zones,
+        junction_center=np.array([110.0, 0.0]),
+        radius_m=70.0,
+        speed_limit_mps=13.89,
+    )
+
+
+def scene(
+    t_s: float,
+    ego_x: float,
+    ego_v: float,
+    others: list[tuple[float, float, float, float]] = (),
+    signal: str = "",
+) -> Snapshot:
+    """Ego (id 0) at ``(ego_x, 0)`` heading +x; ``others``: ``(x, y, heading, speed)``."""
+    rows = [(ego_x, 0.0, 0.0, ego_v), *others]
+    n = len(rows)
+    arr = np.array(rows, dtype=np.float64)
+    return Snapshot(
+        t_s=t_s,
+        ids=np.arange(n, dtype=np.int64),
+        kind=np.zeros(n, dtype=np.int64),
+        xy=arr[:, :2].copy(),
+        heading=arr[:, 2].copy(),
+        speed=arr[:, 3].copy(),
+        accel=np.zeros(n),
+        size=np.tile([4.5, 1.8], (n, 1)),
+        ego=0,
+        route_maneuver=np.zeros(n, dtype=np.int64),
+        ego_signal=signal,
+    )
+
+
+def cv_prediction(snap: Snapshot, members: int = 2, maneuver: int = 0) -> Prediction:
+    """A prediction of every non-ego agent: constant velocity under every maneuver."""
+    rows = np.flatnonzero(np.arange(snap.num_agents) != snap.ego)
+    n = rows.size
+    t = np.arange(1, TF + 1) * 0.5
+    vel = np.stack([np.cos(snap.heading[rows]), np.sin(snap.heading[rows])], -1) * snap.speed[rows, None]
+    fut = snap.xy[rows, None, :] + vel[:, None, :] * t[None, :, None]  # (N, TF, 2)
+    traj = np.broadcast_to(fut[None, :, None], (members, n, Z, TF, 2)).copy()
+    probs = np.full((members, n, Z), 0.02)
+    probs[..., maneuver] = 1.0 - 0.02 * (Z - 1)
+    return Prediction(
+        probs=probs, traj=traj, valid=np.ones(n, dtype=bool), ids=snap.ids[rows].copy(), source="cv"
+    )
+
+
+@pytest.fixture
+def road() -> RoadMap:
+    return straight_map()

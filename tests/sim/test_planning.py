@@ -1,0 +1,105 @@
+"""The planners on constructed scenes: stop for obstacles, stop at red, yield under doubt."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sim.planning import PlannerConfig, fallback_planner, nominal_planner
+from sim.state import ConflictZone, GateDecision
+from tests.sim.conftest import cv_prediction, scene, straight_map
+
+NOMINAL = GateDecision(fallback=False)
+
+
+def drive(planner, road, ego_x, ego_v, others=(), signal="", seconds=12.0, predict=True):
+    """Integrate the ego as a point mass on the planner's commands; others stand still."""
+    x, v, dt = ego_x, ego_v, 0.1
+    accels, xs = [], []
+    planner.reset()
+    for i in range(round(seconds / dt)):
+        snap = scene(i * dt, x, v, list(others), signal)
+        pred = cv_prediction(snap) if predict and others else None
+        res = planner.plan(snap, road, pred, NOMINAL)
+        v = max(0.0, v + res.accel_mps2 * dt)
+        x += v * dt
+        accels.append(res.accel_mps2)
+        xs.append(x)
+    return x, v, np.array(accels), np.array(xs)
+
+
+def test_free_road_accelerates_to_target_and_respects_comfort():
+    cfg = PlannerConfig(target_speed_mps=10.0)
+    x, v, acc, _ = drive(nominal_planner(cfg), straight_map(), 5.0, 0.0, seconds=10.0)
+    assert abs(v - 10.0) < 0.3
+    assert acc.max() <= cfg.accel_max_mps2 + 1e-9
+    assert acc.min() >= -cfg.comfort_decel_mps2 - 1e-9
+
+
+def test_stops_for_stationary_obstacle_on_route():
+    obstacle = (60.0, 0.0, 0.0, 0.0)
+    road = straight_map()
+    x, v, acc, xs = drive(nominal_planner(), road, 10.0, 10.0, [obstacle], seconds=12.0)
+    gap = 60.0 - 2.25 - (x + 2.25)
+    assert v < 0.05, "the ego must come to rest behind the obstacle"
+    assert 0.5 < gap < 6.0
+    assert np.all(xs + 2.25 < 60.0 - 2.25)  # never touched it
+
+
+def test_stops_for_obstacle_without_prediction_constant_velocity():
+    obstacle = (60.0, 0.3, 0.0, 0.0)
+    x, v, _, _ = drive(nominal_planner(), straight_map(), 10.0, 10.0, [obstacle], predict=False)
+    assert v < 0.05 and x + 2.25 < 60.0 - 2.25
+
+
+def test_ignores_agent_off_the_route():
+    parked = (60.0, 6.0, 0.0, 0.0)  # a lane away
+    x, v, _, _ = drive(nominal_planner(), straight_map(), 10.0, 10.0, [parked], seconds=8.0)
+    assert x > 80.0 and v > 9.0
+
+
+def test_stops_at_red_light_and_goes_on_green():
+    road = straight_map(stop_s=80.0)
+    planner = nominal_planner()
+    x, v, _, xs = drive(planner, road, 20.0, 10.0, signal="r", seconds=15.0)
+    assert v < 0.05
+    assert 80.0 - 4.0 < x + 2.25 <= 80.0
+    x2, v2, _, _ = drive(planner, road, x, 0.0, signal="G", seconds=5.0)
+    assert x2 + 2.25 > 80.0 and v2 > 3.0
+
+
+def test_yellow_too_close_to_stop_goes_through():
+    road = straight_map(stop_s=50.0)
+    # 3 m before the line at 10 m/s: cannot stop comfortably, so it keeps going
+    x, v, _, _ = drive(nominal_planner(), road, 50.0 - 2.25 - 3.0, 10.0, signal="y", seconds=2.0)
+    assert x + 2.25 > 50.0 and v > 8.0
+
+
+def test_fallback_yields_before_zone_a_crossing_agent_reaches():
+    zone = ConflictZone(center=np.array([70.0, 0.0]), radius_m=3.0, ego_s_m=70.0, movement="S->N")
+    road = straight_map(zones=(zone,))
+    # a car crossing the ego route from the south at 6 m/s, 15 m away from the zone
+    crosser = (70.0, -15.0, np.pi / 2, 6.0)
+    snap = scene(0.0, 40.0, 10.0, [crosser])
+    pred = cv_prediction(snap)
+    fb = fallback_planner().plan(snap, road, pred, GateDecision(fallback=True))
+    nom = nominal_planner().plan(snap, road, pred, NOMINAL)
+    assert fb.reason in ("yield", "agent")
+    assert fb.planned_s_m[-1] + 2.25 <= 70.0 - 3.0
+    assert fb.planned_s_m[-1] < nom.planned_s_m[-1]
+
+
+def test_fallback_slower_in_junction():
+    cfg = PlannerConfig(target_speed_mps=12.0, junction_speed_mps=5.0)
+    zone = ConflictZone(center=np.array([110.0, 0.0]), radius_m=10.0, ego_s_m=110.0)
+    road = straight_map(zones=(zone,))
+    _, _, _, xs = drive(fallback_planner(cfg), road, 40.0, 12.0, seconds=9.0)
+    v = np.diff(xs) / 0.1
+    inside = (xs[1:] + 2.25 > 100.0) & (xs[1:] + 2.25 < 120.0)
+    assert inside.any() and v[inside].max() <= 5.0 + 0.05
+
+
+def test_emergency_when_nothing_is_feasible():
+    blocker = (17.0, 0.0, 0.0, 0.0)  # right in front, too close for any comfortable stop
+    snap = scene(0.0, 10.0, 10.0, [blocker])
+    res = nominal_planner().plan(snap, straight_map(), cv_prediction(snap), NOMINAL)
+    assert res.reason == "emergency" and res.accel_mps2 <= -6.0 + 1e-9
