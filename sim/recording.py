@@ -1,0 +1,397 @@
+"""Rerun recordings of closed-loop runs: the scene, every member's prediction, scores and gate.
+
+The loop calls a :class:`Recorder` every step. :class:`NullRecorder` does nothing;
+:class:`RerunRecorder` streams to an ``.rrd`` file through an explicit ``rr.RecordingStream``
+(never the global ``rr.log``), on one timeline ``sim_time`` (seconds).
+
+Entity paths (static = logged once with ``static=True``):
+
+- ``map/lanes``, ``map/crossings``, ``map/stop_lines``, ``map/conflict_zones``, ``map/ego_route``,
+  ``map/junction`` (static); ``meta`` (static TextDocument) plus recording property ``run``.
+- ``world/agents`` footprints coloured by kind and labelled by id, ``world/ego``,
+  ``world/trails`` (3 s, sampled at 2 Hz), ``world/signals``, ``world/relevant`` (a ring round
+  the most relevant agent), ``world/observed`` (observed centres, full detail only).
+- ``pred/members/<maneuver>`` every member's trajectory of that maneuver for all drawn agents
+  (opacity = member probability), ``pred/mean`` ensemble mean of the most likely maneuver
+  labelled with the maneuver probabilities, ``pred/fpe_ellipse`` the 2-sigma ellipse of the
+  Gaussian fitted to the K member final positions (the FPE behind the score);
+  ``relevant/maneuver_probs`` bar chart of the relevant agent; ``plan/speed_profile_mps``.
+- Scalars: ``scores/<name>/value`` and ``scores/<name>/threshold`` (most relevant agent),
+  ``gate/fallback`` (0/1), ``gate/value``, ``gate/threshold``, ``ego/speed_mps``,
+  ``ego/accel_mps2``, ``ego/planned_speed_mps`` (next planned step), ``ego/min_ttc_s``
+  (capped at :data:`TTC_CAP_S`). Buffered; sent with ``send_columns`` every 10 simulated s
+  and on close.
+- ``events``: TextLog of collisions, gate on/off (agent, score, threshold), TTC breaches,
+  predictor faults, and whatever the loop passes to :meth:`Recorder.log_event`.
+
+Detail levels (:data:`DETAILS`): ``low`` (default) logs predictions at 2 Hz, only for the 12
+agents nearest the ego within 40 m (plus the relevant agent) and only maneuvers whose mean
+probability is at least 5 %; ``full`` logs every prediction of every agent and maneuver every
+step, trails every step and the observed positions. Scene, scalars and events are the same.
+"""
+
+from __future__ import annotations
+
+import atexit
+import math
+import weakref
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+from importlib import metadata
+from pathlib import Path
+from types import TracebackType
+from typing import Any, Literal, Protocol
+
+import numpy as np
+import rerun as rr
+
+from detectors.base import Scores
+from predictors.base import Prediction
+from sim.blueprint import build_blueprint
+from sim.recording_events import EventWatcher
+from sim.recording_scene import DETAILS, ScenePainter
+from sim.state import GateDecision, RoadMap, SimError, Snapshot
+
+TIMELINE = "sim_time"
+TTC_CAP_S = 10.0
+"""Minimum TTC is plotted capped at this value (``inf`` would break the plot), seconds."""
+
+
+@dataclass(frozen=True)
+class EgoStatus:
+    """The ego's state and plan at one step.
+
+    Attributes:
+        speed_mps: current speed, m/s.
+        accel_mps2: current longitudinal acceleration, m/s^2.
+        planned_speed_mps: ``(H,)`` planned speed over the planning horizon, m/s.
+        min_ttc_s: minimum time-to-collision against any agent, s (``inf`` when none).
+    """
+
+    speed_mps: float = float("nan")
+    accel_mps2: float = float("nan")
+    planned_speed_mps: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    min_ttc_s: float = float("inf")
+
+    @classmethod
+    def coerce(cls, value: EgoStatus | Mapping[str, Any] | None) -> EgoStatus:
+        """Accept an :class:`EgoStatus` or a dict with the same keys (missing keys: defaults)."""
+        if value is None:
+            return cls()
+        if isinstance(value, EgoStatus):
+            return value
+        return cls(
+            speed_mps=float(value.get("speed_mps", float("nan"))),
+            accel_mps2=float(value.get("accel_mps2", float("nan"))),
+            planned_speed_mps=np.asarray(
+                value.get("planned_speed_mps", np.zeros(0)), dtype=np.float64
+            ),
+            min_ttc_s=float(value.get("min_ttc_s", float("inf"))),
+        )
+
+
+@dataclass(frozen=True)
+class StepData:
+    """Everything :meth:`Recorder.log_step` takes, bundled (for replays and benchmarks)."""
+
+    truth: Snapshot
+    observed: Snapshot | None = None
+    prediction: Prediction | None = None
+    scores: Scores | None = None
+    gate: GateDecision | None = None
+    ego: EgoStatus | Mapping[str, Any] | None = None
+    relevant_agent_id: int = -1
+    thresholds: Mapping[str, float] = field(default_factory=dict)
+
+
+class Recorder(Protocol):
+    """What the loop calls. All methods are cheap no-ops on :class:`NullRecorder`."""
+
+    def log_static(self, road_map: RoadMap, meta: Mapping[str, object]) -> None:
+        """Log the road and the run's metadata (scenario, shift, policy, seed ...) once."""
+        ...
+
+    def log_step(
+        self,
+        truth: Snapshot,
+        observed: Snapshot | None = None,
+        prediction: Prediction | None = None,
+        scores: Scores | None = None,
+        gate: GateDecision | None = None,
+        ego: EgoStatus | Mapping[str, Any] | None = None,
+        relevant_agent_id: int = -1,
+        thresholds: Mapping[str, float] | None = None,
+    ) -> None:
+        """Log one step at ``truth.t_s``."""
+        ...
+
+    def log_event(self, t_s: float, level: str, text: str) -> None:
+        """Log one line to the event log (``level``: DEBUG, INFO, WARN, ERROR)."""
+        ...
+
+    def close(self) -> None:
+        """Flush everything; further calls do nothing."""
+        ...
+
+    def __enter__(self) -> Recorder: ...
+
+    def __exit__(self, *exc: object) -> None: ...
+
+
+def record_steps(recorder: Recorder, steps: Iterable[StepData]) -> None:
+    """Feed a sequence of :class:`StepData` to ``recorder`` (replays, benchmarks, tests)."""
+    for s in steps:
+        recorder.log_step(
+            s.truth,
+            s.observed,
+            s.prediction,
+            s.scores,
+            s.gate,
+            s.ego,
+            s.relevant_agent_id,
+            s.thresholds,
+        )
+
+
+class NullRecorder:
+    """Records nothing (the loop's default)."""
+
+    def log_static(self, road_map: RoadMap, meta: Mapping[str, object]) -> None:
+        pass
+
+    def log_step(self, truth: Snapshot, *args: Any, **kwargs: Any) -> None:
+        pass
+
+    def log_event(self, t_s: float, level: str, text: str) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+    def __enter__(self) -> NullRecorder:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def software_version() -> str:
+    """``"predguard <version>, rerun <version>"``."""
+    try:
+        ours = metadata.version("predguard")
+    except metadata.PackageNotFoundError:
+        ours = "unknown"
+    return f"predguard {ours}, rerun-sdk {rr.__version__}"
+
+
+class _ScalarBuffer:
+    """Scalar series collected per entity and sent as columns (one call per entity per flush)."""
+
+    def __init__(self) -> None:
+        self.times: dict[str, list[float]] = {}
+        self.values: dict[str, list[float]] = {}
+
+    def add(self, entity: str, t_s: float, value: float) -> None:
+        self.times.setdefault(entity, []).append(t_s)
+        self.values.setdefault(entity, []).append(value)
+
+    def flush(self, rec: rr.RecordingStream) -> None:
+        for entity, times in self.times.items():
+            if times:
+                rec.send_columns(
+                    entity,
+                    indexes=[rr.TimeColumn(TIMELINE, duration=np.asarray(times))],
+                    columns=rr.Scalars.columns(
+                        scalars=np.asarray(self.values[entity], dtype=np.float64)
+                    ),
+                )
+        self.times.clear()
+        self.values.clear()
+
+
+class RerunRecorder:
+    """Streams a run to ``path`` (``.rrd``); a context manager that flushes even on errors.
+
+    Args:
+        path: output file; its folder is created.
+        detail: ``"low"`` (default, within the size budget) or ``"full"``.
+        application_id: Rerun application id (the blueprint belongs to it).
+        ttc_breach_s: a minimum TTC below this logs a "TTC breach" event, seconds.
+        flush_every_s: scalar series are sent every this many simulated seconds.
+    """
+
+    def __init__(
+        self,
+        path: Path,
+        *,
+        detail: Literal["low", "full"] = "low",
+        application_id: str = "predguard",
+        ttc_breach_s: float = 1.5,
+        flush_every_s: float = 10.0,
+    ) -> None:
+        if detail not in DETAILS:
+            raise SimError(f"record detail must be one of {sorted(DETAILS)}, got {detail!r}")
+        self.path = Path(path)
+        self.detail = DETAILS[detail]
+        self.detail_name = detail
+        self.ttc_breach_s = ttc_breach_s
+        self.flush_every_s = flush_every_s
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise SimError(f"cannot create the recording folder {self.path.parent}: {exc}") from exc
+        # Few large chunks: every chunk carries a schema, so small ones blow the size budget.
+        batching = rr.ChunkBatcherConfig(flush_tick=5.0, flush_num_bytes=8 << 20)
+        self.rec = rr.RecordingStream(application_id, batcher_config=batching)
+        self.rec.set_log_time_enabled(False)  # sim_time is the only clock we need
+        self.rec.save(self.path, default_blueprint=build_blueprint())
+        self.painter = ScenePainter(self.rec, self.detail)
+        self._scalars = _ScalarBuffer()
+        self._closed = False
+        self._styled: set[str] = set()
+        self._score_names: tuple[str, ...] = ()
+        self._last_pred_t = -math.inf
+        self._last_flush_t = -math.inf
+        self._last_t = 0.0
+        self.events = EventWatcher(ttc_breach_s)
+        self.steps = 0
+        # Flush on interpreter exit too (Ctrl-C outside a ``with`` block, sys.exit ...).
+        self._atexit = _weak_close(self)
+        atexit.register(self._atexit)
+
+    # ---------------------------------------------------------------- context manager
+    def __enter__(self) -> RerunRecorder:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        if exc is not None and not self._closed:
+            self.log_event(self._last_t, "ERROR", f"run interrupted: {type(exc).__name__}: {exc}")
+        self.close()
+
+    def close(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        self._scalars.flush(self.rec)
+        self.rec.flush()
+        self.rec.disconnect()
+        atexit.unregister(self._atexit)
+
+    # ---------------------------------------------------------------- static
+    def log_static(self, road_map: RoadMap, meta: Mapping[str, object]) -> None:
+        rec = self.rec
+        info = {str(k): v for k, v in meta.items()}
+        info.setdefault("software", software_version())
+        info["record_detail"] = self.detail_name
+        rec.send_property("run", rr.AnyValues(**{k: _plain(v) for k, v in info.items()}))
+        name = " ".join(
+            f"{k}={info[k]}" for k in ("scenario", "shift", "policy", "seed") if k in info
+        )
+        if name:
+            rec.send_recording_name(name)
+        doc = "\n".join(
+            ["| key | value |", "|---|---|", *(f"| {k} | {_plain(v)} |" for k, v in info.items())]
+        )
+        rec.log("meta", rr.TextDocument(doc, media_type=rr.MediaType.MARKDOWN), static=True)
+        self.painter.log_map(road_map)
+
+    # ---------------------------------------------------------------- per step
+    def log_step(
+        self,
+        truth: Snapshot,
+        observed: Snapshot | None = None,
+        prediction: Prediction | None = None,
+        scores: Scores | None = None,
+        gate: GateDecision | None = None,
+        ego: EgoStatus | Mapping[str, Any] | None = None,
+        relevant_agent_id: int = -1,
+        thresholds: Mapping[str, float] | None = None,
+    ) -> None:
+        if self._closed:
+            return
+        t = self._last_t = float(truth.t_s)
+        status = EgoStatus.coerce(ego)
+        self.rec.set_time(TIMELINE, duration=t)
+        self.painter.log_scene(truth, observed, relevant_agent_id)
+        if prediction is not None and t - self._last_pred_t >= self.detail.pred_period_s - 1e-9:
+            self._last_pred_t = t
+            self.painter.log_prediction(
+                prediction, observed if observed is not None else truth, relevant_agent_id
+            )
+            if len(status.planned_speed_mps):
+                self.rec.log("plan/speed_profile_mps", rr.BarChart(status.planned_speed_mps))
+        self._add_scalars(t, scores, gate, status, relevant_agent_id, thresholds or {})
+        for level, text in self.events.update(truth, prediction, gate, status.min_ttc_s):
+            self.log_event(t, level, text)
+        self.steps += 1
+        if t - self._last_flush_t >= self.flush_every_s:
+            self._scalars.flush(self.rec)
+            self._last_flush_t = t
+
+    def log_event(self, t_s: float, level: str, text: str) -> None:
+        if self._closed:
+            return
+        self.rec.set_time(TIMELINE, duration=float(t_s))
+        self.rec.log("events", rr.TextLog(text, level=level.upper()))
+
+    # ---------------------------------------------------------------- scalars
+    def _add_scalars(
+        self,
+        t: float,
+        scores: Scores | None,
+        gate: GateDecision | None,
+        ego: EgoStatus,
+        relevant_id: int,
+        thresholds: Mapping[str, float],
+    ) -> None:
+        buf = self._scalars
+        if scores is not None:
+            if scores.names != self._score_names:
+                self._score_names = tuple(dict.fromkeys((*self._score_names, *scores.names)))
+                self.rec.send_blueprint(build_blueprint(self._score_names))
+            hit = np.flatnonzero(scores.ids == relevant_id)
+            for name in scores.names:
+                self._style(f"scores/{name}/value", name, (60, 160, 255))
+                self._style(f"scores/{name}/threshold", "threshold", (255, 90, 90))
+                buf.add(
+                    f"scores/{name}/value", t, float(scores[name][hit[0]]) if hit.size else math.nan
+                )
+                buf.add(f"scores/{name}/threshold", t, float(thresholds.get(name, math.nan)))
+        if gate is not None:
+            buf.add("gate/fallback", t, 1.0 if gate.fallback else 0.0)
+            buf.add("gate/value", t, float(gate.value))
+            buf.add("gate/threshold", t, float(gate.threshold))
+        buf.add("ego/speed_mps", t, ego.speed_mps)
+        buf.add("ego/accel_mps2", t, ego.accel_mps2)
+        planned = float(ego.planned_speed_mps[0]) if len(ego.planned_speed_mps) else math.nan
+        buf.add("ego/planned_speed_mps", t, planned)
+        buf.add("ego/min_ttc_s", t, min(ego.min_ttc_s, TTC_CAP_S))
+
+    def _style(self, entity: str, name: str, rgb: tuple[int, int, int]) -> None:
+        if entity not in self._styled:
+            self._styled.add(entity)
+            self.rec.log(entity, rr.SeriesLines(names=name, colors=[rgb]), static=True)
+
+
+def _plain(value: object) -> str | int | float | bool:
+    """A property value Rerun can store: numbers and bools as is, anything else as text."""
+    if isinstance(value, bool | int | float | str):
+        return value
+    return str(value)
+
+
+def _weak_close(recorder: RerunRecorder) -> Any:
+    """An atexit hook that closes ``recorder`` if it is still alive, without keeping it alive."""
+    ref = weakref.ref(recorder)
+
+    def hook() -> None:
+        alive = ref()
+        if alive is not None:
+            alive.close()
+
+    return hook

@@ -1,0 +1,225 @@
+"""Pure-numpy geometry and colours for the Rerun recording (no rerun import here).
+
+Everything is vectorised over agents so the recorder makes one log call per layer per step.
+World frame, metres, radians (heading 0 along +x, counter-clockwise).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from predictors.base import KINDS, MANEUVERS
+
+KIND_COLORS: np.ndarray = np.array(
+    [
+        [70, 130, 230, 255],  # car: blue
+        [240, 150, 40, 255],  # truck: orange
+        [230, 210, 50, 255],  # bus: yellow
+        [170, 90, 220, 255],  # motorcycle: purple
+        [60, 190, 90, 255],  # bicycle: green
+        [240, 110, 170, 255],  # pedestrian: pink
+    ],
+    dtype=np.uint8,
+)
+"""``(len(KINDS), 4)`` RGBA colour of each road-user kind."""
+
+EGO_COLOR = np.array([255, 40, 40, 255], dtype=np.uint8)
+MANEUVER_COLORS: np.ndarray = np.array(
+    [
+        [60, 160, 255],  # straight
+        [80, 220, 120],  # left
+        [255, 170, 50],  # right
+        [230, 60, 60],  # stop
+    ],
+    dtype=np.uint8,
+)
+"""``(Z, 3)`` RGB colour of each maneuver hypothesis."""
+
+SIGNAL_COLORS: dict[str, tuple[int, int, int, int]] = {
+    "G": (0, 200, 0, 255),
+    "g": (120, 230, 120, 255),
+    "y": (240, 200, 0, 255),
+    "Y": (240, 200, 0, 255),
+    "r": (220, 0, 0, 255),
+    "R": (220, 0, 0, 255),
+    "u": (255, 120, 0, 255),
+    "o": (120, 120, 120, 255),
+    "O": (120, 120, 120, 255),
+    "s": (220, 0, 0, 255),
+}
+# One letter per maneuver for labels; "stop" is X so it differs from "straight".
+MANEUVER_SHORT: tuple[str, ...] = tuple("X" if m == "stop" else m[0].upper() for m in MANEUVERS)
+
+assert KIND_COLORS.shape[0] == len(KINDS)
+assert MANEUVER_COLORS.shape[0] == len(MANEUVERS)
+
+
+def footprints(xy: np.ndarray, heading: np.ndarray, size: np.ndarray) -> np.ndarray:
+    """Closed outline of every agent's footprint, with a pointed nose so the heading shows.
+
+    Args:
+        xy: ``(N, 2)`` footprint centres, metres.
+        heading: ``(N,)`` radians.
+        size: ``(N, 2)`` length and width, metres.
+
+    Returns:
+        ``(N, 6, 2)`` float32 outline: rear-left, rear-right, front-right shoulder (at 70 %
+        of the length), nose (front centre), front-left shoulder, rear-left again.
+    """
+    half_l = size[:, 0:1] / 2.0  # (N, 1)
+    half_w = size[:, 1:2] / 2.0
+    shoulder = 0.4 * half_l  # 70 % of the length from the rear
+    zero = np.zeros_like(half_l)
+    # Local outline (N, 6): x forward, y left.
+    local_x = np.concatenate([-half_l, -half_l, shoulder, half_l, shoulder, -half_l], axis=1)
+    local_y = np.concatenate([half_w, -half_w, -half_w, zero, half_w, half_w], axis=1)
+    c, s = np.cos(heading)[:, None], np.sin(heading)[:, None]
+    world_x = xy[:, 0:1] + c * local_x - s * local_y
+    world_y = xy[:, 1:2] + s * local_x + c * local_y
+    return np.stack([world_x, world_y], axis=-1).astype(np.float32)
+
+
+def kind_colors(kind: np.ndarray, ego_row: int = -1) -> np.ndarray:
+    """``(N, 4)`` uint8 colour per agent by kind; the ego row (if any) gets :data:`EGO_COLOR`."""
+    colors = KIND_COLORS[np.clip(kind, 0, len(KINDS) - 1)].copy()
+    if ego_row >= 0:
+        colors[ego_row] = EGO_COLOR
+    return colors
+
+
+def rows_of(ids: np.ndarray, query: np.ndarray) -> np.ndarray:
+    """Row of each of ``query`` (``(M,)`` ids) in ``ids`` (``(N,)``), -1 where absent."""
+    if ids.size == 0 or query.size == 0:
+        return np.full(query.shape, -1, dtype=np.int64)
+    order = np.argsort(ids, kind="stable")
+    sorted_ids = ids[order]
+    pos = np.clip(np.searchsorted(sorted_ids, query), 0, sorted_ids.size - 1)
+    found = sorted_ids[pos] == query
+    return np.where(found, order[pos], -1).astype(np.int64)
+
+
+def select_agents(
+    pred_ids: np.ndarray,
+    pred_xy: np.ndarray,
+    center_xy: np.ndarray | None,
+    *,
+    radius_m: float,
+    max_agents: int,
+    always: int = -1,
+) -> np.ndarray:
+    """Indices into the prediction's agent axis worth drawing at low detail.
+
+    The ``max_agents`` nearest agents to ``center_xy`` within ``radius_m`` (the ego, usually),
+    plus the agent ``always`` (the most relevant one) whatever its distance.
+
+    Args:
+        pred_ids: ``(N,)`` ids of the predicted agents.
+        pred_xy: ``(N, 2)`` their current positions (NaN when unknown), metres.
+        center_xy: ``(2,)`` the point of interest, or None to keep the first ``max_agents``.
+    """
+    n = pred_ids.shape[0]
+    if center_xy is None:
+        keep = np.arange(min(n, max_agents))
+    else:
+        dist = np.linalg.norm(pred_xy - center_xy[None, :], axis=-1)
+        dist = np.where(np.isfinite(dist), dist, np.inf)
+        order = np.argsort(dist, kind="stable")
+        order = order[dist[order] <= radius_m]
+        keep = order[:max_agents]
+    if always >= 0:
+        hit = np.flatnonzero(pred_ids == always)
+        if hit.size and hit[0] not in keep:
+            keep = np.append(keep, hit[0])
+    return np.sort(keep).astype(np.int64)
+
+
+def member_strips(
+    traj: np.ndarray, start_xy: np.ndarray, probs: np.ndarray, maneuver: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Every member's trajectory of one maneuver, for all agents, as one batch of strips.
+
+    Args:
+        traj: ``(K, N, Z, TF, 2)`` predicted positions.
+        start_xy: ``(N, 2)`` current positions prepended to each strip (NaN rows: the strip
+            starts at the first predicted point instead).
+        probs: ``(K, N, Z)`` member probabilities (opacity).
+        maneuver: index into ``MANEUVERS``.
+
+    Returns:
+        ``(K * N, TF + 1, 2)`` float32 strips (agent-major within member) and ``(K * N, 4)``
+        uint8 RGBA colours whose alpha grows with the member's probability of ``maneuver``.
+    """
+    k, n = traj.shape[:2]
+    path = traj[:, :, maneuver]  # (K, N, TF, 2)
+    start = np.where(np.isfinite(start_xy), start_xy, path[0, :, 0])  # (N, 2)
+    start = np.broadcast_to(start[None, :, None, :], (k, n, 1, 2))
+    strips = np.concatenate([start, path], axis=2).reshape(k * n, -1, 2).astype(np.float32)
+    alpha = (30.0 + 225.0 * np.clip(probs[:, :, maneuver], 0.0, 1.0)).reshape(-1)
+    colors = np.empty((k * n, 4), dtype=np.uint8)
+    colors[:, :3] = MANEUVER_COLORS[maneuver]
+    colors[:, 3] = alpha.astype(np.uint8)
+    return strips, colors
+
+
+def most_likely(probs: np.ndarray) -> np.ndarray:
+    """``(N,)`` index of the maneuver with the highest ensemble-mean probability."""
+    return np.argmax(probs.mean(axis=0), axis=-1)
+
+
+def mean_strips(traj: np.ndarray, start_xy: np.ndarray, best: np.ndarray) -> np.ndarray:
+    """``(N, TF + 1, 2)`` ensemble-mean trajectory of each agent's most likely maneuver."""
+    n = traj.shape[1]
+    path = traj[:, np.arange(n), best].mean(axis=0)  # (N, TF, 2)
+    start = np.where(np.isfinite(start_xy), start_xy, path[:, 0])
+    return np.concatenate([start[:, None, :], path], axis=1).astype(np.float32)
+
+
+def fpe_ellipses(
+    traj: np.ndarray, best: np.ndarray, *, n_sigma: float = 2.0, segments: int = 24
+) -> tuple[np.ndarray, np.ndarray]:
+    """The Gaussian fitted to the K member final positions of the most likely maneuver.
+
+    This is the distribution behind the final-position-entropy score (FPE): its
+    ``n_sigma`` ellipse at the final horizon step TF.
+
+    Args:
+        traj: ``(K, N, Z, TF, 2)``; needs K >= 2 for a covariance.
+        best: ``(N,)`` maneuver index per agent.
+
+    Returns:
+        ``(N, segments + 1, 2)`` float32 closed ellipse outlines and ``(N,)`` bool, False
+        where the ellipse is undefined (K < 2 or non-finite positions).
+    """
+    k, n = traj.shape[:2]
+    final = traj[:, np.arange(n), best, -1]  # (K, N, 2)
+    mean = final.mean(axis=0)  # (N, 2)
+    ok = np.isfinite(final).all(axis=(0, 2)) & (k >= 2)
+    centred = np.where(ok[None, :, None], final - mean[None], 0.0)  # (K, N, 2)
+    cov = np.einsum("kni,knj->nij", centred, centred) / max(k - 1, 1)  # (N, 2, 2)
+    cov = cov + 1e-6 * np.eye(2)[None]  # keeps eigh stable for collapsed ensembles
+    eigval, eigvec = np.linalg.eigh(cov)  # (N, 2), (N, 2, 2)
+    angle = np.linspace(0.0, 2.0 * np.pi, segments + 1)
+    unit = np.stack([np.cos(angle), np.sin(angle)], axis=0)  # (2, S+1)
+    axes = eigvec * (n_sigma * np.sqrt(np.clip(eigval, 0.0, None)))[:, None, :]  # (N, 2, 2)
+    outline = mean[:, :, None] + axes @ unit[None]  # (N, 2, S+1)
+    outline = np.where(ok[:, None, None], outline, 0.0)
+    return np.transpose(outline, (0, 2, 1)).astype(np.float32), ok
+
+
+def probability_labels(ids: np.ndarray, mean_probs: np.ndarray) -> list[str]:
+    """One short label per agent: ``"12 S.70 L.20 R.10 X.00"`` (X = stop)."""
+    return [
+        f"{int(i)} "
+        + " ".join(
+            f"{m}{p:.2f}".replace("0.", ".") for m, p in zip(MANEUVER_SHORT, row, strict=True)
+        )
+        for i, row in zip(ids, mean_probs, strict=True)
+    ]
+
+
+def circle(center: np.ndarray, radius_m: float, segments: int = 32) -> np.ndarray:
+    """``(segments + 1, 2)`` closed circle outline."""
+    angle = np.linspace(0.0, 2.0 * np.pi, segments + 1)
+    return (
+        np.asarray(center)[None, :] + radius_m * np.stack([np.cos(angle), np.sin(angle)], -1)
+    ).astype(np.float32)

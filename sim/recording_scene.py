@@ -1,0 +1,215 @@
+"""The scene and prediction layers of a recording: what is drawn in the top-down view.
+
+One :class:`ScenePainter` per recording; it keeps the short history trails and the last
+logged signal states. Every method makes one ``rec.log`` call per layer (all agents batched).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+import rerun as rr
+
+from predictors.base import MANEUVERS, Prediction
+from sim import recording_layers as layers
+from sim.state import RoadMap, Snapshot
+
+TRAIL_PERIOD_S = 0.5
+"""History trails are sampled at 2 Hz ..."""
+TRAIL_POINTS = 7
+"""... and keep 3 s (7 samples including the oldest), plus the current position."""
+
+
+@dataclass(frozen=True)
+class Detail:
+    """What one detail level records (see the module docstring)."""
+
+    pred_period_s: float
+    pred_radius_m: float
+    pred_max_agents: int
+    min_maneuver_prob: float
+    trail_every_step: bool
+    observed: bool
+
+
+DETAILS: dict[str, Detail] = {
+    "low": Detail(0.5, 40.0, 12, 0.05, trail_every_step=False, observed=False),
+    "full": Detail(0.0, math.inf, 1_000_000, 0.0, trail_every_step=True, observed=True),
+}
+
+
+class ScenePainter:
+    """Logs the static road and, per step, the agents and the predictions (see ``DETAILS``)."""
+
+    def __init__(self, rec: rr.RecordingStream, detail: Detail) -> None:
+        self.rec = rec
+        self.detail = detail
+        self._trails: dict[int, deque[np.ndarray]] = {}
+        self._last_trail_t = -math.inf
+        self._last_signal: np.ndarray | None = None
+        self._agent_key: tuple[bytes, bytes] | None = None  # ids and kinds whose labels are logged
+
+    def log_map(self, road_map: RoadMap) -> None:
+        """Lanes, crossings, stop lines, conflict zones, ego route and junction ring (static)."""
+        rec = self.rec
+        grey = [110, 110, 110, 255]
+        rec.log(
+            "map/lanes", rr.LineStrips2D(list(road_map.lanes), colors=grey, radii=0.15), static=True
+        )
+        if road_map.crossings:
+            rec.log(
+                "map/crossings",
+                rr.LineStrips2D(list(road_map.crossings), colors=[220, 220, 220, 160], radii=1.0),
+                static=True,
+            )
+        if len(road_map.stop_lines):
+            rec.log(
+                "map/stop_lines",
+                rr.LineStrips2D(road_map.stop_lines, colors=[255, 255, 255], radii=0.25),
+                static=True,
+            )
+        if road_map.conflict_zones:
+            zones = [layers.circle(z.center, z.radius_m) for z in road_map.conflict_zones]
+            labels = [z.movement or f"s={z.ego_s_m:.0f} m" for z in road_map.conflict_zones]
+            rec.log(
+                "map/conflict_zones",
+                rr.LineStrips2D(zones, colors=[255, 80, 200, 200], labels=labels),
+                static=True,
+            )
+        if len(road_map.ego_route):
+            rec.log(
+                "map/ego_route",
+                rr.LineStrips2D([road_map.ego_route], colors=[255, 60, 60, 110], radii=0.6),
+                static=True,
+            )
+        ring = layers.circle(road_map.junction_center, road_map.radius_m, segments=64)
+        rec.log(
+            "map/junction",
+            rr.LineStrips2D([ring], colors=[90, 90, 90, 120], radii=0.1),
+            static=True,
+        )
+
+    def log_scene(self, truth: Snapshot, observed: Snapshot | None, relevant_id: int) -> None:
+        """Agents (oriented outlines), ego, trails, signal heads, relevant ring, observed xy."""
+        rec, t = self.rec, float(truth.t_s)
+        outline = layers.footprints(truth.xy, truth.heading, truth.size)
+        colors = layers.kind_colors(truth.kind)
+        others = np.ones(truth.num_agents, dtype=bool)
+        if truth.has_ego:
+            others[truth.ego] = False
+            rec.log(
+                "world/ego",
+                rr.LineStrips2D(
+                    outline[truth.ego : truth.ego + 1],
+                    colors=layers.EGO_COLOR,
+                    radii=0.2,
+                    labels="ego",
+                ),
+            )
+        # Labels and colours only when the set of agents changes (latest-at keeps them).
+        key = (truth.ids[others].tobytes(), truth.kind[others].tobytes())
+        if key != self._agent_key:
+            self._agent_key = key
+            labels = [str(i) for i in truth.ids[others]]
+            rec.log(
+                "world/agents",
+                rr.LineStrips2D(outline[others], colors=colors[others], labels=labels),
+            )
+        else:
+            rec.log("world/agents", rr.LineStrips2D.from_fields(strips=outline[others]))
+        sample = t - self._last_trail_t >= TRAIL_PERIOD_S - 1e-9
+        if sample:
+            self._last_trail_t = t
+            self._push_trails(truth)
+        if sample or self.detail.trail_every_step:
+            self._log_trails(truth)
+        if truth.signal_state.shape[0] and (
+            self._last_signal is None or not np.array_equal(self._last_signal, truth.signal_state)
+        ):
+            self._last_signal = truth.signal_state.copy()
+            sig_colors = [
+                layers.SIGNAL_COLORS.get(str(s), (200, 200, 200, 255)) for s in truth.signal_state
+            ]
+            rec.log("world/signals", rr.Points2D(truth.signal_xy, colors=sig_colors, radii=0.8))
+        row = truth.index_of(relevant_id) if relevant_id >= 0 else -1
+        radius = 0.6 * float(truth.size[row, 0]) + 1.0
+        rings = [layers.circle(truth.xy[row], radius, segments=16)] if row >= 0 else []
+        rec.log("world/relevant", rr.LineStrips2D(rings, colors=[255, 255, 0, 255], radii=0.15))
+        if self.detail.observed and observed is not None:
+            rec.log(
+                "world/observed", rr.Points2D(observed.xy, colors=[255, 255, 255, 200], radii=0.3)
+            )
+
+    def _push_trails(self, truth: Snapshot) -> None:
+        present = set(truth.ids.tolist())
+        for gone in [i for i in self._trails if i not in present]:
+            del self._trails[gone]
+        for i, xy in zip(truth.ids.tolist(), truth.xy, strict=True):
+            self._trails.setdefault(i, deque(maxlen=TRAIL_POINTS)).append(xy.astype(np.float32))
+
+    def _log_trails(self, truth: Snapshot) -> None:
+        strips, colors = [], []
+        kind_colors = layers.kind_colors(truth.kind, truth.ego)
+        for row, i in enumerate(truth.ids.tolist()):
+            past = self._trails.get(i)
+            if past is None:
+                continue
+            pts = np.vstack([*past, truth.xy[row : row + 1].astype(np.float32)])
+            if pts.shape[0] >= 2:
+                strips.append(pts)
+                colors.append(kind_colors[row])
+        c = np.asarray(colors, dtype=np.uint8).reshape(-1, 4)
+        c[:, 3] = 120
+        self.rec.log("world/trails", rr.LineStrips2D(strips, colors=c, radii=0.1))
+
+    def log_prediction(self, pred: Prediction, scene: Snapshot, relevant_id: int) -> None:
+        """Member trajectories per maneuver, ensemble mean, FPE ellipse, relevant agent's probs.
+
+        ``scene`` gives the current positions the trajectories start from (observed, usually).
+        """
+        rec, d = self.rec, self.detail
+        rows = layers.rows_of(scene.ids, pred.ids)
+        start = np.where(rows[:, None] >= 0, scene.xy[np.clip(rows, 0, None)], np.nan)  # (N, 2)
+        center = scene.xy[scene.ego] if scene.has_ego else None
+        keep = layers.select_agents(
+            pred.ids,
+            start,
+            center,
+            radius_m=d.pred_radius_m,
+            max_agents=d.pred_max_agents,
+            always=relevant_id,
+        )
+        keep = keep[pred.valid[keep] & np.isfinite(pred.traj[:, keep]).all(axis=(0, 2, 3, 4))]
+        probs, traj, start, ids = (
+            pred.probs[:, keep],
+            pred.traj[:, keep],
+            start[keep],
+            pred.ids[keep],
+        )
+        mean_probs = probs.mean(axis=0)  # (n, Z)
+        for z, name in enumerate(MANEUVERS):
+            drawn = mean_probs[:, z] >= d.min_maneuver_prob  # (n,)
+            strips, colors = layers.member_strips(traj[:, drawn], start[drawn], probs[:, drawn], z)
+            rec.log(f"pred/members/{name}", rr.LineStrips2D(strips, colors=colors, radii=0.08))
+        best = layers.most_likely(probs) if len(keep) else np.zeros(0, dtype=np.int64)
+        means = layers.mean_strips(traj, start, best)
+        rec.log(
+            "pred/mean",
+            rr.LineStrips2D(
+                means,
+                colors=layers.MANEUVER_COLORS[best],
+                radii=0.2,
+                labels=layers.probability_labels(ids, mean_probs),
+            ),
+        )
+        ellipses, ok = layers.fpe_ellipses(traj, best)
+        rec.log(
+            "pred/fpe_ellipse",
+            rr.LineStrips2D(ellipses[ok], colors=layers.MANEUVER_COLORS[best[ok]], radii=0.1),
+        )
+        hit = np.flatnonzero(pred.ids == relevant_id)
+        if hit.size:
+            rec.log("relevant/maneuver_probs", rr.BarChart(pred.probs[:, hit[0]].mean(axis=0)))
