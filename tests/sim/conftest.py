@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from predictors.base import TF, Z, Prediction
+from predictors.base import TF, Prediction, Z
 from sim.state import ConflictZone, RoadMap, Snapshot
 
 
@@ -56,7 +56,10 @@ def cv_prediction(snap: Snapshot, members: int = 2, maneuver: int = 0) -> Predic
     rows = np.flatnonzero(np.arange(snap.num_agents) != snap.ego)
     n = rows.size
     t = np.arange(1, TF + 1) * 0.5
-    vel = np.stack([np.cos(snap.heading[rows]), np.sin(snap.heading[rows])], -1) * snap.speed[rows, None]
+    vel = (
+        np.stack([np.cos(snap.heading[rows]), np.sin(snap.heading[rows])], -1)
+        * snap.speed[rows, None]
+    )
     fut = snap.xy[rows, None, :] + vel[:, None, :] * t[None, :, None]  # (N, TF, 2)
     traj = np.broadcast_to(fut[None, :, None], (members, n, Z, TF, 2)).copy()
     probs = np.full((members, n, Z), 0.02)
