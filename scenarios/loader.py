@@ -43,7 +43,10 @@ def parse_axes(text: str | None) -> tuple[str, ...] | None:
     if text is None or not text.strip():
         return None
     names = [part.strip() for part in text.split(",") if part.strip()]
-    return check_axes(names)
+    try:
+        return check_axes(names)
+    except ScenarioError as exc:
+        raise ScenarioError(str(exc).replace("shift axes:", "--shift-axes:", 1)) from None
 
 
 def _find(path: str | Path) -> Path:

@@ -82,7 +82,7 @@ def check_axes(axes: Sequence[str] | None) -> tuple[str, ...]:
     for name in axes:
         if name not in SHIFT_AXES:
             raise ScenarioError(
-                f"shift axis '{name}': unknown axis (expected one of: {', '.join(SHIFT_AXES)})"
+                f"shift axes: unknown axis '{name}' (expected one of: {', '.join(SHIFT_AXES)})"
             )
     return tuple(dict.fromkeys(axes))
 
