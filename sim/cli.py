@@ -21,6 +21,7 @@ USER_ERRORS = (ScenarioError, PredictorError, DetectorError, SimError)
 # Each module defines ``register(app)``; add a command by adding its module here.
 COMMAND_MODULES: tuple[str, ...] = (
     "sim.commands.scenario",
+    "sim.commands.view",
 )
 
 app = typer.Typer(
