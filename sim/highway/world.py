@@ -13,8 +13,8 @@ One :class:`HighwayWorld` owns one :class:`~sim.highway.env.SpecIntersectionEnv`
 - Warm-up: ``episode.warmup_s`` of traffic without the ego (highway-env's own dynamics,
   spawning included), then ``ego.depart_s`` more without it, then the ego is inserted on its
   approach ``ego.start_offset_m`` before the junction at ``ego.target_speed_mps`` (capped to
-  the speed limit). ``reset`` returns the snapshot at the end of the warm-up; the ego is
-  absent (``ego = -1``) until it departs.
+  the speed limit). ``reset`` returns the snapshot at the end of the warm-up (with the ego
+  when ``depart_s = 0``); the ego is absent (``ego = -1``) until the snapshot at its departure.
 - Time: ``t_s`` is simulation time since the start of the warm-up; the episode is ``done``
   once ``duration_s`` has elapsed after the warm-up.
 - Snapshot: every vehicle within ``episode.radius_m`` of the junction centre, plus the ego.
@@ -65,7 +65,9 @@ class HighwayWorld:
         self.scenario = scenario
         self.dt_s = scenario.episode.step_s
         self._env: SpecIntersectionEnv | None = SpecIntersectionEnv(scenario, EGO_ACCEL_LIMIT_MPS2)
-        self._road_map: RoadMap | None = None
+        # The geometry is fixed by highway-env (the env already built its road in __init__).
+        self._road_map = build_road_map(self._env.road.network, scenario)
+        self._started = False
         self._step_index = 0
         self._warmup_steps = round(scenario.episode.warmup_s / self.dt_s)
         self._depart_step = self._warmup_steps + round(scenario.ego.depart_s / self.dt_s)
@@ -82,8 +84,7 @@ class HighwayWorld:
 
     @property
     def road_map(self) -> RoadMap:
-        if self._road_map is None:
-            raise SimError("road_map is only available after reset()")
+        """The static road (the same for every seed; available from construction)."""
         return self._road_map
 
     @property
@@ -93,17 +94,17 @@ class HighwayWorld:
     def reset(self, seed: int) -> Snapshot:
         env = self.env
         env.reset(seed=int(seed))
-        self._road_map = build_road_map(env.road.network, self.scenario)
+        self._started = True
         self._step_index = 0
         self._crashed = set()
         while self._step_index < self._warmup_steps:
             self._advance(None)
-        collisions = self._new_collisions()  # crashes during warm-up are not reported
-        del collisions
+        self._maybe_depart()
+        self._new_collisions()  # crashes during the warm-up are not reported
         return self._snapshot(())
 
     def step(self, ego_accel_mps2: float | None = None) -> Snapshot:
-        if self._road_map is None:
+        if not self._started:
             raise SimError("step() called before reset()")
         self._advance(ego_accel_mps2)
         return self._snapshot(self._new_collisions())
@@ -127,17 +128,22 @@ class HighwayWorld:
     # --- internals ----------------------------------------------------------------------
     def _advance(self, ego_accel_mps2: float | None) -> None:
         env = self.env
+        if env.vehicle is None:
+            env.advance_without_ego()
+        else:
+            env.step(self.action_of(ego_accel_mps2))
+        self._step_index += 1
+        self._maybe_depart()
+
+    def _maybe_depart(self) -> None:
+        """Insert the ego once its departure time is reached (it is in that step's snapshot)."""
+        env = self.env
         if (
             self.scenario.ego.enabled
             and env.vehicle is None
             and self._step_index >= self._depart_step
         ):
             env.insert_ego()
-        if env.vehicle is None:
-            env.advance_without_ego()
-        else:
-            env.step(self.action_of(ego_accel_mps2))
-        self._step_index += 1
 
     @staticmethod
     def action_of(ego_accel_mps2: float | None) -> np.ndarray:
