@@ -1,0 +1,161 @@
+"""Alarm thresholds per score, calibrated on in-distribution data at a target false-alarm rate.
+
+Definition: the threshold of a score is the ``(1 - rate)`` quantile of that score over *all*
+in-distribution validation samples (``numpy.quantile(..., method="higher")``, so at most
+``rate`` of the calibration samples lie strictly above it), and an alarm is ``score >
+threshold``. "False alarm" therefore means an alarm on an in-distribution sample, whether the
+prediction was right or wrong. We chose all samples rather than only correctly predicted ones
+because (a) at run time the detector cannot tell which predictions are correct, so the rate
+that matters for how often the planner falls back under nominal conditions is the rate over
+all ID samples; (b) it needs no notion of "correct", which trajectory scores do not have; and
+(c) it does not depend on the classifier's accuracy, so ensemble and EDL thresholds mean the
+same thing. Thresholds are calibrated on the online variants (no true maneuver), as they are
+used at run time.
+
+The file ``calibration.json`` lives next to the weights it belongs to and records the target
+rate, the sample count, the score list and a hash of the weight files (:func:`weights_hash`).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from detectors.base import DetectorError
+
+CALIBRATION_FILE = "calibration.json"
+DEFAULT_RATE = 0.05
+FALSE_ALARM_DEFINITION = "fraction of all in-distribution samples with score > threshold"
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """Thresholds per score and where they came from.
+
+    Attributes:
+        thresholds: score name -> threshold (alarm when the score is strictly above it).
+        rate: target false-alarm rate on in-distribution data, in (0, 1).
+        num_samples: in-distribution samples the thresholds were computed from.
+        weights_hash: :func:`weights_hash` of the weights directory ("" if unknown).
+        achieved: score name -> false-alarm rate on the calibration samples themselves.
+        data: the data sets (paths or names) used.
+    """
+
+    thresholds: dict[str, float]
+    rate: float
+    num_samples: int
+    weights_hash: str = ""
+    achieved: dict[str, float] = field(default_factory=dict)
+    data: tuple[str, ...] = ()
+
+    @property
+    def scores(self) -> tuple[str, ...]:
+        return tuple(self.thresholds)
+
+    def to_json(self) -> dict:
+        return {
+            "rate": self.rate,
+            "false_alarm": FALSE_ALARM_DEFINITION,
+            "num_samples": self.num_samples,
+            "scores": list(self.thresholds),
+            "thresholds": self.thresholds,
+            "achieved_rate": self.achieved,
+            "weights_hash": self.weights_hash,
+            "data": list(self.data),
+        }
+
+    def save(self, weights_dir: Path | str) -> Path:
+        """Write ``weights_dir/calibration.json`` atomically; returns its path."""
+        path = Path(weights_dir) / CALIBRATION_FILE
+        tmp = path.with_name(path.name + ".tmp")
+        tmp.write_text(json.dumps(self.to_json(), indent=2) + "\n")
+        tmp.replace(path)
+        return path
+
+
+def calibrate(
+    scores: Mapping[str, np.ndarray],
+    rate: float = DEFAULT_RATE,
+    weights_hash: str = "",
+    data: Sequence[str] = (),
+) -> Calibration:
+    """Thresholds at false-alarm ``rate`` from in-distribution scores.
+
+    Args:
+        scores: score name -> ``(M,)`` values on M in-distribution samples (all the same M).
+        rate: target false-alarm rate in (0, 1).
+        weights_hash: recorded in the file, checked by :func:`load_calibration`.
+        data: names of the data sets, recorded in the file.
+    """
+    if not 0.0 < rate < 1.0 or not math.isfinite(rate):
+        raise DetectorError(f"false-alarm rate must be in (0, 1), got {rate}")
+    if not scores:
+        raise DetectorError("no scores to calibrate")
+    sizes = {np.asarray(v).shape for v in scores.values()}
+    if len(sizes) != 1 or len(next(iter(sizes))) != 1:
+        raise DetectorError(f"every score needs the same (M,) samples, got shapes {sorted(sizes)}")
+    m = next(iter(sizes))[0]
+    if m == 0:
+        raise DetectorError("no in-distribution samples to calibrate on")
+    thresholds, achieved = {}, {}
+    for name, v in scores.items():
+        v = np.asarray(v, dtype=np.float64)
+        if not np.isfinite(v).all():
+            raise DetectorError(f"score {name!r} has non-finite values; calibrate on Scores")
+        t = float(np.quantile(v, 1.0 - rate, method="higher"))
+        thresholds[name] = t
+        achieved[name] = float((v > t).mean())
+    return Calibration(thresholds, float(rate), int(m), weights_hash, achieved, tuple(data))
+
+
+def weights_hash(weights_dir: Path | str) -> str:
+    """16-hex SHA-256 over the relative paths and contents of every weight file.
+
+    Files named ``calibration.json`` (and their temporaries) are left out, so calibrating
+    does not change the hash.
+    """
+    root = Path(weights_dir)
+    h = hashlib.sha256()
+    for path in sorted(p for p in root.rglob("*") if p.is_file()):
+        if path.name.startswith(CALIBRATION_FILE):
+            continue
+        h.update(str(path.relative_to(root)).encode())
+        with open(path, "rb") as fh:
+            for chunk in iter(lambda fh=fh: fh.read(1 << 20), b""):
+                h.update(chunk)
+    return h.hexdigest()[:16]
+
+
+def load_calibration(weights_dir: Path | str, check_hash: bool = True) -> Calibration:
+    """The calibration stored with the weights in ``weights_dir``, or one clear error."""
+    root = Path(weights_dir)
+    path = root / CALIBRATION_FILE
+    hint = f"run `predguard calibrate --weights {root} DATA`"
+    if not path.is_file():
+        raise DetectorError(f"weights at {root} have no {CALIBRATION_FILE}; {hint}")
+    try:
+        raw = json.loads(path.read_text())
+        cal = Calibration(
+            thresholds={str(k): float(v) for k, v in raw["thresholds"].items()},
+            rate=float(raw["rate"]),
+            num_samples=int(raw["num_samples"]),
+            weights_hash=str(raw.get("weights_hash", "")),
+            achieved={str(k): float(v) for k, v in raw.get("achieved_rate", {}).items()},
+            data=tuple(raw.get("data", ())),
+        )
+    except (json.JSONDecodeError, KeyError, TypeError, ValueError, AttributeError) as exc:
+        raise DetectorError(f"{path}: not a valid calibration file ({exc}); {hint}") from None
+    if check_hash and cal.weights_hash:
+        current = weights_hash(root)
+        if current != cal.weights_hash:
+            raise DetectorError(
+                f"{path} belongs to other weights (hash {cal.weights_hash}, the weights now "
+                f"hash to {current}); {hint}"
+            )
+    return cal

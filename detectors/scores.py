@@ -1,0 +1,462 @@
+"""Named uncertainty scores of the paper (section III-D), one function each, in a registry.
+
+Every score maps a :class:`~predictors.base.Prediction` (and, for the offline variant of the
+maneuver-conditioned trajectory scores, the true maneuver) to one ``(N,)`` float64 value per
+agent; higher means more uncertain. Each declares what it needs (:class:`Needs`) and its
+fail-safe maximum, which invalid or non-finite agents receive (see :meth:`ScoreSpec.compute`).
+
+Adding a score is one function plus one ``register(ScoreSpec(...))`` line at the bottom.
+
+Maneuver stage (natural log throughout):
+
+- deep ensemble, on ``probs (K, N, Z)``: ``TE`` (eq. 4, entropy of the member-mean
+  probabilities), ``DE`` (eq. 5, mean member entropy), ``MI = TE - DE`` (eq. 6), ``NMaP``
+  (negative max of the mean probabilities). With ``K = 1`` (a single member, e.g.
+  ``pred.member(k)``) TE = DE is the entropy of that member and NMaP its negative max.
+- evidential (EDL), on ``alpha (K, N, Z)``: ``TE_edl`` (entropy of the expected probabilities
+  ``alpha / S``), ``DE_edl`` (expected entropy under the Dirichlet, closed form
+  ``sum_z (alpha_z / S) (psi(S + 1) - psi(alpha_z + 1))``), ``MI_edl = TE_edl - DE_edl``,
+  ``NMaP_edl`` and ``u = Z / S`` (eq. 7), ``S = sum_z alpha_z``. With ``K > 1`` EDL members,
+  expected probabilities and DE / u are averaged over members.
+
+Trajectory stage (eqs. 8-9): the entropy of a bivariate Gaussian fitted (maximum likelihood,
+covariance divided by the set size M) to a set of predicted positions at each future time,
+``H = ln(2 pi) + 1 + 0.5 ln|Sigma + eps I|`` with the covariance floor ``eps =``
+:data:`COV_FLOOR_M2` (1e-4 m^2, i.e. 1 cm standard deviation) so identical positions give a
+finite entropy (:data:`TRAJ_ENTROPY_MIN`); APE is the mean over the TF future times and FPE
+the value at the last one. Values are capped at :data:`TRAJ_ENTROPY_MAX` (per-axis variance
+1e4 m^2, a 100 m spread 3 s ahead), which is also their fail-safe maximum. Position sets:
+
+- ``APE_z`` / ``FPE_z``: the K member trajectories under one maneuver per agent: the true one
+  when ``true_maneuver`` is given (offline; entries ``-1`` fall back), otherwise the most
+  likely one online (argmax of the member-mean probabilities).
+- ``APE_avg`` / ``FPE_avg``: the member-averaged trajectories of the Z maneuvers.
+- ``APE_all`` / ``FPE_all``: all K x Z trajectories.
+- ``APE_maxp`` / ``FPE_maxp``: each member's most probable trajectory (K positions).
+- ``meanAPE`` / ``meanFPE``: per member the APE / FPE across its Z maneuvers, averaged over
+  members.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+import threading
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+
+import numpy as np
+
+from detectors.base import DetectorError
+from predictors.base import Prediction, Z
+
+COV_FLOOR_M2 = 1e-4
+"""Added to the diagonal of every fitted position covariance, m^2."""
+
+TRAJ_MAX_VAR_M2 = 1e4
+"""Per-axis variance at which trajectory entropies are capped, m^2."""
+
+_GAUSS_CONST = math.log(2.0 * math.pi) + 1.0
+TRAJ_ENTROPY_MIN = _GAUSS_CONST + math.log(COV_FLOOR_M2)
+"""Entropy of a set of identical positions (the covariance floor alone), nats."""
+TRAJ_ENTROPY_MAX = _GAUSS_CONST + math.log(TRAJ_MAX_VAR_M2 + COV_FLOOR_M2)
+"""Cap and fail-safe maximum of every trajectory entropy score, nats."""
+
+LN_Z = math.log(Z)
+
+ScoreFn = Callable[[Prediction, "np.ndarray | None"], np.ndarray]
+
+
+class Needs(enum.Flag):
+    """What a score consumes; the detector checks these against a prediction."""
+
+    NOTHING = 0
+    ENSEMBLE = enum.auto()
+    """More than one member (K > 1)."""
+    ALPHA = enum.auto()
+    """EDL Dirichlet parameters ``pred.alpha``."""
+    TRAJECTORIES = enum.auto()
+    """The maneuver-conditioned trajectories ``pred.traj``."""
+    TRUE_MANEUVER = enum.auto()
+    """Has an offline variant that uses the true maneuver when it is given."""
+
+
+class Stage(enum.Enum):
+    """The prediction stage whose failures a score is designed to detect."""
+
+    MANEUVER = "maneuver"
+    TRAJECTORY = "trajectory"
+
+
+@dataclass(frozen=True)
+class ScoreSpec:
+    """A registered score: its function, what it needs and its fail-safe maximum."""
+
+    name: str
+    fn: ScoreFn
+    needs: Needs
+    max_value: float
+    stage: Stage
+    description: str
+
+    def applicable(self, pred: Prediction) -> bool:
+        """True when ``pred`` carries what this score needs."""
+        if Needs.ENSEMBLE in self.needs and pred.num_members < 2:
+            return False
+        return not (Needs.ALPHA in self.needs and pred.alpha is None)
+
+    def compute(
+        self,
+        pred: Prediction,
+        true_maneuver: np.ndarray | None = None,
+        ok: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """The score of every agent, ``(N,)`` float64, finite, at most :attr:`max_value`.
+
+        Args:
+            pred: the prediction to score (shapes as in :class:`Prediction`).
+            true_maneuver: optional ``(N,)`` int maneuver index per agent, ``-1`` unknown.
+            ok: optional ``(N,)`` bool from :func:`agents_ok` (pass it to share the check
+                between scores); agents where it is False get :attr:`max_value`.
+        """
+        if ok is None:
+            ok = agents_ok(pred)
+        with np.errstate(all="ignore"):
+            values = np.asarray(self.fn(pred, true_maneuver), dtype=np.float64)
+            # fmin maps NaN and values above the cap (incl. +inf) to the fail-safe maximum
+            values = np.fmin(values, self.max_value)
+        if not ok.all():
+            values[~ok] = self.max_value
+        return values
+
+
+REGISTRY: dict[str, ScoreSpec] = {}
+
+
+def register(spec: ScoreSpec) -> ScoreSpec:
+    """Add ``spec`` to :data:`REGISTRY`; a duplicate name is a :class:`DetectorError`."""
+    if spec.name in REGISTRY:
+        raise DetectorError(f"score {spec.name!r} is already registered")
+    REGISTRY[spec.name] = spec
+    return spec
+
+
+def score_names() -> tuple[str, ...]:
+    """Every registered score name, in registration order."""
+    return tuple(REGISTRY)
+
+
+def get_score(name: str) -> ScoreSpec:
+    """The spec of score ``name``, or one line listing the registered names."""
+    try:
+        return REGISTRY[name]
+    except KeyError:
+        raise DetectorError(
+            f"unknown score {name!r}; registered scores: {', '.join(REGISTRY)}"
+        ) from None
+
+
+def agents_ok(pred: Prediction) -> np.ndarray:
+    """``(N,)`` bool: the agent is valid and all of its predicted numbers are finite."""
+    k, n = pred.probs.shape[:2]
+    with np.errstate(all="ignore"):
+        # a sum is finite only if every term is (NaN and inf propagate; overflow is unsafe too)
+        traj_sum = pred.traj.reshape(k, n, -1 if n else 0).sum(axis=2).sum(axis=0)
+        total = pred.probs.sum(axis=(0, 2)) + traj_sum
+        if pred.alpha is not None:
+            total = total + pred.alpha.sum(axis=(0, 2))
+    return np.isfinite(total) & np.asarray(pred.valid, dtype=bool)
+
+
+# ----------------------------------------------------------------------------- helpers
+
+_memo = threading.local()
+
+
+@contextmanager
+def sharing(pred: Prediction, true_maneuver: np.ndarray | None = None) -> Iterator[None]:
+    """Share intermediate arrays between the scores of ``pred`` computed inside this block.
+
+    Outside the block every score computes from scratch; inside it, scores of the *same*
+    ``pred`` / ``true_maneuver`` objects reuse the member-mean probabilities, the per-time
+    entropies and so on (the detector scores every agent, every step). Do not modify the
+    arrays of ``pred`` inside the block.
+    """
+    previous = getattr(_memo, "slot", None)
+    _memo.slot = (pred, true_maneuver, {})
+    try:
+        yield
+    finally:
+        _memo.slot = previous
+
+
+def _shared(pred: Prediction, tm: np.ndarray | None, key: str, make: Callable[[], np.ndarray]):
+    slot = getattr(_memo, "slot", None)
+    if slot is None or slot[0] is not pred or slot[1] is not tm:
+        return make()
+    cache = slot[2]
+    if key not in cache:
+        cache[key] = make()
+    return cache[key]
+
+
+def entropy(p: np.ndarray, axis: int = -1) -> np.ndarray:
+    """Shannon entropy in nats along ``axis``; ``0 ln 0 = 0``."""
+    return -np.sum(p * np.log(np.maximum(p, 1e-300)), axis=axis)
+
+
+def digamma(x: np.ndarray) -> np.ndarray:
+    """The digamma function for ``x > 0`` (recurrence to ``x + 6``, then the asymptotic series).
+
+    Absolute error below 1e-10 (checked against scipy in the tests); numpy has no digamma
+    and scipy is not a runtime dependency.
+    """
+    x = np.asarray(x, dtype=np.float64)
+    shift = 1.0 / x + 1.0 / (x + 1) + 1.0 / (x + 2) + 1.0 / (x + 3) + 1.0 / (x + 4) + 1.0 / (x + 5)
+    y = x + 6.0
+    inv2 = 1.0 / (y * y)
+    series = inv2 * (
+        1.0 / 12 - inv2 * (1.0 / 120 - inv2 * (1.0 / 252 - inv2 * (1.0 / 240 - inv2 * (1.0 / 132))))
+    )
+    return np.log(y) - 0.5 / y - series - shift
+
+
+def gaussian_entropy(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Entropy (nats) of the bivariate Gaussian fitted to sets of positions.
+
+    Args:
+        x, y: ``(M, ...)`` coordinates in metres of M positions per set (set axis first,
+            where numpy reduces fastest).
+
+    Returns:
+        ``(...)`` ``ln(2 pi) + 1 + 0.5 ln|Sigma + eps I|`` with the maximum-likelihood
+        covariance ``Sigma`` (divided by M) and ``eps =`` :data:`COV_FLOOR_M2`.
+    """
+    m = x.shape[0]
+    dx = x - x.mean(axis=0)
+    dy = y - y.mean(axis=0)
+    # work with M * Sigma; |Sigma + eps I| = |M Sigma + M eps I| / M^2
+    sxx = (dx * dx).sum(axis=0) + COV_FLOOR_M2 * m
+    syy = (dy * dy).sum(axis=0) + COV_FLOOR_M2 * m
+    sxy = (dx * dy).sum(axis=0)
+    return (_GAUSS_CONST - math.log(m)) + 0.5 * np.log(sxx * syy - sxy * sxy)
+
+
+def _mean_probs(pred: Prediction) -> np.ndarray:
+    """``(N, Z)`` member-mean probabilities."""
+    return _shared(pred, None, "mean_probs", lambda: pred.probs.mean(axis=0))
+
+
+def _coords(pred: Prediction) -> np.ndarray:
+    """``(2, Z, K, N, TF)`` trajectory coordinates, set axes first (shared transpose)."""
+
+    def make() -> np.ndarray:
+        return np.ascontiguousarray(pred.traj.transpose(4, 2, 0, 1, 3))
+
+    return _shared(pred, None, "coords", make)
+
+
+def _chosen_maneuver(pred: Prediction, true_maneuver: np.ndarray | None) -> np.ndarray:
+    """``(N,)`` maneuver per agent: the true one where given (>= 0), else the most likely one."""
+    predicted = np.argmax(_mean_probs(pred), axis=-1)
+    if true_maneuver is None:
+        return predicted
+    tm = np.asarray(true_maneuver)
+    if tm.shape != predicted.shape:
+        raise DetectorError(f"true_maneuver must be ({predicted.shape[0]},), got {tm.shape}")
+    if tm.size and (tm.min() < -1 or tm.max() >= Z):
+        raise DetectorError(f"true_maneuver must index the {Z} maneuvers (or be -1 for unknown)")
+    return np.where(tm >= 0, tm, predicted)
+
+
+def _expected_probs(pred: Prediction) -> np.ndarray:
+    """``(K, N, Z)`` Dirichlet means ``alpha / S``."""
+    return _shared(pred, None, "edl_p", lambda: pred.alpha / pred.alpha.sum(-1, keepdims=True))
+
+
+# ------------------------------------------------------------------ maneuver, ensemble
+
+
+def total_entropy(pred: Prediction, _tm: np.ndarray | None = None) -> np.ndarray:
+    """TE, eq. 4."""
+    return _shared(pred, None, "TE", lambda: entropy(_mean_probs(pred)))
+
+
+def data_entropy(pred: Prediction, _tm: np.ndarray | None = None) -> np.ndarray:
+    """DE, eq. 5."""
+    return _shared(pred, None, "DE", lambda: entropy(pred.probs).mean(axis=0))
+
+
+def mutual_information(pred: Prediction, _tm: np.ndarray | None = None) -> np.ndarray:
+    """MI = TE - DE, eq. 6 (clipped at 0 against round-off)."""
+    return np.maximum(total_entropy(pred) - data_entropy(pred), 0.0)
+
+
+def neg_max_prob(pred: Prediction, _tm: np.ndarray | None = None) -> np.ndarray:
+    """NMaP: minus the largest member-mean probability."""
+    return -_mean_probs(pred).max(axis=-1)
+
+
+# ----------------------------------------------------------------------- maneuver, EDL
+
+
+def edl_total_entropy(pred: Prediction, _tm: np.ndarray | None = None) -> np.ndarray:
+    """TE_edl: entropy of the (member-mean) expected probabilities."""
+    return _shared(pred, None, "TE_edl", lambda: entropy(_expected_probs(pred).mean(axis=0)))
+
+
+def _edl_data_entropy(pred: Prediction) -> np.ndarray:
+    alpha = pred.alpha
+    s = alpha.sum(axis=-1, keepdims=True)
+    expected = _expected_probs(pred) * (digamma(s + 1.0) - digamma(alpha + 1.0))
+    return expected.sum(axis=-1).mean(axis=0)
+
+
+def edl_data_entropy(pred: Prediction, _tm: np.ndarray | None = None) -> np.ndarray:
+    """DE_edl: expected entropy under the Dirichlet, closed form, averaged over members."""
+    return _shared(pred, None, "DE_edl", lambda: _edl_data_entropy(pred))
+
+
+def edl_mutual_information(pred: Prediction, _tm: np.ndarray | None = None) -> np.ndarray:
+    """MI_edl = TE_edl - DE_edl (clipped at 0 against round-off)."""
+    return np.maximum(edl_total_entropy(pred) - edl_data_entropy(pred), 0.0)
+
+
+def edl_neg_max_prob(pred: Prediction, _tm: np.ndarray | None = None) -> np.ndarray:
+    """NMaP_edl: minus the largest expected probability."""
+    return -_expected_probs(pred).mean(axis=0).max(axis=-1)
+
+
+def edl_vacuity(pred: Prediction, _tm: np.ndarray | None = None) -> np.ndarray:
+    """u = Z / sum(alpha), eq. 7, averaged over members."""
+    return (Z / pred.alpha.sum(axis=-1)).mean(axis=0)
+
+
+# -------------------------------------------------------------------------- trajectory
+# Each ``_entropy_*`` is the (N, TF) per-time entropy of one position set; APE averages it
+# over the future times, FPE takes the last one.
+
+
+def _entropy_z(pred: Prediction, tm: np.ndarray | None) -> np.ndarray:
+    """The K member positions under one maneuver per agent."""
+
+    def make() -> np.ndarray:
+        z = _chosen_maneuver(pred, tm)
+        agents = np.arange(z.shape[0])
+        c = _coords(pred).transpose(0, 2, 1, 3, 4)  # (2, K, Z, N, TF)
+        return gaussian_entropy(c[0][:, z, agents], c[1][:, z, agents])  # sets of K
+
+    return _shared(pred, tm, "H_z", make)
+
+
+def _entropy_avg(pred: Prediction) -> np.ndarray:
+    """The Z member-averaged trajectories."""
+
+    def make() -> np.ndarray:
+        c = _coords(pred)
+        return gaussian_entropy(c[0].mean(axis=1), c[1].mean(axis=1))  # sets of Z
+
+    return _shared(pred, None, "H_avg", make)
+
+
+def _entropy_all(pred: Prediction) -> np.ndarray:
+    """All K x Z trajectories."""
+
+    def make() -> np.ndarray:
+        c = _coords(pred)
+        flat = c.reshape(2, c.shape[1] * c.shape[2], *c.shape[3:])  # (2, Z * K, N, TF)
+        return gaussian_entropy(flat[0], flat[1])
+
+    return _shared(pred, None, "H_all", make)
+
+
+def _entropy_maxp(pred: Prediction) -> np.ndarray:
+    """Each member's most probable trajectory (K positions)."""
+
+    def make() -> np.ndarray:
+        best = np.argmax(pred.probs, axis=-1)  # (K, N)
+        k, n = best.shape
+        members = np.arange(k)[:, None]
+        agents = np.arange(n)[None, :]
+        c = _coords(pred)
+        return gaussian_entropy(c[0][best, members, agents], c[1][best, members, agents])
+
+    return _shared(pred, None, "H_maxp", make)
+
+
+def _entropy_members(pred: Prediction) -> np.ndarray:
+    """``(K, N, TF)`` per-member entropy across its Z maneuvers."""
+
+    def make() -> np.ndarray:
+        c = _coords(pred)
+        return gaussian_entropy(c[0], c[1])  # sets of Z, per member
+
+    return _shared(pred, None, "H_members", make)
+
+
+def ape_z(pred: Prediction, tm: np.ndarray | None = None) -> np.ndarray:
+    return _entropy_z(pred, tm).mean(axis=-1)
+
+
+def fpe_z(pred: Prediction, tm: np.ndarray | None = None) -> np.ndarray:
+    return _entropy_z(pred, tm)[:, -1]
+
+
+def ape_avg(pred: Prediction, _tm: np.ndarray | None = None) -> np.ndarray:
+    return _entropy_avg(pred).mean(axis=-1)
+
+
+def fpe_avg(pred: Prediction, _tm: np.ndarray | None = None) -> np.ndarray:
+    return _entropy_avg(pred)[:, -1]
+
+
+def ape_all(pred: Prediction, _tm: np.ndarray | None = None) -> np.ndarray:
+    return _entropy_all(pred).mean(axis=-1)
+
+
+def fpe_all(pred: Prediction, _tm: np.ndarray | None = None) -> np.ndarray:
+    return _entropy_all(pred)[:, -1]
+
+
+def ape_maxp(pred: Prediction, _tm: np.ndarray | None = None) -> np.ndarray:
+    return _entropy_maxp(pred).mean(axis=-1)
+
+
+def fpe_maxp(pred: Prediction, _tm: np.ndarray | None = None) -> np.ndarray:
+    return _entropy_maxp(pred)[:, -1]
+
+
+def mean_ape(pred: Prediction, _tm: np.ndarray | None = None) -> np.ndarray:
+    return _entropy_members(pred).mean(axis=2).mean(axis=0)
+
+
+def mean_fpe(pred: Prediction, _tm: np.ndarray | None = None) -> np.ndarray:
+    return _entropy_members(pred)[:, :, -1].mean(axis=0)
+
+
+# ---------------------------------------------------------------------------- registry
+
+_M, _T = Stage.MANEUVER, Stage.TRAJECTORY
+_ENS, _A, _TR, _TM = Needs.ENSEMBLE, Needs.ALPHA, Needs.TRAJECTORIES, Needs.TRUE_MANEUVER
+_HMAX = TRAJ_ENTROPY_MAX
+
+register(ScoreSpec("TE", total_entropy, Needs.NOTHING, LN_Z, _M, "total entropy, eq. 4"))
+register(ScoreSpec("DE", data_entropy, Needs.NOTHING, LN_Z, _M, "data entropy, eq. 5"))
+register(ScoreSpec("MI", mutual_information, _ENS, LN_Z, _M, "mutual information, eq. 6"))
+register(ScoreSpec("NMaP", neg_max_prob, Needs.NOTHING, -1.0 / Z, _M, "negative max prob."))
+register(ScoreSpec("TE_edl", edl_total_entropy, _A, LN_Z, _M, "EDL total entropy"))
+register(ScoreSpec("DE_edl", edl_data_entropy, _A, LN_Z, _M, "EDL expected entropy"))
+register(ScoreSpec("MI_edl", edl_mutual_information, _A, LN_Z, _M, "EDL mutual information"))
+register(ScoreSpec("NMaP_edl", edl_neg_max_prob, _A, -1.0 / Z, _M, "EDL negative max prob."))
+register(ScoreSpec("u", edl_vacuity, _A, 1.0, _M, "EDL vacuity Z / S, eq. 7"))
+register(ScoreSpec("APE_z", ape_z, _ENS | _TR | _TM, _HMAX, _T, "APE of K members, one maneuver"))
+register(ScoreSpec("FPE_z", fpe_z, _ENS | _TR | _TM, _HMAX, _T, "FPE of K members, one maneuver"))
+register(ScoreSpec("APE_avg", ape_avg, _TR, _HMAX, _T, "APE of member-mean trajectories"))
+register(ScoreSpec("FPE_avg", fpe_avg, _TR, _HMAX, _T, "FPE of member-mean trajectories"))
+register(ScoreSpec("APE_all", ape_all, _TR, _HMAX, _T, "APE of all K x Z trajectories"))
+register(ScoreSpec("FPE_all", fpe_all, _TR, _HMAX, _T, "FPE of all K x Z trajectories"))
+register(ScoreSpec("APE_maxp", ape_maxp, _ENS | _TR, _HMAX, _T, "APE of members' top trajectory"))
+register(ScoreSpec("FPE_maxp", fpe_maxp, _ENS | _TR, _HMAX, _T, "FPE of members' top trajectory"))
+register(ScoreSpec("meanAPE", mean_ape, _TR, _HMAX, _T, "mean over members of APE over Z"))
+register(ScoreSpec("meanFPE", mean_fpe, _TR, _HMAX, _T, "mean over members of FPE over Z"))

@@ -1,0 +1,63 @@
+"""Calibration: hits its false-alarm rate, round-trips to JSON, fails clearly."""
+
+import json
+
+import numpy as np
+import pytest
+
+from detectors.base import DetectorError
+from detectors.calibration import CALIBRATION_FILE, calibrate, load_calibration, weights_hash
+
+
+@pytest.mark.parametrize("rate", [0.01, 0.05, 0.2])
+def test_hits_false_alarm_rate_on_held_out_data(rate):
+    rng = np.random.default_rng(0)
+    m = 20000
+    cal = calibrate({"g": rng.gamma(2.0, size=m), "n": rng.normal(size=m)}, rate=rate)
+    assert cal.num_samples == m
+    held_g, held_n = rng.gamma(2.0, size=m), rng.normal(size=m)
+    sigma = np.sqrt(rate * (1 - rate) / m)
+    for name, held in (("g", held_g), ("n", held_n)):
+        achieved = (held > cal.thresholds[name]).mean()
+        # calibration-set quantile error plus held-out sampling error: well within 5 sigma
+        assert abs(achieved - rate) < 5 * np.sqrt(2) * sigma
+        assert cal.achieved[name] <= rate
+
+
+def test_round_trip_and_hash(tmp_path):
+    (tmp_path / "ensemble").mkdir()
+    (tmp_path / "ensemble" / "model.safetensors").write_bytes(b"weights")
+    h = weights_hash(tmp_path)
+    cal = calibrate({"TE": np.linspace(0, 1, 101)}, rate=0.05, weights_hash=h, data=("d",))
+    path = cal.save(tmp_path)
+    assert path.name == CALIBRATION_FILE
+    assert weights_hash(tmp_path) == h  # the calibration file is not part of the hash
+    raw = json.loads(path.read_text())
+    assert raw["rate"] == 0.05 and raw["num_samples"] == 101 and raw["scores"] == ["TE"]
+    assert raw["weights_hash"] == h
+    back = load_calibration(tmp_path)
+    assert back.thresholds == cal.thresholds and back.data == ("d",)
+    (tmp_path / "ensemble" / "model.safetensors").write_bytes(b"other")
+    with pytest.raises(DetectorError, match="belongs to other weights"):
+        load_calibration(tmp_path)
+
+
+def test_missing_calibration_is_one_clear_line(tmp_path):
+    with pytest.raises(DetectorError) as err:
+        load_calibration(tmp_path)
+    msg = str(err.value)
+    assert "\n" not in msg
+    assert msg == (
+        f"weights at {tmp_path} have no calibration.json; "
+        f"run `predguard calibrate --weights {tmp_path} DATA`"
+    )
+
+
+def test_bad_inputs(tmp_path):
+    with pytest.raises(DetectorError, match="rate"):
+        calibrate({"TE": np.ones(3)}, rate=1.5)
+    with pytest.raises(DetectorError, match="same"):
+        calibrate({"TE": np.ones(3), "DE": np.ones(4)})
+    (tmp_path / CALIBRATION_FILE).write_text("{not json")
+    with pytest.raises(DetectorError, match="not a valid calibration file"):
+        load_calibration(tmp_path)
