@@ -1,0 +1,278 @@
+"""Per-episode safety and efficiency metrics, on ground truth.
+
+:class:`EpisodeMetrics` is fed every ground-truth snapshot, the gate's decision and the
+ego's command; :meth:`EpisodeMetrics.finish` computes (names as in the returned dict):
+
+- ``collision`` (bool), ``collision_time_s``, ``collision_with`` (the other party's kind,
+  ``""`` when none); ``min_distance_m``: smallest footprint-to-footprint gap to any agent.
+- ``min_ttc_s`` (``inf`` when never defined), ``ttc_exposed_s``: time with TTC below
+  ``ttc_breach_s`` (1.5 s), ``ttc_breach`` (bool), ``min_pet_s`` at path crossings; TTC and
+  PET as SUMO's SSM device defines them (:mod:`sim.ssm`), against every road user.
+- ``hard_brakes``: onsets of ego deceleration below -4 m/s^2; ``max_jerk_mps3``: largest
+  |change of the ego's acceleration| per second.
+- ``crossed`` (the ego's front passed the end of the junction), ``time_to_cross_s`` (from
+  the first step, NaN when not crossed), ``route_completed`` (crossed, or reached the end
+  of the route, or left the simulation at its route's end without a collision).
+- ``gate_fallback_fraction``, ``gate_activations`` (nominal -> fallback), ``gate_switches``
+  (every change), ``gate_faults`` (steps with a predictor fault).
+- ``detection_lead_s``: time from the first alarm (fallback onset by ``alarm``, ``oracle``
+  or ``random``) within ``lead_window_s`` before the critical moment (the first collision,
+  else the minimum TTC if below 3 s, else the minimum distance) to that moment; NaN if none.
+- ``duration_s``: simulated time covered.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from predictors.base import KINDS
+from sim.planning import junction_span
+from sim.route import Route
+from sim.ssm import Encounter, Track, encounter
+from sim.state import GateDecision, RoadMap, Snapshot
+
+ALARM_REASONS = ("alarm", "oracle", "random")
+
+
+def corners(xy: np.ndarray, heading: np.ndarray, size: np.ndarray) -> np.ndarray:
+    """``(M, 4, 2)`` footprint corners of boxes ``xy (M, 2)``, ``heading (M,)``, ``size (M, 2)``."""
+    c, s = np.cos(heading), np.sin(heading)
+    fwd = np.stack([c, s], -1) * (0.5 * size[:, 0:1])
+    left = np.stack([-s, c], -1) * (0.5 * size[:, 1:2])
+    signs = np.array([[1, 1], [1, -1], [-1, -1], [-1, 1]], dtype=float)
+    return xy[:, None] + signs[None, :, 0:1] * fwd[:, None] + signs[None, :, 1:2] * left[:, None]
+
+
+def _point_segment_dist(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    ab = b - a
+    t = np.clip(np.sum((p - a) * ab, -1) / np.maximum(np.sum(ab * ab, -1), 1e-12), 0.0, 1.0)
+    return np.linalg.norm(p - (a + t[..., None] * ab), axis=-1)
+
+
+def footprint_gap(box_a: np.ndarray, box_b: np.ndarray) -> np.ndarray:
+    """``(M,)`` distance between convex quadrilaterals ``(M, 4, 2)``; 0 where they overlap."""
+    gaps = []
+    for p, q in ((box_a, box_b), (box_b, box_a)):
+        a, b = q, np.roll(q, -1, axis=1)  # (M, 4, 2) edges of q
+        d = _point_segment_dist(p[:, :, None], a[:, None], b[:, None])  # (M, 4, 4)
+        gaps.append(d.min(axis=(1, 2)))
+    gap = np.minimum(*gaps)
+    # separating-axis test on the 4 edge normals: no separating axis -> overlap
+    overlap = np.ones(box_a.shape[0], dtype=bool)
+    for box in (box_a, box_b):
+        for k in range(2):
+            edge = box[:, k + 1] - box[:, k]
+            axis = np.stack([-edge[:, 1], edge[:, 0]], -1)
+            pa = np.einsum("mcd,md->mc", box_a, axis)
+            pb = np.einsum("mcd,md->mc", box_b, axis)
+            overlap &= (pa.max(1) >= pb.min(1)) & (pb.max(1) >= pa.min(1))
+    return np.where(overlap, 0.0, gap)
+
+
+@dataclass
+class _Step:
+    t: float
+    ids: np.ndarray
+    kind: np.ndarray
+    xy: np.ndarray
+    heading: np.ndarray
+    speed: np.ndarray
+    accel: np.ndarray
+    size: np.ndarray
+    ego_row: int
+
+
+class EpisodeMetrics:
+    """Collects one episode's ground truth and gate decisions; :meth:`finish` -> metrics."""
+
+    def __init__(
+        self,
+        road_map: RoadMap,
+        dt_s: float,
+        *,
+        ttc_breach_s: float = 1.5,
+        hard_brake_mps2: float = -4.0,
+        lead_window_s: float = 10.0,
+    ) -> None:
+        self.road_map = road_map
+        self.dt_s = dt_s
+        self.ttc_breach_s = ttc_breach_s
+        self.hard_brake_mps2 = hard_brake_mps2
+        self.lead_window_s = lead_window_s
+        self.route = Route(road_map.ego_route) if road_map.ego_route.shape[0] >= 2 else None
+        self.steps: list[_Step] = []
+        self.decisions: list[tuple[float, GateDecision]] = []
+        self.ego_id = -1
+        self.collision: tuple[float, str] | None = None
+        self.encounters: list[Encounter] = []
+
+    def update(self, truth: Snapshot, gate: GateDecision | None = None) -> None:
+        """Add one ground-truth step (and the gate's decision that step, if any)."""
+        if truth.has_ego and self.ego_id < 0:
+            self.ego_id = truth.ego_id
+        self.steps.append(
+            _Step(
+                truth.t_s,
+                truth.ids,
+                truth.kind,
+                truth.xy,
+                truth.heading,
+                truth.speed,
+                truth.accel,
+                truth.size,
+                truth.ego,
+            )
+        )
+        if gate is not None:
+            self.decisions.append((truth.t_s, gate))
+        if self.collision is None and self.ego_id >= 0:
+            for col in truth.collisions:
+                if col.involves(self.ego_id):
+                    other = col.victim_kind if col.collider == self.ego_id else col.collider_kind
+                    self.collision = (truth.t_s, other)
+                    break
+
+    # -- tracks -----------------------------------------------------------------------
+    def tracks(self) -> dict[int, Track]:
+        """Every road user's ground-truth track (the ego's included)."""
+        if not self.steps:
+            return {}
+        flat = {
+            name: np.concatenate([getattr(st, name) for st in self.steps])
+            for name in ("ids", "kind", "xy", "heading", "speed", "accel", "size")
+        }
+        t = np.concatenate([np.full(st.ids.size, st.t) for st in self.steps])
+        order = np.lexsort((t, flat["ids"]))  # by id, then time
+        ids = flat["ids"][order]
+        starts = np.flatnonzero(np.r_[True, ids[1:] != ids[:-1]])
+        ends = np.r_[starts[1:], ids.size]
+        out = {}
+        for a, b in zip(starts, ends, strict=True):
+            sel = order[a:b]
+            size = flat["size"][sel[0]]
+            out[int(ids[a])] = Track(
+                int(ids[a]),
+                int(flat["kind"][sel[0]]),
+                t[sel],
+                flat["xy"][sel],
+                flat["heading"][sel],
+                flat["speed"][sel],
+                flat["accel"][sel],
+                float(size[0]),
+                float(size[1]),
+            )
+        return out
+
+    def finish(self) -> dict[str, float | int | bool | str]:
+        """Every metric of the episode (see the module docstring)."""
+        t0 = self.steps[0].t if self.steps else 0.0
+        t_end = self.steps[-1].t if self.steps else 0.0
+        m: dict[str, float | int | bool | str] = {"duration_s": round(t_end - t0 + self.dt_s, 6)}
+        tracks = self.tracks()
+        ego = tracks.get(self.ego_id)
+        m["collision"] = self.collision is not None
+        m["collision_time_s"] = self.collision[0] if self.collision else math.nan
+        m["collision_with"] = self.collision[1] if self.collision else ""
+        m.update(self._gate_metrics())
+        if ego is None or self.route is None:
+            m.update(
+                min_distance_m=math.inf,
+                min_ttc_s=math.inf,
+                ttc_exposed_s=0.0,
+                ttc_breach=False,
+                min_pet_s=math.inf,
+                hard_brakes=0,
+                max_jerk_mps3=0.0,
+                crossed=False,
+                time_to_cross_s=math.nan,
+                route_completed=False,
+                detection_lead_s=math.nan,
+            )
+            return m
+
+        # distances: every agent row against the ego at the same step
+        gaps_t, gaps = [], []
+        for st in self.steps:
+            if st.ego_row < 0 or st.ids.size < 2:
+                continue
+            others = np.arange(st.ids.size) != st.ego_row
+            e = st.ego_row
+            ego_box = corners(st.xy[e : e + 1], st.heading[e : e + 1], st.size[e : e + 1])
+            boxes = corners(st.xy[others], st.heading[others], st.size[others])
+            g = footprint_gap(np.repeat(ego_box, boxes.shape[0], 0), boxes)
+            gaps_t.append(st.t)
+            gaps.append(g.min())
+        m["min_distance_m"] = float(min(gaps)) if gaps else math.inf
+
+        # TTC / PET against every foe
+        self.encounters = [
+            encounter(ego, self.route, tr) for a, tr in tracks.items() if a != self.ego_id
+        ]
+        per_step = np.full(ego.t.size, np.inf)
+        for enc in self.encounters:
+            idx = np.searchsorted(ego.t, enc.t)
+            per_step[idx] = np.fmin(per_step[idx], np.where(np.isnan(enc.ttc), np.inf, enc.ttc))
+        m["min_ttc_s"] = float(per_step.min()) if per_step.size else math.inf
+        m["ttc_exposed_s"] = float(np.sum(per_step < self.ttc_breach_s) * self.dt_s)
+        m["ttc_breach"] = bool(m["min_ttc_s"] < self.ttc_breach_s)
+        m["min_pet_s"] = min((e.min_pet for e in self.encounters), default=math.inf)
+
+        # comfort
+        acc = ego.accel
+        hard = acc < self.hard_brake_mps2
+        m["hard_brakes"] = int(np.sum(hard[1:] & ~hard[:-1]) + (1 if hard.size and hard[0] else 0))
+        m["max_jerk_mps3"] = (
+            float(np.max(np.abs(np.diff(acc))) / self.dt_s) if acc.size > 1 else 0.0
+        )
+
+        # progress
+        s, _, _ = self.route.project(ego.xy)
+        front = s + 0.5 * ego.length_m
+        _, j_hi = junction_span(self.route, self.road_map, 20.0)
+        exit_s = j_hi if np.isfinite(j_hi) else self.route.length_m
+        passed = np.flatnonzero(front >= exit_s)
+        m["crossed"] = bool(passed.size)
+        m["time_to_cross_s"] = float(ego.t[passed[0]] - t0) if passed.size else math.nan
+        left_early = ego.t[-1] < t_end - 1e-6 and self.collision is None
+        reached_end = front.max() >= self.route.length_m - 10.0
+        m["route_completed"] = bool(m["crossed"] or reached_end or left_early)
+        m["detection_lead_s"] = self._lead_time(per_step, ego.t, gaps_t, gaps)
+        return m
+
+    def _gate_metrics(self) -> dict[str, float | int]:
+        fb = np.array([d.fallback for _, d in self.decisions], dtype=bool)
+        if fb.size == 0:
+            return dict(
+                gate_fallback_fraction=0.0, gate_activations=0, gate_switches=0, gate_faults=0
+            )
+        change = np.diff(fb.astype(int))
+        return dict(
+            gate_fallback_fraction=float(fb.mean()),
+            gate_activations=int(np.sum(change == 1) + int(fb[0])),
+            gate_switches=int(np.sum(change != 0)),
+            gate_faults=int(sum(d.reason == "fault" for _, d in self.decisions)),
+        )
+
+    def _lead_time(self, ttc: np.ndarray, ttc_t: np.ndarray, gaps_t: list, gaps: list) -> float:
+        if self.collision is not None:
+            t_crit = self.collision[0]
+        elif ttc.size and ttc.min() < 3.0:
+            t_crit = float(ttc_t[int(np.argmin(ttc))])
+        elif gaps:
+            t_crit = float(gaps_t[int(np.argmin(gaps))])
+        else:
+            return math.nan
+        prev = False
+        for t, d in self.decisions:
+            onset = d.fallback and not prev and d.reason in ALARM_REASONS
+            prev = d.fallback
+            if onset and t_crit - self.lead_window_s <= t <= t_crit + 1e-9:
+                return float(t_crit - t)
+        return math.nan
+
+
+def kind_name(kind: int) -> str:
+    return KINDS[kind] if 0 <= kind < len(KINDS) else "unknown"

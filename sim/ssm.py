@@ -1,0 +1,242 @@
+"""Surrogate safety measures of the ego against every road user: TTC and PET, SUMO style.
+
+The definitions follow SUMO's SSM device (``MSDevice_SSM``, docs "SSM Device"), so that the
+values agree with SUMO's own output on SUMO runs:
+
+- **Following** (the foe is on the ego's path, same direction, within ``range_m``): with the
+  bumper-to-bumper gap ``g`` (leader's rear minus follower's front, along the path),
+  ``TTC = g / (v_follower - v_leader)`` when the follower is faster (``g <= 0``: 0),
+  undefined otherwise. Both "ego follows foe" and "foe follows ego" count.
+- **Crossing** (the paths cross at a point ``P``): the conflict area of the ego starts half
+  the foe's width before ``P`` along the ego path and is the foe's width long (and
+  vice versa); entry distance = front bumper to that start, exit distance = entry + area
+  length + own length. Entry and exit times are estimated with the current speed and the
+  current deceleration (acceleration counts only when negative; a vehicle that stops short
+  never arrives). The vehicle with the earlier estimated entry is the leader; if the
+  follower is estimated to enter before the leader exits, ``TTC = follower entry distance /
+  follower speed``, else undefined.
+- **Merging** (the foe's path joins the ego's path): entry times at the merge point by
+  constant-speed extrapolation; if the leader (earlier) is still in the merge point when
+  the follower arrives, ``TTC = follower distance / follower speed``; otherwise the
+  following TTC after the leader has merged, plus the leader's exit time.
+- **PET** at a crossing: follower's (realized) entry time into its conflict area minus the
+  leader's (realized) exit time from its own, times interpolated linearly within a step.
+
+Paths are ground truth known after the fact: the ego's route and each foe's realized track
+(extended straight beyond its last position). SUMO tracks only vehicles (bicycles
+included, pedestrians not); here every road user is measured, and :func:`compare_with_sumo`
+restricts to what SUMO measures.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from sim.route import Route, segment_intersections, wrap_angle
+
+ON_PATH_M = 1.0  # |lateral offset| below which a foe is "on" the ego's path
+ALIGNED_RAD = np.deg2rad(30.0)  # heading difference below which paths are "the same way"
+MIN_CROSS_RAD = np.deg2rad(20.0)  # paths crossing at a shallower angle merge rather than cross
+EXTEND_M = 60.0  # foe tracks continue straight this far beyond their ends (> SSM range)
+
+
+def arrival_time(dist: np.ndarray, speed: np.ndarray, accel: np.ndarray) -> np.ndarray:
+    """Time to cover ``dist`` at ``speed`` with deceleration ``min(0, accel)`` (SUMO's
+    ``estimateArrivalTime``); 0 where already there, ``inf`` where it stops short."""
+    d, v = np.asarray(dist, float), np.asarray(speed, float)
+    a = np.minimum(0.0, np.asarray(accel, float))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t_const = np.where(v > 0, d / v, np.inf)
+        disc = v * v + 2.0 * a * d
+        t_dec = np.where(disc >= 0, (-v + np.sqrt(np.maximum(disc, 0.0))) / a, np.inf)
+    t = np.where(a < 0, t_dec, t_const)
+    return np.where(d <= 0, 0.0, t)
+
+
+def ttc_following(gap: np.ndarray, v_follower: np.ndarray, v_leader: np.ndarray) -> np.ndarray:
+    """SUMO's ``computeTTC``: ``gap / dv`` for a faster follower, 0 at ``gap <= 0``, NaN else."""
+    gap, dv = np.asarray(gap, float), np.asarray(v_follower, float) - np.asarray(v_leader, float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ttc = np.where(dv > 0, gap / dv, np.nan)
+    return np.where(gap <= 0, 0.0, ttc)
+
+
+def ttc_crossing(
+    ego_entry: np.ndarray,
+    ego_exit: np.ndarray,
+    ego_v: np.ndarray,
+    ego_a: np.ndarray,
+    foe_entry: np.ndarray,
+    foe_exit: np.ndarray,
+    foe_v: np.ndarray,
+    foe_a: np.ndarray,
+) -> np.ndarray:
+    """TTC of a crossing encounter (distances in metres from the front bumpers); NaN where
+    undefined (no collision course, both already inside, or either has left its area)."""
+    te_in, te_out = arrival_time(ego_entry, ego_v, ego_a), arrival_time(ego_exit, ego_v, ego_a)
+    tf_in, tf_out = arrival_time(foe_entry, foe_v, foe_a), arrival_time(foe_exit, foe_v, foe_a)
+    not_left = (np.asarray(ego_exit) >= 0) & (np.asarray(foe_exit) >= 0)
+    active = not_left & ((te_in > 0) | (tf_in > 0))
+    ego_leads = te_in < tf_in
+    foe_ttc = np.where(tf_in <= te_out, ttc_following(foe_entry, foe_v, 0.0), np.nan)
+    ego_ttc = np.where(te_in <= tf_out, ttc_following(ego_entry, ego_v, 0.0), np.nan)
+    return np.where(active, np.where(ego_leads, foe_ttc, ego_ttc), np.nan)
+
+
+def ttc_merging(
+    ego_entry: np.ndarray,
+    ego_v: np.ndarray,
+    ego_len: float,
+    foe_entry: np.ndarray,
+    foe_v: np.ndarray,
+    foe_len: float,
+) -> np.ndarray:
+    """TTC of a merging encounter (distances to the merge point); NaN where undefined."""
+    de, df = np.asarray(ego_entry, float), np.asarray(foe_entry, float)
+    ve, vf = np.asarray(ego_v, float), np.asarray(foe_v, float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        te = np.where(ve > 0, de / ve, np.inf)
+        tf = np.where(vf > 0, df / vf, np.inf)
+        te_x = np.where(ve > 0, (de + ego_len) / ve, np.inf)
+        tf_x = np.where(vf > 0, (df + foe_len) / vf, np.inf)
+    ego_leads = te < tf
+    lead_x, fol_t = np.where(ego_leads, te_x, tf_x), np.where(ego_leads, tf, te)
+    fol_d, fol_v = np.where(ego_leads, df, de), np.where(ego_leads, vf, ve)
+    lead_v = np.where(ego_leads, ve, vf)
+    at_merge = ttc_following(fol_d, fol_v, 0.0)
+    after = ttc_following(fol_d - lead_x * fol_v, fol_v, lead_v) + lead_x
+    ttc = np.where(lead_x >= fol_t, at_merge, after)
+    ok = (de > 0) & (df > 0) & np.isfinite(te) & np.isfinite(tf)
+    return np.where(ok, ttc, np.nan)
+
+
+@dataclass(frozen=True)
+class Track:
+    """One road user over the episode (rows where it was present).
+
+    Attributes:
+        agent_id, kind: its id and kind index.
+        t: ``(T,)`` seconds; xy ``(T, 2)``; heading, speed, accel ``(T,)``.
+        length_m, width_m: footprint.
+    """
+
+    agent_id: int
+    kind: int
+    t: np.ndarray
+    xy: np.ndarray
+    heading: np.ndarray
+    speed: np.ndarray
+    accel: np.ndarray
+    length_m: float
+    width_m: float
+
+
+@dataclass
+class Encounter:
+    """The ego's encounter with one foe: TTC over time and PET at each crossing."""
+
+    foe_id: int
+    kind: int
+    t: np.ndarray
+    ttc: np.ndarray  # (T,) NaN where undefined
+    pets: list[tuple[float, float]] = field(default_factory=list)  # (time, PET)
+
+    @property
+    def min_ttc(self) -> float:
+        return float(np.nanmin(self.ttc)) if np.isfinite(self.ttc).any() else float("inf")
+
+    @property
+    def min_pet(self) -> float:
+        return min((p for _, p in self.pets), default=float("inf"))
+
+
+def track_path(track: Track) -> Route:
+    """The foe's realized path (points >= 0.5 m apart), extended straight at both ends."""
+    pts = [track.xy[0]]
+    for p in track.xy[1:]:
+        if np.hypot(*(p - pts[-1])) >= 0.5:
+            pts.append(p)
+    pts = np.asarray(pts)
+    h_end, h_start = track.heading[-1], track.heading[0]
+    tail = pts[-1] + EXTEND_M * np.array([np.cos(h_end), np.sin(h_end)])
+    head = pts[0] - EXTEND_M * np.array([np.cos(h_start), np.sin(h_start)])
+    return Route(np.vstack([head, pts, tail]))
+
+
+def _first_crossing_time(t: np.ndarray, dist: np.ndarray) -> float:
+    """First time ``dist`` (positive before) reaches 0, linearly interpolated; NaN if never."""
+    below = np.flatnonzero(dist <= 0)
+    if below.size == 0:
+        return float("nan")
+    i = int(below[0])
+    if i == 0:
+        return float("nan")  # already inside when first seen: not a measurable passage
+    d0, d1 = dist[i - 1], dist[i]
+    return float(t[i - 1] + (t[i] - t[i - 1]) * d0 / (d0 - d1))
+
+
+def encounter(ego: Track, ego_route: Route, foe: Track, range_m: float = 50.0) -> Encounter:
+    """TTC over the common times and PET at each crossing of ``ego`` with ``foe``."""
+    common, ie, jf = np.intersect1d(ego.t, foe.t, return_indices=True)
+    ttc = np.full(common.size, np.nan)
+    enc = Encounter(foe.agent_id, foe.kind, common, ttc)
+    if common.size == 0:
+        return enc
+    le, we, lf, wf = ego.length_m, ego.width_m, foe.length_m, foe.width_m
+    s_e, _, _ = ego_route.project(ego.xy[ie])
+    v_e, a_e = ego.speed[ie], ego.accel[ie]
+    fxy, v_f, a_f = foe.xy[jf], foe.speed[jf], foe.accel[jf]
+    s_fe, d_fe, h_route = ego_route.project(fxy)  # foe on the ego's path
+    aligned = np.abs(wrap_angle(foe.heading[jf] - h_route)) < ALIGNED_RAD
+    following = (np.abs(d_fe) < ON_PATH_M) & aligned
+    ego_ahead = s_e > s_fe
+    gap_ef = (s_fe - 0.5 * lf) - (s_e + 0.5 * le)  # ego follows foe
+    gap_fe = (s_e - 0.5 * le) - (s_fe + 0.5 * lf)  # foe follows ego
+    follow_ttc = np.where(
+        ego_ahead, ttc_following(gap_fe, v_f, v_e), ttc_following(gap_ef, v_e, v_f)
+    )
+    in_range = np.where(ego_ahead, gap_fe, gap_ef) <= range_m
+    ttc[following & in_range] = follow_ttc[following & in_range]
+
+    path = track_path(foe)
+    s_f, _, _ = path.project(fxy)
+    cand = []
+    (ia, ta), (ib, tb) = (x.T for x in segment_intersections(ego_route.points, path.points))
+    for a_seg, a_t, b_seg, b_t in zip(ia.astype(int), ta, ib.astype(int), tb, strict=True):
+        angle = abs(wrap_angle(ego_route.seg_heading[a_seg] - path.seg_heading[b_seg]))
+        if min(angle, np.pi - angle) < MIN_CROSS_RAD:
+            continue
+        se_p = ego_route.s[a_seg] + a_t * ego_route.seg_len[a_seg]
+        cand.append(("cross", se_p, path.s[b_seg] + b_t * path.seg_len[b_seg]))
+    # merge: where the foe's path comes onto the ego's path going the same way
+    ps, pd, ph = ego_route.project(path.points)
+    seg_of_point = np.minimum(np.arange(path.points.shape[0]), path.seg_len.size - 1)
+    same_way = np.abs(wrap_angle(path.seg_heading[seg_of_point] - ph)) < ALIGNED_RAD
+    on = (np.abs(pd) < ON_PATH_M) & same_way
+    for k in np.flatnonzero(on[1:] & ~on[:-1]) + 1:
+        cand.append(("merge", float(ps[k]), float(path.s[k])))
+
+    for kind, se_p, sf_p in cand:
+        if kind == "cross":
+            de = se_p - 0.5 * wf - (s_e + 0.5 * le)
+            df = sf_p - 0.5 * we - (s_f + 0.5 * lf)
+            xe, xf = de + wf + le, df + we + lf
+            c_ttc = ttc_crossing(de, xe, v_e, a_e, df, xf, v_f, a_f)
+            te_in, te_out = _first_crossing_time(common, de), _first_crossing_time(common, xe)
+            tf_in, tf_out = _first_crossing_time(common, df), _first_crossing_time(common, xf)
+            if np.isfinite([te_in, te_out, tf_in, tf_out]).all():
+                if te_in >= tf_out:
+                    enc.pets.append((te_in, te_in - tf_out))
+                elif tf_in >= te_out:
+                    enc.pets.append((tf_in, tf_in - te_out))
+                else:
+                    enc.pets.append((max(te_in, tf_in), 0.0))
+        else:
+            de = se_p - (s_e + 0.5 * le)
+            df = sf_p - (s_f + 0.5 * lf)
+            c_ttc = ttc_merging(de, v_e, le, df, v_f, lf)
+        use = ~following & (np.abs(de) <= range_m + 10.0) & np.isfinite(c_ttc)
+        ttc[use] = np.fmin(ttc[use], c_ttc[use])
+    return enc
