@@ -25,9 +25,11 @@ Entity paths (static = logged once with ``static=True``):
   predictor faults, and whatever the loop passes to :meth:`Recorder.log_event`.
 
 Detail levels (:data:`DETAILS`): ``low`` (default) logs predictions at 2 Hz, only for the 12
-agents nearest the ego within 40 m (plus the relevant agent) and only maneuvers whose mean
-probability is at least 5 %; ``full`` logs every prediction of every agent and maneuver every
-step, trails every step and the observed positions. Scene, scalars and events are the same.
+agents nearest the ego within 40 m (plus the relevant agent), and member trajectories only of
+each agent's two most likely maneuvers with mean probability >= 10 % (the mean trajectory
+and ellipse of the most likely one are always drawn); ``full`` logs every prediction of
+every agent and maneuver every step, trails every step and the observed positions. Scene,
+scalars and events are the same at both levels.
 """
 
 from __future__ import annotations
@@ -251,7 +253,7 @@ class RerunRecorder:
         self._styled: set[str] = set()
         self._score_names: tuple[str, ...] = ()
         self._last_pred_t = -math.inf
-        self._last_flush_t = -math.inf
+        self._last_flush_t = math.nan  # set at the first step
         self._last_t = 0.0
         self.events = EventWatcher(ttc_breach_s)
         self.steps = 0
@@ -329,7 +331,9 @@ class RerunRecorder:
         for level, text in self.events.update(truth, prediction, gate, status.min_ttc_s):
             self.log_event(t, level, text)
         self.steps += 1
-        if t - self._last_flush_t >= self.flush_every_s:
+        if math.isnan(self._last_flush_t):
+            self._last_flush_t = t
+        elif t - self._last_flush_t >= self.flush_every_s:
             self._scalars.flush(self.rec)
             self._last_flush_t = t
 

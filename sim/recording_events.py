@@ -57,10 +57,10 @@ class EventWatcher:
         invalid = np.flatnonzero(~pred.valid) if pred is not None else np.zeros(0, dtype=int)
         faulty = invalid.size > 0 or (gate is not None and gate.reason == "fault")
         if faulty and not self._faulty:
-            which = (
-                ", ".join(str(int(i)) for i in pred.ids[invalid][:8]) if pred is not None else ""
-            )
-            what = f"{invalid.size} invalid agent predictions ({which})" if invalid.size else "gate"
+            what = "reported by the gate"
+            if pred is not None and invalid.size:
+                which = ", ".join(str(int(i)) for i in pred.ids[invalid][:8])
+                what = f"{invalid.size} invalid agent predictions (ids {which})"
             events.append(("ERROR", f"predictor fault: {what}"))
         self._faulty = faulty
         return events

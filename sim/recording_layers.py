@@ -153,7 +153,8 @@ def member_strips(
     path = traj[:, :, maneuver]  # (K, N, TF, 2)
     start = np.where(np.isfinite(start_xy), start_xy, path[0, :, 0])  # (N, 2)
     start = np.broadcast_to(start[None, :, None, :], (k, n, 1, 2))
-    strips = np.concatenate([start, path], axis=2).reshape(k * n, -1, 2).astype(np.float32)
+    strips = np.concatenate([start, path], axis=2).reshape(k * n, path.shape[2] + 1, 2)
+    strips = strips.astype(np.float32)
     alpha = (30.0 + 225.0 * np.clip(probs[:, :, maneuver], 0.0, 1.0)).reshape(-1)
     colors = np.empty((k * n, 4), dtype=np.uint8)
     colors[:, :3] = MANEUVER_COLORS[maneuver]

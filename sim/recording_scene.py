@@ -31,13 +31,14 @@ class Detail:
     pred_radius_m: float
     pred_max_agents: int
     min_maneuver_prob: float
+    max_maneuvers: int
     trail_every_step: bool
     observed: bool
 
 
 DETAILS: dict[str, Detail] = {
-    "low": Detail(0.5, 40.0, 12, 0.05, trail_every_step=False, observed=False),
-    "full": Detail(0.0, math.inf, 1_000_000, 0.0, trail_every_step=True, observed=True),
+    "low": Detail(0.5, 40.0, 12, 0.1, 2, trail_every_step=False, observed=False),
+    "full": Detail(0.0, math.inf, 1_000_000, 0.0, 4, trail_every_step=True, observed=True),
 }
 
 
@@ -190,8 +191,10 @@ class ScenePainter:
             pred.ids[keep],
         )
         mean_probs = probs.mean(axis=0)  # (n, Z)
+        # Rank of each maneuver per agent (0 = most likely): draw the top max_maneuvers.
+        rank = np.argsort(np.argsort(-mean_probs, axis=-1), axis=-1)  # (n, Z)
         for z, name in enumerate(MANEUVERS):
-            drawn = mean_probs[:, z] >= d.min_maneuver_prob  # (n,)
+            drawn = (mean_probs[:, z] >= d.min_maneuver_prob) & (rank[:, z] < d.max_maneuvers)
             strips, colors = layers.member_strips(traj[:, drawn], start[drawn], probs[:, drawn], z)
             rec.log(f"pred/members/{name}", rr.LineStrips2D(strips, colors=colors, radii=0.08))
         best = layers.most_likely(probs) if len(keep) else np.zeros(0, dtype=np.int64)
@@ -205,7 +208,7 @@ class ScenePainter:
                 labels=layers.probability_labels(ids, mean_probs),
             ),
         )
-        ellipses, ok = layers.fpe_ellipses(traj, best)
+        ellipses, ok = layers.fpe_ellipses(traj, best, segments=16)
         rec.log(
             "pred/fpe_ellipse",
             rr.LineStrips2D(ellipses[ok], colors=layers.MANEUVER_COLORS[best[ok]], radii=0.1),
