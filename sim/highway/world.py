@@ -106,6 +106,10 @@ class HighwayWorld:
     def step(self, ego_accel_mps2: float | None = None) -> Snapshot:
         if not self._started:
             raise SimError("step() called before reset()")
+        if self.done:
+            raise SimError(
+                f"the episode is over (t = {self._step_index * self.dt_s:.1f} s); call reset(seed)"
+            )
         self._advance(ego_accel_mps2)
         return self._snapshot(self._new_collisions())
 

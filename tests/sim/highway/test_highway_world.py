@@ -176,6 +176,13 @@ def test_unsupported_networks_and_misuse_are_one_line_errors():
     world = HighwayWorld(_scenario())
     with pytest.raises(SimError, match="before reset"):
         world.step(0.0)
+    short = HighwayWorld(_scenario(episode={"warmup_s": 0.0, "duration_s": 0.2}))
+    short.reset(0)
+    short.step(0.0), short.step(0.0)
+    assert short.done
+    with pytest.raises(SimError, match="episode is over"):
+        short.step(0.0)
+    short.close()
     world.close()
     world.close()  # idempotent
     with pytest.raises(SimError, match="closed"):
