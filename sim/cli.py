@@ -22,6 +22,8 @@ USER_ERRORS = (ScenarioError, PredictorError, DetectorError, SimError)
 COMMAND_MODULES: tuple[str, ...] = (
     "sim.commands.scenario",
     "sim.commands.view",
+    "sim.commands.calibrate",
+    "sim.commands.evaluate",
 )
 
 app = typer.Typer(
