@@ -13,14 +13,15 @@ Design:
   or SUMO expects no more road users. Deterministic: ``--seed <seed>``, no random time.
 - The ego (``ego.enabled``): vehicle ``"ego"`` (int id 0) of vType ``predguard_ego`` on the
   movement from ``ego.approach`` with ``ego.turn``, on the leftmost lane that makes a left
-  turn (rightmost otherwise), ``ego.start_offset_m`` before the stop line, departing at
-  ``t0 + ego.depart_s`` at ``min(target speed, lane limit)`` (SUMO may delay the insertion
-  if the spot is occupied). Speed mode 0 and lane-change mode 0: no safety checks, so a bad
-  command really collides. ``step(a)`` sets its speed to ``max(0, v + a * dt)``; ``None``
-  holds the current speed. The ego is always in the snapshot while it is in the network,
-  even outside the radius. On ``file`` networks the ego starts on the incoming edge of the
-  junction whose travel direction best matches ``ego.approach`` (e.g. "south" = travelling
-  north); a turn that does not exist from there is a SimError.
+  turn (rightmost otherwise), its front ``ego.start_offset_m`` before the stop line, appearing
+  at ``t0 + ego.depart_s`` at ``min(target speed, lane limit)``. It is forced in with
+  ``moveTo`` (no insertion checks: it may appear overlapping a queued vehicle). Speed mode 0
+  and lane-change mode 0: no safety checks, so a bad command really collides. ``step(a)``
+  sets its speed to ``max(0, v + a * dt)``; ``None`` holds the current speed. The ego is
+  always in the snapshot while it is in the network, even outside the radius. On ``file``
+  networks the ego starts on the incoming edge of the junction whose travel direction best
+  matches ``ego.approach`` (e.g. "south" = travelling north, cosine of the last edge
+  segment); a turn that does not exist from there is a SimError.
 - Collisions: ``--collision.check-junctions``, action ``warn`` (vehicles and pedestrians keep
   going, so an overlap is reported on every step it lasts), ``--collision.mingap-factor 0``
   (only physical overlaps count).
@@ -266,15 +267,27 @@ class SumoWorld:
             self.junction_id, tc.CMD_GET_PERSON_VARIABLE, radius, list(PERSON_VARS)
         )
         if self.scenario.ego.enabled:
-            # SUMO inserts a vehicle in the step that starts at its depart time and ends dt later
-            self._add_ego(self._t0 - self.dt_s + self.scenario.ego.depart_s)
-        libsumo.simulationStep(self._t0)
+            self._ego_state = "scheduled"
+            self._ego_depart_t = self._t0 + self.scenario.ego.depart_s
+        if warm_steps > 1:
+            libsumo.simulationStep(self._t0 - self.dt_s)
+        self._advance()
         if self._heads is None:
             self._find_signal_heads()
         self._started_episode = True
         return self._snapshot()
 
-    def _add_ego(self, depart_s: float) -> None:
+    def _advance(self) -> None:
+        """One SUMO step; inserts the ego in the step that ends at its departure time."""
+        if self._ego_state == "scheduled" and (
+            libsumo.simulation.getTime() + self.dt_s >= self._ego_depart_t - 1e-6
+        ):
+            self._insert_ego()
+        libsumo.simulationStep()
+
+    def _insert_ego(self) -> None:
+        """Add the ego and force it onto its lane (``moveTo``: no insertion checks), placed so
+        it is ``start_offset_m`` before the stop line after the insertion step."""
         if EGO_TYPE not in libsumo.vehicletype.getIDList():
             kt = KIND_TYPES["car"]
             libsumo.vehicletype.copy("DEFAULT_VEHTYPE", EGO_TYPE)
@@ -289,17 +302,22 @@ class SumoWorld:
             libsumo.vehicletype.setImperfection(EGO_TYPE, 0.0)
             libsumo.vehicletype.setColor(EGO_TYPE, (255, 0, 0, 255))
         libsumo.route.add(EGO_ROUTE, self._ego_edges)
+        v0 = self._ego_depart_speed
         libsumo.vehicle.add(
             EGO_ID,
             EGO_ROUTE,
             typeID=EGO_TYPE,
-            depart=f"{depart_s:.3f}",
+            depart="now",
             departLane=str(self._ego_lane_index),
             departPos=f"{self._ego_depart_pos:.2f}",
-            departSpeed=f"{self._ego_depart_speed:.2f}",
+            departSpeed=f"{v0:.2f}",
         )
         libsumo.vehicle.setSpeedMode(EGO_ID, 0)
         libsumo.vehicle.setLaneChangeMode(EGO_ID, 0)
+        lane_id = self._ego_lanes[0]
+        libsumo.vehicle.moveTo(EGO_ID, lane_id, max(0.0, self._ego_depart_pos - v0 * self.dt_s))
+        libsumo.vehicle.setSpeed(EGO_ID, v0)
+        self._ego_speed = v0
         self._ego_state = "pending"
 
     def _find_signal_heads(self) -> None:
@@ -332,7 +350,7 @@ class SumoWorld:
             if self._ego_state == "active":
                 a = 0.0 if ego_accel_mps2 is None else float(ego_accel_mps2)
                 libsumo.vehicle.setSpeed(EGO_ID, max(0.0, self._ego_speed + a * self.dt_s))
-            libsumo.simulationStep()
+            self._advance()
             return self._snapshot()
         except SUMO_ERRORS as exc:
             raise SimError(f"SUMO: {_one_line(exc)}") from None
