@@ -7,7 +7,6 @@ logged signal states. Every method makes one ``rec.log`` call per layer (all age
 from __future__ import annotations
 
 import math
-from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -48,9 +47,11 @@ class ScenePainter:
     def __init__(self, rec: rr.RecordingStream, detail: Detail) -> None:
         self.rec = rec
         self.detail = detail
-        self._trails: dict[int, deque[np.ndarray]] = {}
+        self._trail_ids = np.zeros(0, dtype=np.int64)  # (M,) agents of the trail buffer
+        self._trail_xy = np.zeros((0, TRAIL_POINTS, 2), dtype=np.float32)  # (M, P, 2)
         self._last_trail_t = -math.inf
         self._last_signal: np.ndarray | None = None
+        self._ego_styled = False
         self._agent_key: tuple[bytes, bytes] | None = None  # ids and kinds whose labels are logged
 
     def log_map(self, road_map: RoadMap) -> None:
@@ -101,15 +102,13 @@ class ScenePainter:
         others = np.ones(truth.num_agents, dtype=bool)
         if truth.has_ego:
             others[truth.ego] = False
-            rec.log(
-                "world/ego",
-                rr.LineStrips2D(
-                    outline[truth.ego : truth.ego + 1],
-                    colors=layers.EGO_COLOR,
-                    radii=0.2,
-                    labels="ego",
-                ),
-            )
+            ego_outline = outline[truth.ego : truth.ego + 1]
+            if not self._ego_styled:  # colour, width and label once; latest-at keeps them
+                self._ego_styled = True
+                style = {"colors": layers.EGO_COLOR, "radii": 0.2, "labels": "ego"}
+                rec.log("world/ego", rr.LineStrips2D(ego_outline, **style))
+            else:
+                rec.log("world/ego", rr.LineStrips2D.from_fields(strips=ego_outline))
         # Labels and colours only when the set of agents changes (latest-at keeps them).
         key = (truth.ids[others].tobytes(), truth.kind[others].tobytes())
         if key != self._agent_key:
@@ -137,7 +136,7 @@ class ScenePainter:
             rec.log("world/signals", rr.Points2D(truth.signal_xy, colors=sig_colors, radii=0.8))
         row = truth.index_of(relevant_id) if relevant_id >= 0 else -1
         radius = 0.6 * float(truth.size[row, 0]) + 1.0
-        rings = [layers.circle(truth.xy[row], radius, segments=16)] if row >= 0 else []
+        rings = layers.circle(truth.xy[row], radius, segments=16)[None] if row >= 0 else []
         rec.log("world/relevant", rr.LineStrips2D(rings, colors=[255, 255, 0, 255], radii=0.15))
         if self.detail.observed and observed is not None:
             rec.log(
@@ -145,26 +144,24 @@ class ScenePainter:
             )
 
     def _push_trails(self, truth: Snapshot) -> None:
-        present = set(truth.ids.tolist())
-        for gone in [i for i in self._trails if i not in present]:
-            del self._trails[gone]
-        for i, xy in zip(truth.ids.tolist(), truth.xy, strict=True):
-            self._trails.setdefault(i, deque(maxlen=TRAIL_POINTS)).append(xy.astype(np.float32))
+        """Shift every agent's trail by one sample; new agents start a trail at their position."""
+        now = truth.xy.astype(np.float32)[:, None, :]  # (N, 1, 2)
+        old = layers.rows_of(self._trail_ids, truth.ids)  # (N,) row in the old trails or -1
+        known = self._trail_xy[np.clip(old, 0, None), 1:] if self._trail_ids.size else None
+        fresh = np.repeat(now, TRAIL_POINTS - 1, axis=1)  # (N, P-1, 2)
+        past = np.where((old >= 0)[:, None, None], known, fresh) if known is not None else fresh
+        self._trail_xy = np.concatenate([past, now], axis=1)  # (N, P, 2), oldest first
+        self._trail_ids = truth.ids.copy()
 
     def _log_trails(self, truth: Snapshot) -> None:
-        strips, colors = [], []
-        kind_colors = layers.kind_colors(truth.kind, truth.ego)
-        for row, i in enumerate(truth.ids.tolist()):
-            past = self._trails.get(i)
-            if past is None:
-                continue
-            pts = np.vstack([*past, truth.xy[row : row + 1].astype(np.float32)])
-            if pts.shape[0] >= 2:
-                strips.append(pts)
-                colors.append(kind_colors[row])
-        c = np.asarray(colors, dtype=np.uint8).reshape(-1, 4)
-        c[:, 3] = 120
-        self.rec.log("world/trails", rr.LineStrips2D(strips, colors=c, radii=0.1))
+        """One strip per agent: its trail samples plus its current position."""
+        rows = layers.rows_of(self._trail_ids, truth.ids)
+        has = rows >= 0
+        now = truth.xy[has].astype(np.float32)[:, None, :]
+        strips = np.concatenate([self._trail_xy[rows[has]], now], axis=1)  # (n, P + 1, 2)
+        colors = layers.kind_colors(truth.kind, truth.ego)[has]
+        colors[:, 3] = 120
+        self.rec.log("world/trails", rr.LineStrips2D(strips, colors=colors, radii=0.1))
 
     def log_prediction(self, pred: Prediction, scene: Snapshot, relevant_id: int) -> None:
         """Member trajectories per maneuver, ensemble mean, FPE ellipse, relevant agent's probs.

@@ -363,3 +363,19 @@ def test_invalid_and_empty_predictions_are_recorded_safely(tmp_path: Path) -> No
     )
     assert len(set(data["/pred/mean"]["times"])) == 6
     assert len(column(data["/gate/fallback"], "Scalars:scalars")) == 5  # no gate at step 4
+
+
+def test_trails_hold_the_last_three_seconds_at_2hz(tmp_path: Path) -> None:
+    path = tmp_path / "trails.rrd"
+    steps = make_steps(41)  # t = 0 ... 4 s
+    record(path, steps)
+    trails = read_back(path)["/world/trails"]
+    last = [b for b in trails["batches"]][-1]
+    strips = last.column("LineStrips2D:strips").to_pylist()[-1]  # the frame at t = 4 s
+    truth = steps[-1].truth
+    assert len(strips) == truth.num_agents
+    first = np.array(strips[0])  # the ego: samples at 1.0, 1.5, ... 4.0 s, then "now"
+    assert first.shape == (8, 2)
+    past = steps[10].truth.xy[0]  # t = 1.0 s
+    assert np.allclose(first[0], past, atol=1e-4)
+    assert np.allclose(first[-1], truth.xy[0], atol=1e-4)
