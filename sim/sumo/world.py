@@ -197,7 +197,8 @@ class SumoWorld:
         self._ego_depart_pos = lane.getLength() - ego.start_offset_m
         self._ego_depart_speed = min(ego.target_speed_mps, lane.getSpeed())
 
-    def _args(self, seed: int) -> list[str]:
+    def sumo_args(self, seed: int) -> list[str]:
+        """The SUMO command line (without the binary) of an episode with ``seed``."""
         args = [
             *self._inputs,
             "--seed",
@@ -244,7 +245,7 @@ class SumoWorld:
             raise SimError(f"SUMO: {_one_line(exc)}") from None
 
     def _reset(self, seed: int) -> Snapshot:
-        args = self._args(seed)
+        args = self.sumo_args(seed)
         if not _Runtime.started:
             libsumo.start(["sumo", *args])
             _Runtime.started = True
