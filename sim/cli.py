@@ -22,8 +22,11 @@ USER_ERRORS = (ScenarioError, PredictorError, DetectorError, SimError)
 COMMAND_MODULES: tuple[str, ...] = (
     "sim.commands.scenario",
     "sim.commands.view",
+    "sim.commands.collect",
     "sim.commands.calibrate",
     "sim.commands.evaluate",
+    "sim.commands.train",
+    "sim.commands.predict_eval",
 )
 
 app = typer.Typer(

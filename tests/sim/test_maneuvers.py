@@ -115,3 +115,28 @@ def test_custom_thresholds_validated() -> None:
     )
     assert MANEUVERS[lab[0]] == "straight"
     assert set(t.as_dict()["turn_angle_rad"]) == set(KINDS)
+
+
+def test_labels_agree_with_sumo_routes() -> None:
+    """Labeler vs SUMO's route maneuver on vehicles whose junction crossing lies inside the
+    3 s horizon (stop labels excluded): the issue asks for >= 95%."""
+    from scenarios.loader import load_scenario
+    from sim.collect_episode import run_episode
+    from sim.sumo.world import SumoWorld
+
+    base = load_scenario("sumo_cross")
+    scenario = base.model_copy(
+        update={
+            "episode": base.episode.model_copy(update={"warmup_s": 40.0, "duration_s": 90.0}),
+            "ego": base.ego.model_copy(update={"enabled": False}),
+        }
+    )
+    agree = total = 0
+    with SumoWorld(scenario) as world:
+        for seed in (11, 12):
+            _, stats = run_episode(world, episode=0, seed=seed, stride_s=0.5)
+            agree += stats["agree"]
+            total += stats["agree_total"]
+    print(f"labeler vs SUMO route agreement: {agree}/{total} = {agree / max(total, 1):.3f}")
+    assert total >= 30
+    assert agree / total >= 0.95
