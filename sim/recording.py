@@ -292,7 +292,9 @@ class RerunRecorder:
         info["record_detail"] = self.detail_name
         rec.send_property("run", rr.AnyValues(**{k: _plain(v) for k, v in info.items()}))
         name = " ".join(
-            f"{k}={info[k]}" for k in ("scenario", "shift", "policy", "seed") if k in info
+            f"{k}={info[k]}"
+            for k in ("scenario", "shift", "shift_level", "policy", "seed")
+            if k in info
         )
         if name:
             rec.send_recording_name(name)
