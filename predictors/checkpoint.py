@@ -1,0 +1,162 @@
+"""Checkpoints: ``weights.safetensors`` (stacked ``(K, ...)`` tensors) plus ``config.json``.
+
+Never pickled: tensors go through safetensors, everything else is JSON. ``config.json``
+holds ``format_version``, ``model`` (``grip_ensemble`` or ``grip_edl``), ``members`` (K),
+``arch`` (:class:`~predictors.grip.GripConfig`), ``normalisation`` (frame and scales of
+``features.py``), ``kinds``, ``maneuvers``, ``th``/``tf``/``frame_dt_s``,
+``data_manifest_hash`` (:func:`predictors.dataset.manifest_hash` of the training data),
+``training`` (the :class:`~predictors.train.TrainConfig`) and ``metrics``.
+
+Shipped layout (``default_weights_dir()`` = ``predictors/weights``)::
+
+    predictors/weights/ensemble/   config.json, weights.safetensors   (GRIP+++, K = 5)
+    predictors/weights/edl/        config.json, weights.safetensors   (EDL, K = 1)
+    predictors/weights/MODEL_CARD.md
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import fields
+from pathlib import Path
+
+import torch
+from safetensors import SafetensorError
+from safetensors.torch import load_file, save_file
+
+from predictors.base import FRAME_DT_S, KINDS, MANEUVERS, TF, TH, PredictorError
+from predictors.ensemble import GripPredictor
+from predictors.features import POS_SCALE_M, SPEED_SCALE_MPS
+from predictors.grip import GripConfig, GripNet, param_shapes
+
+FORMAT_VERSION = 1
+CONFIG = "config.json"
+WEIGHTS = "weights.safetensors"
+MODELS = ("grip_ensemble", "grip_edl")
+NORMALISATION = {
+    "frame": "agent-centric: origin at the current position, x along the current heading",
+    "pos_scale_m": POS_SCALE_M,
+    "speed_scale_mps": SPEED_SCALE_MPS,
+}
+
+
+def default_weights_dir() -> Path:
+    """The shipped weights root (holds ``ensemble/`` and ``edl/``)."""
+    return Path(__file__).resolve().parent / "weights"
+
+
+def save_checkpoint(
+    net: GripNet,
+    out_dir: Path | str,
+    edl: bool = False,
+    data_manifest_hash: str = "",
+    training: dict | None = None,
+    metrics: dict | None = None,
+) -> Path:
+    """Write ``net`` to ``out_dir`` (created); returns the directory."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    tensors = {name: t.detach().contiguous().clone() for name, t in net.state().items()}
+    save_file(tensors, str(out / WEIGHTS))
+    config = {
+        "format_version": FORMAT_VERSION,
+        "model": "grip_edl" if edl else "grip_ensemble",
+        "members": net.members,
+        "arch": net.cfg.to_dict(),
+        "normalisation": NORMALISATION,
+        "kinds": list(KINDS),
+        "maneuvers": list(MANEUVERS),
+        "th": TH,
+        "tf": TF,
+        "frame_dt_s": FRAME_DT_S,
+        "data_manifest_hash": data_manifest_hash,
+        "training": training or {},
+        "metrics": metrics or {},
+    }
+    (out / CONFIG).write_text(json.dumps(config, indent=2))
+    return out
+
+
+def read_config(model_dir: Path | str) -> dict:
+    """``config.json`` of a checkpoint, checked against this code; one-line errors."""
+    d = Path(model_dir)
+    path = d / CONFIG
+    if not path.is_file():
+        raise PredictorError(
+            f"{d}: no {CONFIG}; expected a checkpoint written by `predguard train`"
+        )
+    try:
+        cfg = json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise PredictorError(f"{path}: not valid JSON ({exc.msg} at line {exc.lineno})") from None
+    expect = {
+        "format_version": FORMAT_VERSION,
+        "kinds": list(KINDS),
+        "maneuvers": list(MANEUVERS),
+        "th": TH,
+        "tf": TF,
+        "frame_dt_s": FRAME_DT_S,
+        "normalisation": NORMALISATION,
+    }
+    for key, want in expect.items():
+        if cfg.get(key) != want:
+            raise PredictorError(f"{path}: {key} is {cfg.get(key)!r}, this code expects {want!r}")
+    if cfg.get("model") not in MODELS:
+        raise PredictorError(f"{path}: model is {cfg.get('model')!r}, expected one of {MODELS}")
+    return cfg
+
+
+def load_net(model_dir: Path | str) -> tuple[GripNet, dict]:
+    """The stacked network and config of a checkpoint directory."""
+    d = Path(model_dir)
+    cfg = read_config(d)
+    known = {f.name for f in fields(GripConfig)}
+    arch = cfg.get("arch", {})
+    if not isinstance(arch, dict) or set(arch) != known:
+        raise PredictorError(f"{d / CONFIG}: arch keys {sorted(arch)} differ from {sorted(known)}")
+    members = cfg.get("members")
+    if not isinstance(members, int) or members < 1:
+        raise PredictorError(f"{d / CONFIG}: members must be a positive integer, got {members!r}")
+    arch_cfg = GripConfig(**arch)
+    try:
+        tensors = load_file(str(d / WEIGHTS))
+    except (FileNotFoundError, SafetensorError, OSError) as exc:
+        raise PredictorError(f"{d / WEIGHTS}: cannot read safetensors weights ({exc})") from None
+    shapes = {n: (members, *s) for n, s in param_shapes(arch_cfg).items()}
+    if set(tensors) != set(shapes):
+        missing, extra = sorted(set(shapes) - set(tensors)), sorted(set(tensors) - set(shapes))
+        raise PredictorError(f"{d / WEIGHTS}: tensors missing {missing} / unexpected {extra}")
+    for name, shape in shapes.items():
+        if tuple(tensors[name].shape) != shape:
+            raise PredictorError(
+                f"{d / WEIGHTS}: tensor {name} has shape {tuple(tensors[name].shape)}, "
+                f"the config implies {shape}"
+            )
+    net = GripNet(arch_cfg, members)
+    net.load_state({n: t.to(torch.float32) for n, t in tensors.items()})
+    return net.eval(), cfg
+
+
+def load_predictor(model_dir: Path | str) -> GripPredictor:
+    """A :class:`~predictors.base.Predictor` from an ensemble or EDL checkpoint directory."""
+    net, cfg = load_net(model_dir)
+    if cfg["model"] == "grip_edl":
+        if net.members != 1:
+            raise PredictorError(f"{model_dir}: an EDL checkpoint must have members = 1")
+        return GripPredictor(net, evidential=True, name="grip_edl")
+    return GripPredictor(net, evidential=False, name=f"grip_ens{net.members}")
+
+
+def find_models(weights: Path | str) -> dict[str, Path]:
+    """Model directories under ``weights``: itself if it is a checkpoint, else its
+    ``ensemble/`` and ``edl/`` (whichever exist), keyed by ``ensemble`` / ``edl``."""
+    root = Path(weights)
+    if (root / CONFIG).is_file():
+        kind = "edl" if read_config(root)["model"] == "grip_edl" else "ensemble"
+        return {kind: root}
+    found = {name: root / name for name in ("ensemble", "edl") if (root / name / CONFIG).is_file()}
+    if not found:
+        raise PredictorError(
+            f"{root}: no checkpoint here; expected {CONFIG} or ensemble/ and/or edl/ subdirectories"
+        )
+    return found
