@@ -93,3 +93,24 @@ def test_unknown_junction_lists_the_ids(make_world, tmp_path) -> None:
 def test_missing_sumocfg_is_sim_error(make_world, tmp_path) -> None:
     with pytest.raises(SimError, match="not found"):
         make_world(_scenario(tmp_path / "absent.sumocfg", "J1"))
+
+
+def test_sumo_error_mid_episode_is_sim_error_and_world_recovers(make_world, tmp_path) -> None:
+    cfg = _write_scenario(tmp_path)
+    # a vehicle with a broken route, read only when its departure comes near (route-steps 1)
+    valid = "".join(
+        f'  <vehicle id="ok{t}" depart="{t}"><route edges="w2j j2e"/></vehicle>\n'
+        for t in (5, 10, 15, 20, 24)
+    )
+    (tmp_path / "demand.rou.xml").write_text(
+        "<routes>\n" + valid + '  <vehicle id="bad" depart="26"><route edges="w2j nowhere"/>'
+        "</vehicle>\n</routes>\n"
+    )
+    world = make_world(_scenario(cfg, "J1", ego=False), extra_args=["--route-steps", "1"])
+    for _ in range(2):  # the failed episode does not poison the next reset
+        snap = world.reset(0)
+        with pytest.raises(SimError) as info:
+            while not world.done:
+                snap = world.step(0.0)
+        assert 20.0 < snap.t_s < 26.0
+        assert str(info.value).startswith("SUMO: ") and "'nowhere'" in str(info.value)

@@ -129,6 +129,20 @@ def test_pedestrians_and_bicycles_appear(make_world, mixed_scenario) -> None:
     assert {KINDS[k] for k in seen} >= {"car", "pedestrian", "bicycle"}
 
 
+def test_default_preset_has_pedestrians_and_bicycles(make_world) -> None:
+    from scenarios.loader import load_scenario
+
+    preset = load_scenario("sumo_cross")
+    episode = preset.episode.model_copy(update={"warmup_s": 30.0, "duration_s": 10.0})
+    world = make_world(preset.model_copy(update={"episode": episode}))
+    snap = world.reset(0)
+    seen = set(snap.kind.tolist())
+    while not world.done:
+        snap = world.step(0.0)
+        seen |= set(snap.kind.tolist())
+    assert {KIND_INDEX["pedestrian"], KIND_INDEX["bicycle"], KIND_INDEX["car"]} <= seen
+
+
 def test_route_maneuvers_match_turn_geometry(make_world, mixed_scenario) -> None:
     world = make_world(mixed_scenario(warmup_s=10.0, duration_s=40.0))
     first: dict[int, tuple[float, int]] = {}
