@@ -155,3 +155,32 @@ def check_compatible(sets: Sequence[EvalSet]) -> None:
             )
         if (s.edl is None) != (first.edl is None):
             raise DetectorError(f"data set {s.name} and {first.name} differ in having EDL output")
+
+
+def samples_from_predictions(
+    name: str,
+    windows: SceneWindows,
+    ensemble: Prediction,
+    index: np.ndarray,
+    edl: Prediction | None = None,
+) -> EvalSet:
+    """An :class:`EvalSet` from predictions already made for the target samples of ``windows``.
+
+    Args:
+        ensemble / edl: predictions with ``N = M`` samples, aligned with ``index``.
+        index: ``(M, 2)`` int (scene, agent slot) of each sample in ``windows`` (as returned by
+            a batched inference over the windows' ``target & agent_mask``).
+    """
+    index = np.asarray(index, dtype=np.int64)
+    if index.ndim != 2 or index.shape[1] != 2:
+        raise DetectorError(f"data set {name}: index must be (M, 2), got {index.shape}")
+    s, a = index[:, 0], index[:, 1]
+    out = EvalSet(
+        name=name,
+        ensemble=ensemble,
+        label=windows.label[s, a].astype(np.int64),
+        future=windows.future[s, a].astype(np.float64),
+        edl=edl,
+    )
+    out.validate()
+    return out

@@ -40,6 +40,34 @@ def predict_fn(predictor: object):
     return predictor.predict  # type: ignore[attr-defined]
 
 
+def predict_dataset(name: str, windows, ens: object, edl: object | None, progress: bool):
+    """An :class:`~detectors.samples.EvalSet` of the target samples of ``windows``.
+
+    Uses the predictors' batched ``predict_windows`` when it is available, else one
+    ``Predictor.predict`` call per scene (with a progress bar).
+    """
+    from detectors.samples import collect_samples, samples_from_predictions
+
+    try:
+        from predictors.inference import predict_windows
+    except ImportError:
+        predict_windows = None
+    if predict_windows is None:
+        other = None if edl is None else predict_fn(edl)
+        return collect_samples(name, windows, predict_fn(ens), other, progress=progress)
+    if windows.num_samples == 0:
+        raise DetectorError(f"data set {name} has no target samples")
+    try:
+        windows.validate()
+    except ValueError as exc:
+        raise DetectorError(f"data set {name}: {exc}") from None
+    ens_pred, index = predict_windows(ens, windows)
+    edl_pred = None
+    if edl is not None:
+        edl_pred, _ = predict_windows(edl, windows)  # same windows: same sample order
+    return samples_from_predictions(name, windows, ens_pred, index, edl_pred)
+
+
 def load_windows(data: Path, max_scenes: int | None):
     """The scene windows of one data directory, optionally only the first ``max_scenes``."""
     import numpy as np
@@ -86,7 +114,6 @@ def register(app: typer.Typer) -> None:
 
         from detectors.calibration import calibrate, weights_hash
         from detectors.detector import FailureDetector
-        from detectors.samples import collect_samples
 
         if not 0.0 < rate < 1.0:
             raise DetectorError(f"--rate must be in (0, 1), got {rate}")
@@ -96,13 +123,7 @@ def register(app: typer.Typer) -> None:
         for path, name in zip(data, dataset_names(data), strict=True):
             windows = load_windows(path, max_scenes)
             main, other = (ens, edl) if ens is not None else (edl, None)
-            samples = collect_samples(
-                name,
-                windows,
-                predict_fn(main),
-                None if other is None else predict_fn(other),
-                progress=not quiet,
-            )
+            samples = predict_dataset(name, windows, main, other, progress=not quiet)
             if ens is not None:
                 ens_parts.append(dict(FailureDetector().score(samples.ensemble).values))
             edl_pred = samples.edl if ens is not None else samples.ensemble

@@ -55,9 +55,13 @@ def register(app: typer.Typer) -> None:
         from detectors.calibration import load_calibration
         from detectors.report import evaluate_sets
         from detectors.report_io import report_json, write_report
-        from detectors.samples import collect_samples
         from detectors.scores import get_score
-        from sim.commands.calibrate import dataset_names, load_weights, load_windows, predict_fn
+        from sim.commands.calibrate import (
+            dataset_names,
+            load_weights,
+            load_windows,
+            predict_dataset,
+        )
 
         wanted = None
         if scores:
@@ -88,15 +92,7 @@ def register(app: typer.Typer) -> None:
             progress = tqdm(total=len(data), desc="data sets", unit="set")
         for path, name in zip(data, names, strict=True):
             windows = load_windows(path, max_scenes)
-            sets.append(
-                collect_samples(
-                    name,
-                    windows,
-                    predict_fn(ens),
-                    None if edl is None else predict_fn(edl),
-                    progress=not quiet,
-                )
-            )
+            sets.append(predict_dataset(name, windows, ens, edl, progress=not quiet))
             if progress is not None:
                 progress.update(1)
         if progress is not None:
