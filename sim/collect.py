@@ -5,8 +5,8 @@ atomic) plus a sidecar ``episode_00012.json`` (seed, counts, labeler-vs-route ag
 failed episode (a :class:`~sim.state.SimError` mid-episode, say) leaves
 ``episode_00012.failed.json`` with its message and the collection goes on. ``manifest.json``
 is rebuilt from the files present after every episode and at the end, so a killed collection
-stays loadable, and rerunning the same command resumes it (episodes whose shard exists are
-skipped; failed ones are retried).
+stays loadable, and rerunning the same command resumes it (episodes whose shard and sidecar
+exist are skipped; failed ones are retried).
 
 Episodes run in ``spawn`` worker processes, each holding one world that it reuses across its
 episodes (libsumo allows one instance per process). Episode ``i`` uses seed ``seed + i``.
@@ -32,7 +32,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from predictors.base import KINDS, MANEUVERS
-from predictors.dataset import MANIFEST, file_sha256, write_shard
+from predictors.dataset import MANIFEST, write_shard
 from scenarios.spec import Scenario
 from sim.collect_episode import run_episode, window_counts
 from sim.maneuvers import DEFAULT_THRESHOLDS
@@ -50,6 +50,12 @@ def shard_name(episode: int) -> str:
 
 def _sidecar(out_dir: Path, episode: int, suffix: str) -> Path:
     return out_dir / f"episode_{episode:05d}{suffix}"
+
+
+def _finished(out_dir: Path, episode: int) -> bool:
+    """A shard and its sidecar (written after the shard) both exist."""
+    shard, side = out_dir / shard_name(episode), _sidecar(out_dir, episode, ".json")
+    return shard.is_file() and side.is_file()
 
 
 def _write_json(path: Path, obj: dict) -> None:
@@ -147,8 +153,6 @@ def build_manifest(out_dir: Path, header: dict) -> dict:
         rec = json.loads(side.read_text())
         entry = dict(rec["shard"])
         entry.update(episode=rec["episode"], seed=rec["seed"])
-        if entry["sha256"] != file_sha256(path):
-            continue
         shards.append(entry)
         for k, v in rec["per_class"].items():
             per_class[k] += v
@@ -234,7 +238,7 @@ def collect(
     _check_resume(out_dir, header)
     for tmp in out_dir.glob("*.tmp*"):
         tmp.unlink()  # leftovers of a killed write
-    todo = [i for i in range(episodes) if not (out_dir / shard_name(i)).is_file()]
+    todo = [i for i in range(episodes) if not _finished(out_dir, i)]
     build_manifest(out_dir, header)
     bar = tqdm(
         total=episodes,

@@ -81,13 +81,16 @@ def test_collect_cli_writes_loadable_shards_and_resumes(tmp_path: Path, capsys) 
     assert manifest["failed"] == []
     assert set(manifest["versions"]) >= {"predguard", "numpy", "highway-env"}
 
-    # resume: the two finished episodes are kept as they are, only episode 2 runs
+    # resume: finished episode 0 is kept as it is; episode 1 lost its sidecar (a kill between
+    # the shard and its sidecar) so it runs again, and so does the new episode 2
+    (out / "episode_00001.json").unlink()
     before = {p.name: p.stat().st_mtime_ns for p in out.glob("episode_*.npz")}
     args[args.index("--episodes") + 1] = "3"
     assert main(args) == 0
     after = {p.name: p.stat().st_mtime_ns for p in out.glob("episode_*.npz")}
     assert set(after) == set(before) | {"episode_00002.npz"}
-    assert all(after[name] == mtime for name, mtime in before.items())
+    assert after["episode_00000.npz"] == before["episode_00000.npz"]
+    assert after["episode_00001.npz"] != before["episode_00001.npz"]
     manifest = check_counts(out)
     assert manifest["num_episodes"] == 3
 

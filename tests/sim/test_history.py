@@ -84,3 +84,11 @@ def test_missing_frame_stays_invalid_not_shifted() -> None:
 def test_rejects_step_that_does_not_divide_frame() -> None:
     with pytest.raises(ValueError):
         HistoryBuffer(dt_s=0.3)
+
+
+def test_docstring_example() -> None:
+    import doctest
+
+    import sim.history
+
+    assert doctest.testmod(sim.history).failed == 0

@@ -106,3 +106,11 @@ def test_perfect_sensing_is_identity() -> None:
     np.testing.assert_array_equal(seen.xy, truth.xy)
     np.testing.assert_array_equal(seen.heading, truth.heading)
     assert seen.ego == truth.ego
+
+
+def test_docstring_example() -> None:
+    import doctest
+
+    import sim.sensing
+
+    assert doctest.testmod(sim.sensing).failed == 0
