@@ -38,7 +38,6 @@ import contextlib
 import math
 import shutil
 import tempfile
-import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 from pathlib import Path
 from types import TracebackType
@@ -48,54 +47,23 @@ import numpy as np
 
 from scenarios.spec import NetworkType, Scenario
 from sim.state import RoadMap, SimError, Snapshot
-from sim.sumo.demand import KIND_TYPES, write_routes
+from sim.sumo.demand import write_routes
 from sim.sumo.netgen import ARM_OF_APPROACH, JUNCTION_ID, build_network
 from sim.sumo.roadmap import build_road_map
+from sim.sumo.runtime import (
+    EGO_ROUTE,
+    EGO_TYPE,
+    SSM_ARGS,
+    SUMO_ERRORS,
+    Runtime,
+    close_libsumo,
+    define_ego_type,
+    net_of_sumocfg,
+)
 from sim.sumo.snapshot import EGO_ID, PERSON_VARS, VEHICLE_VARS, SnapshotBuilder
 from sim.sumo.topology import JunctionTopology, read_net
 
 tc = libsumo.constants
-SUMO_ERRORS = (libsumo.TraCIException, libsumo.FatalTraCIError)
-EGO_TYPE = "predguard_ego"
-EGO_ROUTE = "predguard_ego_route"
-SSM_ARGS = (
-    "--device.ssm.measures",
-    "TTC DRAC PET",
-    "--device.ssm.thresholds",
-    "3.0 3.0 2.0",
-    "--device.ssm.range",
-    "50",
-    "--device.ssm.extratime",
-    "5",
-    "--device.ssm.trajectories",
-    "false",
-)
-
-
-class _Runtime:
-    """The process-wide libsumo state."""
-
-    started = False
-    open_world: SumoWorld | None = None
-
-
-def _close_libsumo() -> None:
-    if _Runtime.started:
-        _Runtime.started = False
-        with contextlib.suppress(SUMO_ERRORS):
-            libsumo.close()
-
-
-def _net_of_sumocfg(cfg: Path) -> Path:
-    try:
-        root = ET.parse(cfg).getroot()
-    except (ET.ParseError, OSError) as exc:
-        raise SimError(f"cannot read network.sumocfg {cfg}: {exc}") from None
-    node = root.find("./input/net-file")
-    if node is None or not node.get("value"):
-        raise SimError(f"network.sumocfg {cfg} names no <input><net-file>")
-    net = Path(node.get("value").split(",")[0])
-    return net if net.is_absolute() else cfg.parent / net
 
 
 class SumoWorld:
@@ -108,7 +76,7 @@ class SumoWorld:
         ssm_output: Path | None = None,
         extra_args: Sequence[str] = (),
     ) -> None:
-        if _Runtime.open_world is not None:
+        if Runtime.open_world is not None:
             raise SimError(
                 "another SumoWorld is open in this process; close it first "
                 "(libsumo runs one simulation per process)"
@@ -125,7 +93,7 @@ class SumoWorld:
         except BaseException:
             shutil.rmtree(self._workdir, ignore_errors=True)
             raise
-        _Runtime.open_world = self
+        Runtime.open_world = self
 
     # -- set-up -------------------------------------------------------------------------
 
@@ -145,7 +113,7 @@ class SumoWorld:
                 cfg = Path(sc.source).parent / cfg
             if not cfg.exists():
                 raise SimError(f"network.sumocfg not found: {cfg}")
-            net_file = _net_of_sumocfg(cfg)
+            net_file = net_of_sumocfg(cfg)
             self.junction_id = str(net.junction_id)
             self.topo = JunctionTopology.of(read_net(str(net_file)), self.junction_id)
             self._inputs = ["-c", str(cfg)]
@@ -246,10 +214,10 @@ class SumoWorld:
 
     def _reset(self, seed: int) -> Snapshot:
         args = self.sumo_args(seed)
-        if not _Runtime.started:
+        if not Runtime.started:
             libsumo.start(["sumo", *args])
-            _Runtime.started = True
-            atexit.register(_close_libsumo)
+            Runtime.started = True
+            atexit.register(close_libsumo)
         else:
             libsumo.load(args)
         begin = libsumo.simulation.getTime()
@@ -289,19 +257,7 @@ class SumoWorld:
     def _insert_ego(self) -> None:
         """Add the ego and force it onto its lane (``moveTo``: no insertion checks), placed so
         it is ``start_offset_m`` before the stop line after the insertion step."""
-        if EGO_TYPE not in libsumo.vehicletype.getIDList():
-            kt = KIND_TYPES["car"]
-            libsumo.vehicletype.copy("DEFAULT_VEHTYPE", EGO_TYPE)
-            libsumo.vehicletype.setVehicleClass(EGO_TYPE, "passenger")
-            libsumo.vehicletype.setLength(EGO_TYPE, kt.length_m)
-            libsumo.vehicletype.setWidth(EGO_TYPE, kt.width_m)
-            libsumo.vehicletype.setMaxSpeed(EGO_TYPE, 40.0)
-            libsumo.vehicletype.setAccel(EGO_TYPE, 4.0)
-            libsumo.vehicletype.setDecel(EGO_TYPE, 8.0)
-            libsumo.vehicletype.setEmergencyDecel(EGO_TYPE, 9.0)
-            libsumo.vehicletype.setMinGap(EGO_TYPE, 1.0)
-            libsumo.vehicletype.setImperfection(EGO_TYPE, 0.0)
-            libsumo.vehicletype.setColor(EGO_TYPE, (255, 0, 0, 255))
+        define_ego_type()
         libsumo.route.add(EGO_ROUTE, self._ego_edges)
         v0 = self._ego_depart_speed
         libsumo.vehicle.add(
@@ -412,10 +368,10 @@ class SumoWorld:
         if self._closed:
             return
         self._closed = True
-        if _Runtime.open_world is self:
-            _Runtime.open_world = None
+        if Runtime.open_world is self:
+            Runtime.open_world = None
             if self.ssm_output is not None:
-                _close_libsumo()  # SUMO writes device outputs when the simulation ends
+                close_libsumo()  # SUMO writes device outputs when the simulation ends
         shutil.rmtree(self._workdir, ignore_errors=True)
 
     def __enter__(self) -> SumoWorld:
