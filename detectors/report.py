@@ -62,6 +62,7 @@ class Table:
     columns: list[str]
     rows: list[tuple[str, list[float | None]]] = field(default_factory=list)
     pair_names: list[str] | None = None
+    digits: int = 3
 
     def add(self, name: str, cells: Sequence[float | None]) -> None:
         vals = [None if c is None else float(c) for c in cells]
@@ -220,6 +221,7 @@ def evaluate_sets(sets: Sequence[EvalSet], calibration: Calibration | None = Non
         "table2_mean_scores",
         "Average uncertainty per data set (ensemble; u from EDL)",
         ["samples", "accuracy", *ENS_SCORES, "u", "minADE_z", "meanADE_z"],
+        digits=4,
     )
     t5 = Table(
         "table5_shift_auroc_aucoc",

@@ -28,11 +28,12 @@ def table_markdown(t: Table) -> str:
             merged = []
             for i in range(0, len(cells), 2):
                 a, b = cells[i], cells[i + 1]
-                merged.append(_cell(a) if b is None else f"{_cell(a)}/{_cell(b)}")
+                d = t.digits
+                merged.append(_cell(a, d) if b is None else f"{_cell(a, d)}/{_cell(b, d)}")
             rows.append((name, merged))
     else:
         header = t.columns
-        rows = [(name, [_cell(c) for c in cells]) for name, cells in t.rows]
+        rows = [(name, [_cell(c, t.digits) for c in cells]) for name, cells in t.rows]
     lines = [
         f"**{t.title}**",
         "",
