@@ -19,8 +19,9 @@ Entity paths (static = logged once with ``static=True``):
 - Scalars: ``scores/<name>/value`` and ``scores/<name>/threshold`` (most relevant agent),
   ``gate/fallback`` (0/1), ``gate/value``, ``gate/threshold``, ``ego/speed_mps``,
   ``ego/accel_mps2``, ``ego/planned_speed_mps`` (next planned step), ``ego/min_ttc_s``
-  (capped at :data:`TTC_CAP_S`). Buffered; sent with ``send_columns`` every 10 simulated s
-  and on close.
+  (capped at :data:`TTC_CAP_S`).
+- The every-step layers (scalars, ``world/agents``, ``world/ego``, ``world/relevant``) are
+  buffered and sent with ``send_columns`` every 5 simulated seconds and on close.
 - ``events``: TextLog of collisions, gate on/off (agent, score, threshold), TTC breaches,
   predictor faults, and whatever the loop passes to :meth:`Recorder.log_event`.
 
@@ -51,7 +52,7 @@ from detectors.base import Scores
 from predictors.base import Prediction
 from sim.blueprint import build_blueprint
 from sim.recording_events import EventWatcher
-from sim.recording_scene import DETAILS, ScenePainter
+from sim.recording_scene import DETAILS, ColumnBuffer, ScenePainter
 from sim.state import GateDecision, RoadMap, SimError, Snapshot
 
 TIMELINE = "sim_time"
@@ -186,31 +187,6 @@ def software_version() -> str:
     return f"predguard {ours}, rerun-sdk {rr.__version__}"
 
 
-class _ScalarBuffer:
-    """Scalar series collected per entity and sent as columns (one call per entity per flush)."""
-
-    def __init__(self) -> None:
-        self.times: dict[str, list[float]] = {}
-        self.values: dict[str, list[float]] = {}
-
-    def add(self, entity: str, t_s: float, value: float) -> None:
-        self.times.setdefault(entity, []).append(t_s)
-        self.values.setdefault(entity, []).append(value)
-
-    def flush(self, rec: rr.RecordingStream) -> None:
-        for entity, times in self.times.items():
-            if times:
-                rec.send_columns(
-                    entity,
-                    indexes=[rr.TimeColumn(TIMELINE, duration=np.asarray(times))],
-                    columns=rr.Scalars.columns(
-                        scalars=np.asarray(self.values[entity], dtype=np.float64)
-                    ),
-                )
-        self.times.clear()
-        self.values.clear()
-
-
 class RerunRecorder:
     """Streams a run to ``path`` (``.rrd``); a context manager that flushes even on errors.
 
@@ -219,7 +195,8 @@ class RerunRecorder:
         detail: ``"low"`` (default, within the size budget) or ``"full"``.
         application_id: Rerun application id (the blueprint belongs to it).
         ttc_breach_s: a minimum TTC below this logs a "TTC breach" event, seconds.
-        flush_every_s: scalar series are sent every this many simulated seconds.
+        flush_every_s: the every-step layers (agents, ego, ring, scalars) are buffered and
+            sent as columns every this many simulated seconds (and on close).
     """
 
     def __init__(
@@ -229,7 +206,7 @@ class RerunRecorder:
         detail: Literal["low", "full"] = "low",
         application_id: str = "predguard",
         ttc_breach_s: float = 1.5,
-        flush_every_s: float = 10.0,
+        flush_every_s: float = 5.0,
     ) -> None:
         if detail not in DETAILS:
             raise SimError(f"record detail must be one of {sorted(DETAILS)}, got {detail!r}")
@@ -247,8 +224,8 @@ class RerunRecorder:
         self.rec = rr.RecordingStream(application_id, batcher_config=batching)
         self.rec.set_log_time_enabled(False)  # sim_time is the only clock we need
         self.rec.save(self.path, default_blueprint=build_blueprint())
-        self.painter = ScenePainter(self.rec, self.detail)
-        self._scalars = _ScalarBuffer()
+        self._columns = ColumnBuffer(TIMELINE)
+        self.painter = ScenePainter(self.rec, self.detail, self._columns)
         self._closed = False
         self._styled: set[str] = set()
         self._score_names: tuple[str, ...] = ()
@@ -279,7 +256,7 @@ class RerunRecorder:
         if self._closed:
             return
         self._closed = True
-        self._scalars.flush(self.rec)
+        self._columns.flush(self.rec)
         self.rec.flush()
         self.rec.disconnect()
         atexit.unregister(self._atexit)
@@ -336,7 +313,7 @@ class RerunRecorder:
         if math.isnan(self._last_flush_t):
             self._last_flush_t = t
         elif t - self._last_flush_t >= self.flush_every_s:
-            self._scalars.flush(self.rec)
+            self._columns.flush(self.rec)
             self._last_flush_t = t
 
     def log_event(self, t_s: float, level: str, text: str) -> None:
@@ -355,7 +332,7 @@ class RerunRecorder:
         relevant_id: int,
         thresholds: Mapping[str, float],
     ) -> None:
-        buf = self._scalars
+        buf = self._columns
         if scores is not None:
             if scores.names != self._score_names:
                 self._score_names = tuple(dict.fromkeys((*self._score_names, *scores.names)))
@@ -364,19 +341,19 @@ class RerunRecorder:
             for name in scores.names:
                 self._style(f"scores/{name}/value", name, (60, 160, 255))
                 self._style(f"scores/{name}/threshold", "threshold", (255, 90, 90))
-                buf.add(
+                buf.scalar(
                     f"scores/{name}/value", t, float(scores[name][hit[0]]) if hit.size else math.nan
                 )
-                buf.add(f"scores/{name}/threshold", t, float(thresholds.get(name, math.nan)))
+                buf.scalar(f"scores/{name}/threshold", t, float(thresholds.get(name, math.nan)))
         if gate is not None:
-            buf.add("gate/fallback", t, 1.0 if gate.fallback else 0.0)
-            buf.add("gate/value", t, float(gate.value))
-            buf.add("gate/threshold", t, float(gate.threshold))
-        buf.add("ego/speed_mps", t, ego.speed_mps)
-        buf.add("ego/accel_mps2", t, ego.accel_mps2)
+            buf.scalar("gate/fallback", t, 1.0 if gate.fallback else 0.0)
+            buf.scalar("gate/value", t, float(gate.value))
+            buf.scalar("gate/threshold", t, float(gate.threshold))
+        buf.scalar("ego/speed_mps", t, ego.speed_mps)
+        buf.scalar("ego/accel_mps2", t, ego.accel_mps2)
         planned = float(ego.planned_speed_mps[0]) if len(ego.planned_speed_mps) else math.nan
-        buf.add("ego/planned_speed_mps", t, planned)
-        buf.add("ego/min_ttc_s", t, min(ego.min_ttc_s, TTC_CAP_S))
+        buf.scalar("ego/planned_speed_mps", t, planned)
+        buf.scalar("ego/min_ttc_s", t, min(ego.min_ttc_s, TTC_CAP_S))
 
     def _style(self, entity: str, name: str, rgb: tuple[int, int, int]) -> None:
         if entity not in self._styled:

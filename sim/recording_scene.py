@@ -41,17 +41,64 @@ DETAILS: dict[str, Detail] = {
 }
 
 
+class ColumnBuffer:
+    """Per-step values of the every-step entities, sent as columns: one ``send_columns`` call
+    per entity per flush instead of one ``log`` call per entity per step.
+
+    Holds scalars (``Scalars``) and batches of same-length line strips (``LineStrips2D``).
+    Whatever is buffered is lost only if the process dies without :meth:`flush` (SIGKILL);
+    the recorder flushes on close, on exceptions, on Ctrl-C and at exit.
+    """
+
+    def __init__(self, timeline: str) -> None:
+        self.timeline = timeline
+        self._scalars: dict[str, tuple[list[float], list[float]]] = {}
+        self._strips: dict[str, tuple[list[float], list[np.ndarray]]] = {}
+
+    def scalar(self, entity: str, t_s: float, value: float) -> None:
+        times, values = self._scalars.setdefault(entity, ([], []))
+        times.append(t_s)
+        values.append(value)
+
+    def strips(self, entity: str, t_s: float, strips: np.ndarray) -> None:
+        """``strips``: ``(n, P, 2)`` with the same P at every step of ``entity``."""
+        times, batches = self._strips.setdefault(entity, ([], []))
+        times.append(t_s)
+        batches.append(np.asarray(strips, dtype=np.float32))
+
+    def flush(self, rec: rr.RecordingStream) -> None:
+        for entity, (times, values) in self._scalars.items():
+            if times:
+                rec.send_columns(
+                    entity,
+                    indexes=[rr.TimeColumn(self.timeline, duration=np.asarray(times))],
+                    columns=rr.Scalars.columns(scalars=np.asarray(values, dtype=np.float64)),
+                )
+        for entity, (times, batches) in self._strips.items():
+            if times:
+                lengths = [b.shape[0] for b in batches]
+                columns = rr.LineStrips2D.columns(strips=np.concatenate(batches, axis=0))
+                rec.send_columns(
+                    entity,
+                    indexes=[rr.TimeColumn(self.timeline, duration=np.asarray(times))],
+                    columns=columns.partition(lengths),
+                )
+        self._scalars.clear()
+        self._strips.clear()
+
+
 class ScenePainter:
     """Logs the static road and, per step, the agents and the predictions (see ``DETAILS``)."""
 
-    def __init__(self, rec: rr.RecordingStream, detail: Detail) -> None:
+    def __init__(self, rec: rr.RecordingStream, detail: Detail, columns: ColumnBuffer) -> None:
         self.rec = rec
         self.detail = detail
+        self.columns = columns
         self._trail_ids = np.zeros(0, dtype=np.int64)  # (M,) agents of the trail buffer
         self._trail_xy = np.zeros((0, TRAIL_POINTS, 2), dtype=np.float32)  # (M, P, 2)
         self._last_trail_t = -math.inf
         self._last_signal: np.ndarray | None = None
-        self._ego_styled = False
+        self._styled = False
         self._agent_key: tuple[bytes, bytes] | None = None  # ids and kinds whose labels are logged
 
     def log_map(self, road_map: RoadMap) -> None:
@@ -102,24 +149,24 @@ class ScenePainter:
         others = np.ones(truth.num_agents, dtype=bool)
         if truth.has_ego:
             others[truth.ego] = False
-            ego_outline = outline[truth.ego : truth.ego + 1]
-            if not self._ego_styled:  # colour, width and label once; latest-at keeps them
-                self._ego_styled = True
-                style = {"colors": layers.EGO_COLOR, "radii": 0.2, "labels": "ego"}
-                rec.log("world/ego", rr.LineStrips2D(ego_outline, **style))
-            else:
-                rec.log("world/ego", rr.LineStrips2D.from_fields(strips=ego_outline))
+            if not self._styled:  # styles of the one-strip layers, once (static)
+                self._styled = True
+                style = rr.LineStrips2D.from_fields(
+                    colors=layers.EGO_COLOR, radii=0.2, labels="ego"
+                )
+                rec.log("world/ego", style, static=True)
+                ring_style = rr.LineStrips2D.from_fields(colors=[255, 255, 0, 255], radii=0.15)
+                rec.log("world/relevant", ring_style, static=True)
+            self.columns.strips("world/ego", t, outline[truth.ego : truth.ego + 1])
         # Labels and colours only when the set of agents changes (latest-at keeps them).
         key = (truth.ids[others].tobytes(), truth.kind[others].tobytes())
         if key != self._agent_key:
             self._agent_key = key
             labels = [str(i) for i in truth.ids[others]]
             rec.log(
-                "world/agents",
-                rr.LineStrips2D(outline[others], colors=colors[others], labels=labels),
+                "world/agents", rr.LineStrips2D.from_fields(colors=colors[others], labels=labels)
             )
-        else:
-            rec.log("world/agents", rr.LineStrips2D.from_fields(strips=outline[others]))
+        self.columns.strips("world/agents", t, outline[others])
         sample = t - self._last_trail_t >= TRAIL_PERIOD_S - 1e-9
         if sample:
             self._last_trail_t = t
@@ -136,8 +183,8 @@ class ScenePainter:
             rec.log("world/signals", rr.Points2D(truth.signal_xy, colors=sig_colors, radii=0.8))
         row = truth.index_of(relevant_id) if relevant_id >= 0 else -1
         radius = 0.6 * float(truth.size[row, 0]) + 1.0
-        rings = layers.circle(truth.xy[row], radius, segments=16)[None] if row >= 0 else []
-        rec.log("world/relevant", rr.LineStrips2D(rings, colors=[255, 255, 0, 255], radii=0.15))
+        ring = layers.circle(truth.xy[row], radius, segments=16)[None]  # (1, 17, 2)
+        self.columns.strips("world/relevant", t, ring if row >= 0 else ring[:0])
         if self.detail.observed and observed is not None:
             rec.log(
                 "world/observed", rr.Points2D(observed.xy, colors=[255, 255, 255, 200], radii=0.3)

@@ -139,7 +139,11 @@ def read_back(path: Path) -> dict[str, dict]:
 
 
 def column(entry: dict, name: str) -> list:
-    return [v for b in entry["batches"] for v in b.column(name).to_pylist()]
+    """Non-null values of component ``name`` over the temporal chunks of an entity."""
+    values = [
+        v for b in entry["batches"] if name in b.schema.names for v in b.column(name).to_pylist()
+    ]
+    return [v for v in values if v is not None]
 
 
 # ----------------------------------------------------------------------------- tests
@@ -163,7 +167,9 @@ def test_recording_verifies_and_holds_every_layer(tmp_path: Path) -> None:
         assert data[static]["times"] == [], static
     for entity in ("/world/agents", "/world/ego", "/world/relevant"):
         assert len(set(data[entity]["times"])) == 30, entity  # one frame per step
-    assert len(data["/world/agents"]["times"]) == 30
+    assert len(column(data["/world/agents"], "LineStrips2D:strips")) == 30
+    assert len(column(data["/world/agents"], "LineStrips2D:labels")) == 1  # agents never change
+    assert data["/world/ego"]["static_rows"] == 1  # ego style once
     for layer in (
         "/world/trails",
         "/world/signals",
