@@ -1,0 +1,77 @@
+import json
+
+import numpy as np
+import pytest
+from safetensors.numpy import load_file, save_file
+
+from predictors.base import PredictorError
+from predictors.checkpoint import (
+    default_weights_dir,
+    find_models,
+    load_predictor,
+    save_checkpoint,
+)
+from predictors.ensemble import GripPredictor
+from predictors.grip import GripNet
+from tests.predictors.conftest import SMALL, scene_input
+
+
+def test_round_trip_gives_identical_outputs(tmp_path, trained):
+    net, metrics = trained
+    save_checkpoint(net, tmp_path / "ens", data_manifest_hash="abc", metrics={"x": 1})
+    loaded = load_predictor(tmp_path / "ens")
+    inp = scene_input(6, seed=8)
+    a, b = GripPredictor(net).predict(inp), loaded.predict(inp)
+    np.testing.assert_array_equal(a.traj, b.traj)
+    np.testing.assert_array_equal(a.probs, b.probs)
+    cfg = json.loads((tmp_path / "ens" / "config.json").read_text())
+    assert cfg["members"] == 3 and cfg["data_manifest_hash"] == "abc"
+    assert cfg["maneuvers"] == ["straight", "left", "right", "stop"]
+
+
+def test_edl_round_trip_and_weights_root(tmp_path):
+    edl = GripNet(SMALL, members=1, seeds=[3])
+    save_checkpoint(edl, tmp_path / "root" / "edl", edl=True)
+    save_checkpoint(GripNet(SMALL, members=2), tmp_path / "root" / "ensemble")
+    found = find_models(tmp_path / "root")
+    assert set(found) == {"ensemble", "edl"}
+    pred = load_predictor(found["edl"])
+    out = pred.predict(scene_input(4))
+    assert out.alpha is not None and out.num_members == 1
+    assert find_models(found["edl"]) == {"edl": found["edl"]}
+
+
+def test_mismatched_config_is_one_clear_line(tmp_path):
+    save_checkpoint(GripNet(SMALL, members=2), tmp_path / "m")
+    cfg_path = tmp_path / "m" / "config.json"
+    cfg = json.loads(cfg_path.read_text())
+    cfg["arch"]["hidden"] = 24
+    cfg_path.write_text(json.dumps(cfg))
+    with pytest.raises(PredictorError) as err:
+        load_predictor(tmp_path / "m")
+    msg = str(err.value)
+    assert "\n" not in msg and "shape" in msg and "config implies" in msg
+
+    cfg["arch"]["hidden"] = SMALL.hidden
+    cfg["maneuvers"] = ["straight", "left"]
+    cfg_path.write_text(json.dumps(cfg))
+    with pytest.raises(PredictorError, match="maneuvers"):
+        load_predictor(tmp_path / "m")
+
+
+def test_mismatched_tensors_and_missing_files(tmp_path):
+    save_checkpoint(GripNet(SMALL, members=2), tmp_path / "m")
+    w = load_file(str(tmp_path / "m" / "weights.safetensors"))
+    del w["g.w"]
+    save_file(w, str(tmp_path / "m" / "weights.safetensors"))
+    with pytest.raises(PredictorError, match="missing"):
+        load_predictor(tmp_path / "m")
+    with pytest.raises(PredictorError, match="no config.json"):
+        load_predictor(tmp_path / "nothing")
+    with pytest.raises(PredictorError, match="no checkpoint"):
+        find_models(tmp_path)
+
+
+def test_default_weights_dir():
+    assert default_weights_dir().name == "weights"
+    assert default_weights_dir().parent.name == "predictors"

@@ -1,0 +1,47 @@
+import json
+
+import typer
+from typer.testing import CliRunner
+
+from predictors.synthetic import make_windows, write_dataset
+from sim.cli import main
+from sim.commands import predict_eval, train
+
+
+def _app() -> typer.Typer:
+    app = typer.Typer()
+    train.register(app)
+    predict_eval.register(app)
+    return app
+
+
+def test_train_then_predict_eval(tmp_path):
+    write_dataset(tmp_path / "data", make_windows(episodes=4, scenes_per_episode=6, seed=2))
+    runner = CliRunner()
+    common = ["--epochs", "2", "--stage1-epochs", "1", "--quiet", "--threads", "1"]
+    data = str(tmp_path / "data")
+    ens, edl = str(tmp_path / "w" / "ensemble"), str(tmp_path / "w" / "edl")
+    res = runner.invoke(_app(), ["train", data, "--members", "2", "--out", ens, *common])
+    assert res.exit_code == 0, res.output
+    res = runner.invoke(_app(), ["train", data, "--edl", "--out", edl, *common])
+    assert res.exit_code == 0, res.output
+    metrics = json.loads((tmp_path / "w" / "ensemble" / "metrics.json").read_text())
+    assert len(metrics["history"]) == 2 and "accuracy" in metrics["val"]
+    res = runner.invoke(
+        _app(), ["predict-eval", "--weights", str(tmp_path / "w"), str(tmp_path / "data"), "--json"]
+    )
+    assert res.exit_code == 0, res.output
+    out = json.loads(res.output)
+    assert set(out) == {"ensemble", "ensemble[0]", "ensemble[1]", "edl", "kinematic"}
+    assert sum(map(sum, out["ensemble"]["confusion"])) == out["ensemble"]["samples"]
+
+
+def test_bad_data_dir_is_exit_2(tmp_path, capsys):
+    (tmp_path / "empty").mkdir()
+    assert main(["train", str(tmp_path / "empty"), "--out", str(tmp_path / "w")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "manifest.json" in err
+    write_dataset(tmp_path / "d", make_windows(episodes=2, scenes_per_episode=3, seed=1))
+    (tmp_path / "d" / "shard_0001.npz").unlink()
+    assert main(["train", str(tmp_path / "d"), "--out", str(tmp_path / "w")]) == 2
+    assert "not on disk" in capsys.readouterr().err
