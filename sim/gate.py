@@ -59,13 +59,20 @@ def relevant_agents(
     ego_s = float(route.project(observed.xy[e])[0])
     v = float(observed.speed[e])
     ahead = max(c.min_ahead_m, v * c.reach_s) + v * v / (2.0 * 3.0)
+    win = route.window(ego_s - c.behind_m, ego_s + ahead)
     pts = np.nan_to_num(prediction.traj, nan=1e6, posinf=1e6, neginf=-1e6)  # (K, N, Z, TF, 2)
     pts = np.moveaxis(pts, 1, 0).reshape(n, -1, 2)  # (N, K*Z*TF, 2)
-    s, d, _ = route.project(pts)
-    near = (np.abs(d) <= c.distance_m) & (s >= ego_s - c.behind_m) & (s <= ego_s + ahead)
-    out = near.any(axis=1)
+    cand = win.near(pts, c.distance_m)  # (N, K*Z*TF) cheap box test first
+    out = np.zeros(n, dtype=bool)
+    if cand.any():
+        s, d, _ = win.project(pts[cand])
+        hit = (np.abs(d) <= c.distance_m) & (s >= ego_s - c.behind_m) & (s <= ego_s + ahead)
+        agent = np.nonzero(cand)[0]
+        out[agent[hit]] = True
     out &= prediction.ids != observed.ego_id
-    rows = np.array([observed.index_of(int(i)) for i in prediction.ids])
+    order = np.argsort(observed.ids)
+    pos = np.clip(np.searchsorted(observed.ids[order], prediction.ids), 0, order.size - 1)
+    rows = np.where(observed.ids[order][pos] == prediction.ids, order[pos], -1)
     present = rows >= 0
     if present.any():
         out[present] &= ~followers(observed, route, ego_s, rows[present])

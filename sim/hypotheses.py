@@ -29,6 +29,7 @@ class Hypotheses:
         size: ``(H, 2)`` length and width, metres.
         margin: ``(H, TF + 1)`` extra clearance, metres.
         agent_id: ``(H,)`` the agent each hypothesis belongs to.
+        in_lane: ``(H,)`` the agent drives in the ego's lane ahead now (a leader).
     """
 
     xy: np.ndarray
@@ -36,6 +37,7 @@ class Hypotheses:
     size: np.ndarray
     margin: np.ndarray
     agent_id: np.ndarray
+    in_lane: np.ndarray | None = None
 
     @property
     def count(self) -> int:
@@ -61,11 +63,19 @@ def constant_velocity(xy: np.ndarray, heading: np.ndarray, speed: np.ndarray) ->
     return xy[:, None, :] + vel[:, None, :] * t[None, :, None]
 
 
-def followers(observed: Snapshot, route: Route, ego_s: float, rows: np.ndarray) -> np.ndarray:
-    """``(len(rows),)`` True for agents behind the ego in its lane (they follow it)."""
+def in_ego_lane(
+    observed: Snapshot, route: Route, rows: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(len(rows),)`` True for agents in the ego's lane going its way, and their ``s``."""
     s, d, h = route.project(observed.xy[rows])
     aligned = np.abs(wrap_angle(observed.heading[rows] - h)) < np.pi / 4
-    return (np.abs(d) < 2.0) & aligned & (s < ego_s)
+    return (np.abs(d) < 2.0) & aligned, s
+
+
+def followers(observed: Snapshot, route: Route, ego_s: float, rows: np.ndarray) -> np.ndarray:
+    """``(len(rows),)`` True for agents behind the ego in its lane (they follow it)."""
+    lane, s = in_ego_lane(observed, route, rows)
+    return lane & (s < ego_s)
 
 
 def build_hypotheses(
@@ -143,13 +153,21 @@ def build_hypotheses(
     if not rows_of:
         empty = np.zeros((0, TF + 1))
         none = np.zeros(0, np.int64)
-        return Hypotheses(np.zeros((0, TF + 1, 2)), empty, np.zeros((0, 2)), empty, none)
+        return Hypotheses(
+            np.zeros((0, TF + 1, 2)), empty, np.zeros((0, 2)), empty, none, np.zeros(0, bool)
+        )
     xy = np.concatenate(xys)
     src = np.concatenate(rows_of)
+    margin = np.concatenate(margins)
+    # drop hypotheses that never come near the route window (footprint + margin + slack)
+    keep = route.near(xy, 10.0 + margin.max(axis=1, keepdims=True)).any(axis=1)
+    xy, src, margin = xy[keep], src[keep], margin[keep]
+    in_lane = in_ego_lane(observed, route, src)[0] if src.size else np.zeros(0, bool)
     return Hypotheses(
         xy=xy,
         heading=_headings(xy, observed.heading[src]),
         size=observed.size[src],
-        margin=np.concatenate(margins),
+        margin=margin,
         agent_id=observed.ids[src].astype(np.int64),
+        in_lane=in_lane,
     )

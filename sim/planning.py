@@ -64,7 +64,7 @@ class PlannerConfig:
     spread_gain: float = 1.5  # margin added per metre of member spread
     invalid_margin_m: float = 2.0  # extra margin for agents whose prediction is invalid
     junction_speed_mps: float = 5.0  # speed cap inside the junction
-    yield_margin_m: float = 2.0  # an agent within zone radius + this "reaches" the zone
+    yield_margin_m: float = 1.0  # an agent within zone radius + this "reaches" the zone
     junction_radius_m: float = 20.0  # junction extent along the route when no zones exist
 
 
@@ -80,7 +80,8 @@ class PlanResult:
         candidate: index into the candidate accelerations; ``len(...)`` is emergency braking,
             -1 when there was nothing to plan (no ego).
         reason: ``"free"``, ``"agent"`` (an agent limited the plan), ``"stop_line"``,
-            ``"yield"`` (a conflict-zone wall), ``"speed_cap"``, ``"emergency"`` or ``"no_ego"``.
+            ``"yield"`` (a conflict-zone wall), ``"speed_cap"``, ``"emergency"``, ``"hold"``
+            (standing, nothing feasible) or ``"no_ego"``.
     """
 
     accel_mps2: float
@@ -185,7 +186,10 @@ class SpeedPlanner:
         return before & (front[:, -1] + stop_dist <= wall_front_s + 0.05)
 
     def _can_stop_before(self, front0: float, v0: float, wall: float) -> bool:
-        return front0 + v0**2 / (2.0 * self.config.comfort_decel_mps2) <= wall + 0.5
+        """A comfortable stop (after the jerk-limited ramp to full braking) fits."""
+        c = self.config
+        ramp_s = c.comfort_decel_mps2 / c.jerk_max_mps3
+        return front0 + v0 * ramp_s + v0**2 / (2.0 * c.comfort_decel_mps2) <= wall
 
     def _agent_ok(
         self, s: np.ndarray, v: np.ndarray, hyp: Hypotheses, route: Route, ego_size: np.ndarray
@@ -248,8 +252,11 @@ class SpeedPlanner:
             caps.append((lo, hi, c.junction_speed_mps))
         v, s = self.profiles(s0, v0, caps, half_len)
 
+        # only the stretch the ego can reach matters: project onto that window (cheaper)
+        reach = max(c.target_speed_mps, v0) * c.horizon_s + 30.0
+        win = route.window(s0 - 15.0, s0 + reach)
         hyp = build_hypotheses(
-            observed, prediction, conservative=self.conservative, config=c, route=route, ego_s=s0
+            observed, prediction, conservative=self.conservative, config=c, route=win, ego_s=s0
         )
         feasible = np.ones(self.accels.size, dtype=bool)
         limits: list[tuple[str, np.ndarray]] = []
@@ -269,7 +276,7 @@ class SpeedPlanner:
             ok = self._wall_ok(s, v, wall, half_len)
             limits.append((reason, ok))
             feasible &= ok
-        ok = self._agent_ok(s, v, hyp, route, ego_size)
+        ok = self._agent_ok(s, v, hyp, win, ego_size)
         limits.append(("agent", ok))
         feasible &= ok
         feasible[-1] = False  # emergency braking only when nothing else works
@@ -285,6 +292,8 @@ class SpeedPlanner:
                     break
             if reason == "free" and self.accels[k] < c.candidate_accels_mps2[0] and v0 > 0.1:
                 reason = "speed_cap"
+        elif v0 < 0.1:
+            k, reason = self.accels.size - 1, "hold"  # standing: stay put until it clears
         else:
             k, reason = self.accels.size - 1, "emergency"
         accel = float((v[k, 1] - v[k, 0]) / c.dt_s)
@@ -307,14 +316,27 @@ def junction_span(route: Route, road_map: RoadMap, radius_m: float) -> tuple[flo
 
 
 def yield_walls(road_map: RoadMap, hyp: Hypotheses, front0: float, c: PlannerConfig) -> list[float]:
-    """Front-bumper walls before every conflict zone ahead that a hypothesis reaches."""
+    """Front-bumper walls before every conflict zone ahead that a hypothesis reaches.
+
+    A hypothesis reaches a zone when one of its future points (0.5 ... 3 s) comes within the
+    zone radius + ``yield_margin_m`` + its margin + half its length, and it moves (> 1 m over
+    the horizon) or is inside the zone now. Leaders in the ego's lane are left to the
+    following check (yielding to them would block the ego behind every car it follows).
+    """
     walls = []
+    if hyp.count == 0:
+        return walls
+    moving = np.hypot(*(hyp.xy[:, -1] - hyp.xy[:, 0]).T) > 1.0  # (H,)
+    crossers = ~hyp.in_lane if hyp.in_lane is not None else np.ones(hyp.count, bool)
     for zone in road_map.conflict_zones:
         entry = zone.ego_s_m - zone.radius_m
-        if front0 >= entry or hyp.count == 0:
+        if front0 >= entry:
             continue  # already in (or past) the zone: clear it rather than stop in it
-        d = np.hypot(*(hyp.xy - zone.center).transpose(2, 0, 1))  # (H, 7)
-        if np.any(d <= zone.radius_m + c.yield_margin_m + hyp.margin + 0.5 * hyp.size[:, None, 0]):
+        d = np.hypot(*(hyp.xy - zone.center).transpose(2, 0, 1))  # (H, TF+1)
+        reach = zone.radius_m + c.yield_margin_m + hyp.margin + 0.5 * hyp.size[:, None, 0]
+        inside_now = d[:, 0] <= zone.radius_m
+        hits = np.any(d[:, 1:] <= reach[:, 1:], axis=1) & (moving | inside_now) & crossers
+        if np.any(hits):
             walls.append(entry - c.stop_margin_m)
     return walls
 

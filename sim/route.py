@@ -17,7 +17,7 @@ class Route:
     length 0 (projections then measure the distance to that point).
     """
 
-    def __init__(self, points: np.ndarray) -> None:
+    def __init__(self, points: np.ndarray, s_offset: float = 0.0) -> None:
         pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
         if pts.shape[0] == 0:
             raise ValueError("a route needs at least one point")
@@ -31,11 +31,29 @@ class Route:
         self.seg_len = np.hypot(seg[:, 0], seg[:, 1])  # (P-1,)
         self.seg_dir = seg / self.seg_len[:, None]  # (P-1, 2) unit tangents
         self.seg_heading = np.arctan2(seg[:, 1], seg[:, 0])  # (P-1,)
-        self.s = np.concatenate([[0.0], np.cumsum(self.seg_len)])  # (P,)
+        self.s = s_offset + np.concatenate([[0.0], np.cumsum(self.seg_len)])  # (P,)
+        self.lo, self.hi = self.points.min(axis=0), self.points.max(axis=0)  # bounding box
+
+    def window(self, s_lo: float, s_hi: float) -> Route:
+        """The stretch ``[s_lo, s_hi]`` as a route with the same arc lengths (cheaper to
+        project onto; beyond its ends it continues straight)."""
+        s_lo, s_hi = max(s_lo, float(self.s[0])), min(s_hi, float(self.s[-1]))
+        if s_hi - s_lo < 1e-3:
+            s_hi = s_lo + 1e-3
+        inner = self.points[(self.s > s_lo) & (self.s < s_hi)]
+        a, _ = self.point_at(np.array(s_lo))
+        b, _ = self.point_at(np.array(s_hi))
+        return Route(np.vstack([a, inner, b]), s_offset=s_lo)
+
+    def near(self, xy: np.ndarray, margin_m: float) -> np.ndarray:
+        """``(...)`` bool: points inside the route's bounding box grown by ``margin_m``."""
+        q = np.asarray(xy)
+        m = np.asarray(margin_m)[..., None]  # scalar, or one margin per leading index
+        return np.all((q >= self.lo - m) & (q <= self.hi + m), axis=-1)
 
     @property
     def length_m(self) -> float:
-        return float(self.s[-1])
+        return float(self.s[-1] - self.s[0])
 
     def project(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Project points onto the route (nearest point on the polyline).

@@ -72,3 +72,43 @@ def cv_prediction(snap: Snapshot, members: int = 2, maneuver: int = 0) -> Predic
 @pytest.fixture
 def road() -> RoadMap:
     return straight_map()
+
+
+class ConstantVelocityPredictor:
+    """A small real predictor for loop tests: constant velocity under every maneuver, with
+    maneuver probabilities from the observed yaw rate and speed (K members, member k's
+    speed scaled by ``1 + 0.05 k`` so the ensemble has a spread)."""
+
+    name = "cv-test"
+
+    def __init__(self, members: int = 3) -> None:
+        self.members = members
+
+    def predict(self, inp):
+        from predictors.base import FRAME_DT_S
+
+        n = inp.num_agents
+        xy, yaw, v = inp.hist[:, -1, :2], inp.hist[:, -1, 2], inp.hist[:, -1, 3]
+        prev = inp.valid[:, -2]
+        dyaw = np.where(prev, np.angle(np.exp(1j * (yaw - inp.hist[:, -2, 2]))), 0.0)
+        t = np.arange(1, TF + 1) * FRAME_DT_S
+        unit = np.stack([np.cos(yaw), np.sin(yaw)], -1)
+        scale = 1.0 + 0.05 * np.arange(self.members)
+        traj = xy[None, :, None, None] + (
+            scale[:, None, None, None, None]
+            * v[None, :, None, None, None]
+            * t[None, None, None, :, None]
+            * unit[None, :, None, None, :]
+        )
+        traj = np.broadcast_to(traj, (self.members, n, Z, TF, 2)).astype(np.float64)
+        logits = np.stack([np.ones(n), 4 * dyaw, -4 * dyaw, 2.0 - v], -1)
+        p = np.exp(logits - logits.max(-1, keepdims=True))
+        p = p / p.sum(-1, keepdims=True)
+        probs = np.broadcast_to(p[None], (self.members, n, Z)).copy()
+        return Prediction(
+            probs=probs,
+            traj=traj.copy(),
+            valid=np.ones(n, bool),
+            ids=inp.ids.copy(),
+            source=self.name,
+        )

@@ -1,0 +1,293 @@
+"""The closed loop of one episode, written out plainly (DESIGN.md, "One step of the loop").
+
+Per step (``dt_s``, 0.1 s by default)::
+
+    truth = world.step(accel)                      ground truth at t
+    obs   = sensing.observe(truth); hist.push(obs) what the ego perceives
+    inp   = hist.window(obs, max_agents=60)        2 Hz, 3 s history of the closest agents
+    pred  = predictor.predict(inp)                 every `predict_every` steps
+    score = detector.score(pred)
+    gate  = policy.decide(...)                     nominal or fallback, and why
+    plan  = (fallback if gate.fallback else nominal).plan(obs, road_map, pred, gate)
+    recorder.log_step(...); metrics.update(truth, gate); online.add(...)
+
+Metrics are computed on ground truth; predictors, detector, gate and planners see only
+the observed snapshot. A predictor exception or non-finite output is a *fault*: logged,
+no prediction that step, the policy falls back (``"fault"``), the run goes on. Stage
+timings (``world``, ``history`` = sensing + history, ``predict``, ``detect``, ``plan``,
+``record`` = recorder + metrics) are accumulated per episode, in seconds.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from detectors.base import Scores
+from detectors.calibration import Calibration
+from detectors.detector import FailureDetector
+from detectors.scores import score_names
+from predictors.base import Prediction, Predictor
+from scenarios.spec import Backend, Scenario
+from sim.gate import relevant_agents
+from sim.history import HistoryBuffer
+from sim.metrics import EpisodeMetrics
+from sim.online_detection import OnlineDetection
+from sim.planning import PlannerConfig, fallback_planner, nominal_planner
+from sim.policies import GateInput, Policy, make_policy
+from sim.recording import NullRecorder, Recorder
+from sim.route import Route
+from sim.sensing import SensingModel
+from sim.state import SimError
+from sim.world import World, make_world
+
+STAGES = ("world", "history", "predict", "detect", "plan", "record")
+
+
+@dataclass(frozen=True)
+class LoopConfig:
+    """Knobs of the loop.
+
+    Attributes:
+        predict_every: predict (and score) every this many steps; in between the last
+            prediction and scores are reused.
+        max_agents: agents given to the predictor (the closest to the ego).
+        hold_s: the gate's minimum fallback time per activation.
+        stop_when_ego_gone: end the episode once the ego has left the simulation.
+        online_detection: evaluate predictions against the realized future.
+    """
+
+    predict_every: int = 1
+    max_agents: int = 60
+    hold_s: float = 1.0
+    stop_when_ego_gone: bool = True
+    online_detection: bool = True
+
+
+@dataclass
+class EpisodeResult:
+    """What one episode produced.
+
+    Attributes:
+        metrics: every metric (:class:`~sim.metrics.EpisodeMetrics` plus online detection).
+        timings_s: wall-clock seconds per stage (:data:`STAGES`) and ``total``.
+        steps: simulated steps.
+        events: ``(t_s, level, text)`` faults and other notable events.
+        interrupted: the episode was cut short (Ctrl-C); metrics cover what ran.
+    """
+
+    metrics: dict
+    timings_s: dict[str, float]
+    steps: int
+    events: list[tuple[float, str, str]] = field(default_factory=list)
+    interrupted: bool = False
+
+
+class EpisodeInterrupted(KeyboardInterrupt):
+    """Ctrl-C during an episode; ``result`` holds the metrics of what ran."""
+
+    def __init__(self, result: EpisodeResult) -> None:
+        super().__init__("episode interrupted")
+        self.result = result
+
+
+def _finite(pred: Prediction) -> bool:
+    return bool(np.isfinite(pred.probs).all() and np.isfinite(pred.traj).all())
+
+
+def resolve_policy(
+    policy: Policy | str, calibration: Calibration | None, dt_s: float, hold_s: float
+) -> Policy:
+    if isinstance(policy, Policy):
+        return policy
+    thresholds = calibration.thresholds if calibration is not None else None
+    return make_policy(
+        policy, thresholds=thresholds, score_names=score_names(), dt_s=dt_s, hold_s=hold_s
+    )
+
+
+def run_episode(
+    scenario: Scenario,
+    seed: int,
+    policy: Policy | str,
+    predictor: Predictor,
+    detector: FailureDetector,
+    calibration: Calibration | None = None,
+    recorder: Recorder | None = None,
+    *,
+    config: LoopConfig | None = None,
+    world: World | None = None,
+    ssm_output: Path | None = None,
+) -> EpisodeResult:
+    """Run one closed-loop episode of ``scenario`` with ``seed`` under ``policy``.
+
+    Args:
+        scenario: the resolved scenario (shift applied).
+        seed: the episode's seed (world, sensing and a random policy draw from it).
+        policy: a :class:`~sim.policies.Policy` or its name (``gated:TE`` ...).
+        predictor, detector: the predictor and the failure detector.
+        calibration: thresholds for ``gated:`` policies.
+        recorder: optional Rerun recorder (closed when the episode ends, even on Ctrl-C).
+        config: loop knobs.
+        world: an open world of ``scenario`` to reuse (sweeps); otherwise one is made and
+            closed here.
+        ssm_output: SUMO only: write SUMO's SSM device output for the ego to this file.
+
+    Raises:
+        EpisodeInterrupted: on Ctrl-C, carrying the partial result.
+    """
+    cfg = config or LoopConfig()
+    rec: Recorder = recorder if recorder is not None else NullRecorder()
+    dt = scenario.episode.step_s
+    pol = resolve_policy(policy, calibration, dt, cfg.hold_s)
+    own_world = world is None
+    if own_world:
+        if ssm_output is not None and scenario.backend is Backend.SUMO:
+            from sim.sumo.world import SumoWorld
+
+            world = SumoWorld(scenario, ssm_output=ssm_output)
+        else:
+            world = make_world(scenario)
+    assert world is not None
+    timings = dict.fromkeys(STAGES, 0.0)
+    events: list[tuple[float, str, str]] = []
+    thresholds = dict(calibration.thresholds) if calibration is not None else {}
+    plan_cfg = PlannerConfig(target_speed_mps=scenario.ego.target_speed_mps)
+    nominal, fallback = nominal_planner(plan_cfg), fallback_planner(plan_cfg)
+    sensing = SensingModel(scenario.sensing, dt, seed)
+    hist = HistoryBuffer(dt)
+    online = OnlineDetection()
+    steps, interrupted, seen_ego = 0, False, False
+    metrics: EpisodeMetrics | None = None
+
+    def event(t: float, level: str, text: str) -> None:
+        events.append((t, level, text))
+        rec.log_event(t, level, text)
+
+    t_start = time.perf_counter()
+    try:
+        tic = time.perf_counter()
+        truth = world.reset(seed)
+        timings["world"] += time.perf_counter() - tic
+        road_map = world.road_map
+        route = Route(road_map.ego_route) if road_map.ego_route.shape[0] >= 2 else None
+        metrics = EpisodeMetrics(road_map, dt)
+        sensing.reset(seed)
+        pol.reset(seed)
+        nominal.reset()
+        fallback.reset()
+        rec.log_static(
+            road_map,
+            {
+                "scenario": scenario.name,
+                "shift_level": scenario.shift_level,
+                "shift_axes": ",".join(scenario.shift_axes),
+                "seed": seed,
+                "policy": pol.name,
+                "predictor": getattr(predictor, "name", ""),
+            },
+        )
+        pred: Prediction | None = None
+        scores: Scores | None = None
+        relevant: np.ndarray | None = None
+        while True:
+            tic = time.perf_counter()
+            obs = sensing.observe(truth)
+            hist.push(obs)
+            timings["history"] += time.perf_counter() - tic
+
+            fault = False
+            predicted = False
+            if steps % cfg.predict_every == 0:
+                pred, scores, relevant = None, None, None
+                if obs.has_ego and route is not None:
+                    tic = time.perf_counter()
+                    inp = hist.window(obs, max_agents=cfg.max_agents)
+                    try:
+                        out = predictor.predict(inp)
+                        if not _finite(out):
+                            raise ValueError("non-finite prediction")
+                        pred = out
+                    except Exception as exc:  # a faulty predictor must not end the run
+                        fault = True
+                        event(obs.t_s, "WARN", f"predictor fault: {type(exc).__name__}: {exc}")
+                    timings["predict"] += time.perf_counter() - tic
+                    if pred is not None:
+                        tic = time.perf_counter()
+                        scores = detector.score(pred)
+                        relevant = relevant_agents(obs, route, pred)
+                        timings["detect"] += time.perf_counter() - tic
+                        predicted = True
+
+            tic = time.perf_counter()
+            gate = pol.decide(GateInput(obs.t_s, obs, pred, scores, relevant, fault))
+            planner = fallback if gate.fallback else nominal
+            plan = planner.plan(obs, road_map, pred, gate)
+            timings["plan"] += time.perf_counter() - tic
+
+            tic = time.perf_counter()
+            metrics.update(truth, gate if truth.has_ego else None)
+            if predicted and cfg.online_detection and scores is not None and relevant is not None:
+                online.add(obs.t_s, pred, scores, relevant)
+            if not isinstance(rec, NullRecorder):
+                ego_status = None
+                if truth.has_ego:
+                    e = truth.ego
+                    ego_status = {
+                        "speed_mps": float(truth.speed[e]),
+                        "accel_mps2": float(truth.accel[e]),
+                        "planned_speed_mps": plan.planned_speed_mps,
+                    }
+                rel_id = gate.agent_id
+                rec.log_step(truth, obs, pred, scores, gate, ego_status, rel_id, thresholds)
+            timings["record"] += time.perf_counter() - tic
+
+            seen_ego = seen_ego or truth.has_ego
+            if world.done or (cfg.stop_when_ego_gone and seen_ego and not truth.has_ego):
+                break
+            tic = time.perf_counter()
+            truth = world.step(plan.accel_mps2 if truth.has_ego else None)
+            timings["world"] += time.perf_counter() - tic
+            steps += 1
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        rec.close()
+        if own_world:
+            world.close()
+
+    result = _result(metrics, online, cfg, timings, steps, events, interrupted, t_start)
+    if interrupted:
+        raise EpisodeInterrupted(result)
+    return result
+
+
+def _result(
+    metrics: EpisodeMetrics | None,
+    online: OnlineDetection,
+    cfg: LoopConfig,
+    timings: dict[str, float],
+    steps: int,
+    events: list,
+    interrupted: bool,
+    t_start: float,
+) -> EpisodeResult:
+    if metrics is None or not metrics.steps:
+        if interrupted:
+            return EpisodeResult({}, timings, steps, events, True)
+        raise SimError("the episode produced no steps")
+    m = metrics.finish()
+    if cfg.online_detection:
+        m.update(online.finish(metrics.tracks(), metrics.dt_s))
+    timings = {k: round(v, 6) for k, v in timings.items()}
+    timings["total"] = round(time.perf_counter() - t_start, 6)
+    m = {k: (float(v) if isinstance(v, np.floating) else v) for k, v in m.items()}
+    m["steps"] = steps
+    m["interrupted"] = interrupted
+    m["faults"] = sum(1 for _, lvl, txt in events if txt.startswith("predictor fault"))
+    _ = math  # (kept for NaN checks by callers)
+    return EpisodeResult(m, timings, steps, events, interrupted)
