@@ -230,8 +230,11 @@ def collect(
     """
     if episodes < 1 or workers < 1:
         raise SimError(f"--episodes and --workers must be >= 1, got {episodes} and {workers}")
-    if stride_s <= 0:
-        raise SimError(f"--stride-s must be > 0, got {stride_s}")
+    step_s = scenario.episode.step_s
+    if stride_s <= 0 or abs(stride_s / step_s - round(stride_s / step_s)) > 1e-6:
+        raise SimError(
+            f"--stride-s must be a positive multiple of episode.step_s = {step_s}, got {stride_s}"
+        )
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     header = collection_header(scenario, episodes, seed, stride_s)
