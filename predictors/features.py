@@ -135,8 +135,8 @@ def build_batch(
     xy, yaw, speed = h[..., :2], h[..., 2], h[..., 3:4]
     origin = xy[:, -1]  # (B, N, 2)
     head0 = yaw[:, -1]  # (B, N)
-    cs0 = torch.stack((torch.cos(head0), torch.sin(head0)), -1)  # (B, N, 2)
     cyaw = torch.stack((torch.cos(yaw), torch.sin(yaw)), -1)  # (B, TH, N, 2)
+    cs0 = cyaw[:, -1]  # (B, N, 2) cos, sin of the current heading
     vel = speed * cyaw  # world velocity (B, TH, N, 2)
     ok_f = torch.from_numpy(ok_np).to(torch.float32)[:, None, :, None]  # (B, 1, N, 1)
     centre = (origin[:, None] * ok_f).sum(2, keepdim=True) / ok_f.sum(2, keepdim=True).clamp_min(1)
@@ -169,7 +169,7 @@ def build_batch(
     # Pair geometry: j's offset and relative velocity, rotated into i's current frame.
     n = xy.shape[2]
     diff = xv[:, :, None, :, :] - xv[:, :, :, None, :]  # (B, TH, i, j, 4) = x_j - x_i
-    dist = torch.linalg.vector_norm(diff[..., :2], dim=-1) * POS_SCALE_M
+    dist = (diff[..., 0].square() + diff[..., 1].square()).sqrt() * POS_SCALE_M
     pair_valid = fv[..., :, None] & fv[..., None, :] & ~torch.eye(n, dtype=torch.bool)
     ci, si = cs0[:, None, :, None, 0:1], cs0[:, None, :, None, 1:2]  # (B, 1, i, 1, 1)
     ci, si = ci[..., 0], si[..., 0]
