@@ -266,14 +266,19 @@ class GripNet(nn.Module):
         scale[2 * hd :] = 2.0
         w_ext = torch.cat((self.p("gru.w_hh") * scale, self.p("out.w")), -1)  # (K, H, 3H+2)
         b_ext = torch.cat((self.p("gru.b_hh") * scale, self.p("out.b")), -1)[:, None]
+        # The r/u input gates are constant over the steps: fold them into the product's bias.
+        rows = gi.shape[1]
+        bias = torch.cat(
+            (gi_ru + b_ext[..., : 2 * hd], b_ext[..., 2 * hd :].expand(-1, rows, -1)), -1
+        )
         deltas = []
         for step in range(TF + 1):
-            gh = torch.baddbmm(b_ext, hx, w_ext) if step < TF else None
+            gh = torch.baddbmm(bias, hx, w_ext) if step < TF else None
             if step > 0:
                 deltas.append(gh[..., 3 * hd :] if gh is not None else _lin_rows(hx, self))
             if gh is None:
                 break
-            ru = torch.sigmoid(gi_ru + gh[..., : 2 * hd])
+            ru = torch.sigmoid(gh[..., : 2 * hd])
             r, u = ru[..., :hd], ru[..., hd:]
             cand = 2.0 * torch.sigmoid(torch.addcmul(gi_n2, r, gh[..., 2 * hd : 3 * hd])) - 1.0
             hx = torch.addcmul(cand, u, hx - cand)  # == (1 - u) * cand + u * hx

@@ -35,17 +35,26 @@ def register(app: typer.Typer) -> None:
         lr: Annotated[float, typer.Option("--lr", help="Adam learning rate.")] = 3e-3,
         patience: Annotated[int, typer.Option("--patience", help="Early-stopping epochs.")] = 6,
         threads: Annotated[int, typer.Option("--threads", help="Torch threads.")] = 2,
+        blocks: Annotated[int, typer.Option("--blocks", help="Graph-temporal blocks.")] = 2,
+        hidden: Annotated[int, typer.Option("--hidden", help="Graph block width C.")] = 32,
+        decoder_hidden: Annotated[
+            int, typer.Option("--decoder-hidden", help="GRU decoder width H.")
+        ] = 32,
         quiet: Annotated[bool, typer.Option("--quiet", help="No progress output.")] = False,
     ) -> None:
         """Train on DATA and write config.json, weights.safetensors and metrics.json to OUT."""
         from predictors.base import PredictorError
         from predictors.checkpoint import save_checkpoint
         from predictors.dataset import load_dataset, manifest_hash
+        from predictors.grip import GripConfig
         from predictors.train import TrainConfig, train
 
-        if epochs < 1 or members < 1 or batch_scenes < 1 or not 0 <= val_frac < 1:
+        if min(epochs, members, batch_scenes, blocks, hidden, decoder_hidden) < 1 or not (
+            0 <= val_frac < 1
+        ):
             raise PredictorError(
-                "need --epochs >= 1, --members >= 1, --batch-scenes >= 1 and 0 <= --val-frac < 1"
+                "need --epochs, --members, --batch-scenes, --blocks, --hidden, --decoder-hidden"
+                " >= 1 and 0 <= --val-frac < 1"
             )
         windows, manifest = load_dataset(data)
         cfg = TrainConfig(
@@ -60,6 +69,7 @@ def register(app: typer.Typer) -> None:
             lr=lr,
             patience=patience,
             threads=threads,
+            arch=GripConfig(hidden=hidden, decoder_hidden=decoder_hidden, blocks=blocks),
         )
         if not quiet:
             typer.echo(
