@@ -27,6 +27,8 @@ COMMAND_MODULES: tuple[str, ...] = (
     "sim.commands.evaluate",
     "sim.commands.train",
     "sim.commands.predict_eval",
+    "sim.commands.run",
+    "sim.commands.sweep",
 )
 
 app = typer.Typer(

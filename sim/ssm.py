@@ -106,7 +106,8 @@ def ttc_merging(
     fol_d, fol_v = np.where(ego_leads, df, de), np.where(ego_leads, vf, ve)
     lead_v = np.where(ego_leads, ve, vf)
     at_merge = ttc_following(fol_d, fol_v, 0.0)
-    after = ttc_following(fol_d - lead_x * fol_v, fol_v, lead_v) + lead_x
+    with np.errstate(invalid="ignore"):
+        after = ttc_following(fol_d - lead_x * fol_v, fol_v, lead_v) + lead_x
     ttc = np.where(lead_x >= fol_t, at_merge, after)
     ok = (de > 0) & (df > 0) & np.isfinite(te) & np.isfinite(tf)
     return np.where(ok, ttc, np.nan)

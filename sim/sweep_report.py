@@ -1,0 +1,225 @@
+"""A sweep's outputs: ``cells.csv``, ``report.md`` with 95 % confidence intervals, PNG plots.
+
+Rates (collision, TTC breach, crossed) get Wilson score intervals; means (time to cross,
+gate fallback fraction, min TTC ...) get Student-t intervals over the cells of a (level,
+policy) group (NaN cells, e.g. "not crossed" for the time to cross, are left out).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+Z95 = 1.959963984540054
+T975 = (
+    12.706,
+    4.303,
+    3.182,
+    2.776,
+    2.571,
+    2.447,
+    2.365,
+    2.306,
+    2.262,
+    2.228,
+    2.201,
+    2.179,
+    2.160,
+    2.145,
+    2.131,
+    2.120,
+    2.110,
+    2.101,
+    2.093,
+    2.086,
+    2.080,
+    2.074,
+    2.069,
+    2.064,
+    2.060,
+    2.056,
+    2.052,
+    2.048,
+    2.045,
+    2.042,
+)
+"""Student t 97.5 % quantiles for 1 ... 30 degrees of freedom (normal beyond)."""
+RATES = (
+    ("collision", "collision rate"),
+    ("ttc_breach", "TTC < 1.5 s rate"),
+    ("crossed", "crossed rate"),
+)
+MEANS = (
+    ("time_to_cross_s", "time to cross [s]"),
+    ("gate_fallback_fraction", "gate activation"),
+    ("min_ttc_s", "min TTC [s]"),
+    ("hard_brakes", "hard brakes"),
+    ("detection_lead_s", "detection lead [s]"),
+)
+PLOTS = (
+    ("collision", "collision rate", True),
+    ("ttc_breach", "TTC-breach rate", True),
+    ("time_to_cross_s", "time to cross [s]", False),
+    ("gate_fallback_fraction", "gate activation (fraction of steps)", False),
+)
+
+
+def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float, float]:
+    """Rate ``k / n`` and its Wilson score interval."""
+    if n == 0:
+        return math.nan, math.nan, math.nan
+    p = k / n
+    den = 1 + z * z / n
+    mid = (p + z * z / (2 * n)) / den
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    return p, max(0.0, mid - half), min(1.0, mid + half)
+
+
+def t_interval(values: Sequence[float]) -> tuple[float, float, float]:
+    """Mean and its 95 % Student-t interval (NaN when empty; zero width for one value)."""
+    x = np.asarray([v for v in values if v is not None and math.isfinite(v)], dtype=float)
+    if x.size == 0:
+        return math.nan, math.nan, math.nan
+    m = float(x.mean())
+    if x.size == 1:
+        return m, m, m
+    df = x.size - 1
+    tq = T975[df - 1] if df <= len(T975) else Z95
+    half = float(tq * x.std(ddof=1) / math.sqrt(x.size))
+    return m, m - half, m + half
+
+
+def _num(v) -> float:
+    if v is None:
+        return math.nan
+    if isinstance(v, str):
+        return math.inf if v == "inf" else -math.inf if v == "-inf" else math.nan
+    return float(v)
+
+
+def summarize(records: list[dict], levels: list[float], policies: list[str]) -> list[dict]:
+    """One row per (level, policy): counts, rates with CIs, means with CIs."""
+    rows = []
+    for lv in levels:
+        for pol in policies:
+            group = [r for r in records if r["level"] == lv and r["policy"] == pol]
+            ok = [r["metrics"] for r in group if r.get("status") == "ok"]
+            row = {
+                "level": lv,
+                "policy": pol,
+                "cells": len(group),
+                "ok": len(ok),
+                "errors": len(group) - len(ok),
+            }
+            for key, _ in RATES:
+                row[key] = wilson(sum(bool(m.get(key)) for m in ok), len(ok))
+            for key, _ in MEANS:
+                row[key] = t_interval([_num(m.get(key)) for m in ok])
+            rows.append(row)
+    return rows
+
+
+def _fmt(ci: tuple[float, float, float], pct: bool = False) -> str:
+    m, lo, hi = ci
+    if not math.isfinite(m):
+        return "n/a"
+    if pct:
+        return f"{100 * m:.0f}% [{100 * lo:.0f}, {100 * hi:.0f}]"
+    return f"{m:.2f} [{lo:.2f}, {hi:.2f}]"
+
+
+def write_csv(out: Path, records: list[dict]) -> Path:
+    keys: list[str] = []
+    for r in records:
+        for k in r.get("metrics") or {}:
+            if k not in keys:
+                keys.append(k)
+    path = out / "cells.csv"
+    with path.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["level", "seed", "policy", "resolved_policy", "status", "error", *keys])
+        for r in sorted(records, key=lambda r: (r["level"], r["policy"], r["seed"])):
+            m = r.get("metrics") or {}
+            w.writerow(
+                [
+                    r["level"],
+                    r["seed"],
+                    r["policy"],
+                    r.get("resolved_policy", ""),
+                    r.get("status", ""),
+                    r.get("error", ""),
+                    *[m.get(k, "") for k in keys],
+                ]
+            )
+    return path
+
+
+def write_plots(
+    out: Path, rows: list[dict], levels: list[float], policies: list[str]
+) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    paths = []
+    for key, label, is_rate in PLOTS:
+        fig, ax = plt.subplots(figsize=(5.5, 3.6))
+        for pol in policies:
+            pr = [r for r in rows if r["policy"] == pol]
+            x = [r["level"] for r in pr]
+            m = np.array([r[key][0] for r in pr], float)
+            lo = np.array([r[key][1] for r in pr], float)
+            hi = np.array([r[key][2] for r in pr], float)
+            ax.plot(x, m, marker="o", label=pol)
+            ax.fill_between(x, lo, hi, alpha=0.15)
+        ax.set_xlabel("shift level")
+        ax.set_ylabel(label)
+        if is_rate:
+            ax.set_ylim(-0.02, 1.02)
+        ax.set_xticks(levels)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        path = out / f"{key}_vs_shift.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        paths.append(path)
+    return paths
+
+
+def write_report(out: Path, records: list[dict], levels: list[float], policies: list[str]) -> Path:
+    """Write ``cells.csv``, ``report.md`` and the plots into ``out``; returns the report."""
+    out = Path(out)
+    write_csv(out, records)
+    rows = summarize(records, levels, policies)
+    plots = write_plots(out, rows, levels, policies)
+    head = ["level", "policy", "ok/cells", *[lab for _, lab in RATES], *[lab for _, lab in MEANS]]
+    lines = [
+        "# Shift sweep report",
+        "",
+        f"{len(records)} cells; levels {', '.join(f'{v:g}' for v in levels)}; policies "
+        f"{', '.join(policies)}. Same seeds for every policy (paired). 95 % intervals: Wilson "
+        "for rates, Student t for means (over the cells where the metric is defined).",
+        "",
+        "| " + " | ".join(head) + " |",
+        "|" + "---|" * len(head),
+    ]
+    for r in rows:
+        cells = [f"{r['level']:g}", r["policy"], f"{r['ok']}/{r['cells']}"]
+        cells += [_fmt(r[k], pct=True) for k, _ in RATES] + [_fmt(r[k]) for k, _ in MEANS]
+        lines.append("| " + " | ".join(cells) + " |")
+    errors = [r for r in records if r.get("status") != "ok"]
+    if errors:
+        lines += ["", "## Failed cells", ""]
+        lines += [
+            f"- L{r['level']:g} seed {r['seed']} {r['policy']}: {r.get('error')}" for r in errors
+        ]
+    lines += ["", "## Plots", ""] + [f"![{p.stem}]({p.name})" for p in plots]
+    path = out / "report.md"
+    path.write_text("\n".join(lines) + "\n")
+    return path

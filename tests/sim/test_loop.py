@@ -1,0 +1,134 @@
+"""The closed loop on short real SUMO episodes: determinism, faults, SSM agreement, CLI."""
+
+from __future__ import annotations
+
+import json
+import math
+import xml.etree.ElementTree as ET
+
+import numpy as np
+
+from detectors.calibration import Calibration
+from detectors.detector import FailureDetector
+from scenarios.loader import load_scenario
+from sim.cli import main
+from sim.loop import LoopConfig, run_episode
+from sim.metrics import EpisodeMetrics
+from sim.planning import PlannerConfig, nominal_planner
+from sim.state import GateDecision
+from tests.sim.conftest import ConstantVelocityPredictor
+
+FOLLOW_TOL_S = 0.05  # SUMO types 2/3 (lead/follow): same formula, same gap
+CROSS_TOL_S = 1.5  # crossing TTC / PET: SUMO's internal-lane conflict model (see sim/ssm.py)
+
+
+def short(level: float = 0.0, duration_s: float = 6.0):
+    sc = load_scenario("scenarios/presets/sumo_cross.toml", shift_level=level)
+    episode = sc.episode.model_copy(update={"warmup_s": 10.0, "duration_s": duration_s})
+    return sc.model_copy(update={"episode": episode})
+
+
+def cal():
+    return Calibration(thresholds={"TE": 0.9, "NMaP": -0.7}, rate=0.05, num_samples=0)
+
+
+def test_same_seed_same_metrics():
+    sc = short()
+    a = run_episode(sc, 2, "gated:TE", ConstantVelocityPredictor(), FailureDetector(), cal())
+    b = run_episode(sc, 2, "gated:TE", ConstantVelocityPredictor(), FailureDetector(), cal())
+    assert a.steps > 30
+    same = {k: (v, b.metrics[k]) for k, v in a.metrics.items()}
+    for k, (x, y) in same.items():
+        assert x == y or (isinstance(x, float) and math.isnan(x) and math.isnan(y)), k
+    assert set(a.timings_s) >= {"world", "history", "predict", "detect", "plan", "record"}
+
+
+class FlakyPredictor(ConstantVelocityPredictor):
+    """Every 10th call returns NaN trajectories, every 15th raises."""
+
+    def __init__(self):
+        super().__init__()
+        self.calls = 0
+
+    def predict(self, inp):
+        self.calls += 1
+        if self.calls % 15 == 0:
+            raise RuntimeError("boom")
+        pred = super().predict(inp)
+        if self.calls % 10 == 0:
+            pred.traj[...] = np.nan
+        return pred
+
+
+def test_faults_force_fallback_and_the_run_goes_on():
+    res = run_episode(
+        short(),
+        1,
+        "gated:TE",
+        FlakyPredictor(),
+        FailureDetector(),
+        cal(),
+        config=LoopConfig(hold_s=0.0),
+    )
+    assert res.metrics["faults"] > 0
+    assert res.metrics["gate_faults"] == res.metrics["faults"]
+    assert res.metrics["gate_fallback_fraction"] > 0
+    assert any("predictor fault" in text for _, _, text in res.events)
+    assert res.steps >= 59
+
+
+def test_ssm_agrees_with_sumo(tmp_path):
+    from sim.sumo.world import SumoWorld
+
+    sc = load_scenario("scenarios/presets/sumo_cross.toml", shift_level=0.0)
+    out = tmp_path / "ssm.xml"
+    world = SumoWorld(sc, ssm_output=out)
+    snap = world.reset(3)
+    planner = nominal_planner(PlannerConfig(target_speed_mps=sc.ego.target_speed_mps))
+    metrics = EpisodeMetrics(world.road_map, world.dt_s)
+    metrics.update(snap)
+    while not world.done:
+        snap = world.step(planner.plan(snap, world.road_map, None, GateDecision(False)).accel_mps2)
+        metrics.update(snap, GateDecision(False))
+    ids = world.sumo_ids
+    world.close()
+    metrics.finish()
+    ours = {e.foe_id: e for e in metrics.encounters}
+    follow = cross = 0
+    for conflict in ET.parse(out).getroot().findall("conflict"):
+        enc = ours[ids[conflict.get("foe")]]
+        ttc = conflict.find("minTTC")
+        if ttc is not None and ttc.get("value") not in (None, "NA"):
+            kind = int(ttc.get("type"))
+            tol = FOLLOW_TOL_S if kind in (2, 3) else CROSS_TOL_S
+            assert abs(enc.min_ttc - float(ttc.get("value"))) <= tol, (conflict.get("foe"), kind)
+            follow += kind in (2, 3)
+            cross += kind not in (2, 3)
+        pet = conflict.find("PET")
+        if pet is not None and pet.get("value") not in (None, "NA"):
+            assert abs(enc.min_pet - float(pet.get("value"))) <= CROSS_TOL_S
+    assert follow >= 2 and cross >= 1
+
+
+def test_cli_run_json_and_bad_policy(capsys):
+    args = [
+        "run",
+        "sumo_cross",
+        "--seed",
+        "1",
+        "--policy",
+        "fallback",
+        "--predictor",
+        "tests.sim.conftest:ConstantVelocityPredictor",
+        "--json",
+        "--predict-every",
+        "5",
+    ]
+    # a full 60 s episode would be slow: the run command takes the preset as is, so use
+    # `--predict-every` to keep it light and check the JSON contract
+    assert main(args) == 0
+    out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert out["policy"] == "fallback" and out["seed"] == 1 and out["duration_s"] > 0
+    assert {"collision", "min_ttc_s", "time_to_cross_s", "gate_fallback_fraction"} <= set(out)
+    assert main(["run", "sumo_cross", "--policy", "gated:NOPE"]) == 2
+    assert "valid policies" in capsys.readouterr().err
