@@ -63,9 +63,9 @@ def _train_rate(quick: bool) -> dict:
     steps = 3 if quick else 12
     samples = 0
     t0 = 0.0
-    for s in range(steps + 2):
-        if s == 2:
-            t0 = time.perf_counter()  # two warm-up steps
+    for s in range(steps + 3):
+        if s == 3:
+            t0 = time.perf_counter()  # three warm-up steps
             samples = 0
         idx = rng.integers(0, len(data), size=5 * cfg.batch_scenes)
         b, label, ok, fut = data.batch(idx, members=5)
