@@ -30,6 +30,7 @@ from pathlib import Path
 from sim.state import SimError
 
 CELLS_DIR = "cells"
+THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
 
 
 @dataclass(frozen=True)
@@ -188,12 +189,19 @@ def read_cells(out: Path) -> dict[str, dict]:
 
 
 # ---------------------------------------------------------------------------- executors
-def _local_run(spec: SweepSpec, jobs: list[tuple[Cell, str]], workers: int, on_done) -> None:
-    if workers <= 1:
+def _local_run(
+    spec: SweepSpec, jobs: list[tuple[Cell, str]], workers: int, on_done, pool_always: bool
+) -> None:
+    if workers <= 1 and not pool_always:
         for cell, name in jobs:
             on_done(cell, run_cell(spec, cell, name))
         return
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"))
+    # one thread per worker process: W workers on W cores, no BLAS/torch oversubscription
+    saved = {k: os.environ.get(k) for k in THREAD_VARS}
+    os.environ.update(dict.fromkeys(THREAD_VARS, "1"))
+    pool = ProcessPoolExecutor(
+        max_workers=max(1, workers), mp_context=get_context("spawn"), initializer=_one_thread
+    )
     try:
         pending: dict[Future, Cell] = {pool.submit(run_cell, spec, c, n): c for c, n in jobs}
         while pending:
@@ -202,6 +210,20 @@ def _local_run(spec: SweepSpec, jobs: list[tuple[Cell, str]], workers: int, on_d
                 on_done(pending.pop(fut), fut.result())
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+def _one_thread() -> None:
+    try:
+        import torch
+
+        torch.set_num_threads(1)
+    except ImportError:  # pragma: no cover - torch is a dependency
+        pass
 
 
 def _ray_run(spec, jobs, workers: int, address: str | None, on_done) -> None:
@@ -213,7 +235,8 @@ def _ray_run(spec, jobs, workers: int, address: str | None, on_done) -> None:
             ray.init(address=address, include_dashboard=False, log_to_driver=False)
         else:
             ray.init(num_cpus=max(1, workers), include_dashboard=False, log_to_driver=False)
-    task = ray.remote(num_cpus=1)(run_cell)
+    env = {"env_vars": dict.fromkeys(THREAD_VARS, "1")}
+    task = ray.remote(num_cpus=1, runtime_env=env)(run_cell)
     refs = {task.remote(spec, c, n): c for c, n in jobs}
     try:
         while refs:
@@ -229,11 +252,11 @@ def _ray_run(spec, jobs, workers: int, address: str | None, on_done) -> None:
             ray.shutdown()  # we started it: leave no Ray processes behind
 
 
-def _execute(spec, jobs, workers, executor, address, on_done) -> None:
+def _execute(spec, jobs, workers, executor, address, on_done, pool_always=False) -> None:
     if not jobs:
         return
     if executor == "local":
-        _local_run(spec, jobs, workers, on_done)
+        _local_run(spec, jobs, workers, on_done, pool_always)
     elif executor == "ray":
         _ray_run(spec, jobs, workers, address, on_done)
     else:
@@ -277,8 +300,12 @@ def run_sweep(
     overrides: dict | None = None,
     progress: bool = True,
     report: bool = True,
+    pool_always: bool = False,
 ) -> list[dict]:
     """Run (or resume) a sweep into ``out``; returns every cell record (finished ones too).
+
+    ``workers = 1`` runs the cells in this process unless ``pool_always`` (benchmarks: the
+    same worker-process overhead for every worker count).
 
     Raises:
         SimError: bad arguments (unknown policy or score, ``random:auto`` without a gated
@@ -326,13 +353,13 @@ def run_sweep(
 
     try:
         first = [(c, c.policy) for c in todo if c.policy != "random:auto"]
-        _execute(spec, first, workers, executor, address, on_done)
+        _execute(spec, first, workers, executor, address, on_done, pool_always)
         second = [
             (c, f"random:{auto_rate(records, c.level, gated[0]):.6f}")
             for c in todo
             if c.policy == "random:auto"
         ]
-        _execute(spec, second, workers, executor, address, on_done)
+        _execute(spec, second, workers, executor, address, on_done, pool_always)
     finally:
         if bar is not None:
             bar.close()
