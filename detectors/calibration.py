@@ -117,13 +117,13 @@ def calibrate(
 def weights_hash(weights_dir: Path | str) -> str:
     """16-hex SHA-256 over the relative paths and contents of every weight file.
 
-    Files named ``calibration.json`` (and their temporaries) are left out, so calibrating
-    does not change the hash.
+    Only weight files count (``*.safetensors`` and the models' ``config.json``), so
+    calibrating, or editing a model card beside the weights, does not change the hash.
     """
     root = Path(weights_dir)
     h = hashlib.sha256()
     for path in sorted(p for p in root.rglob("*") if p.is_file()):
-        if path.name.startswith(CALIBRATION_FILE):
+        if not (path.suffix == ".safetensors" or path.name == "config.json"):
             continue
         h.update(str(path.relative_to(root)).encode())
         with open(path, "rb") as fh:

@@ -86,7 +86,10 @@ def load_components(spec: SweepSpec, need_calibration: bool) -> tuple:
 
         model_dir = _resolve_model_dir(spec.weights)
         predictor = load_predictor(model_dir)
-        cal_dir = Path(spec.calibration) if spec.calibration else model_dir
+        # `predguard calibrate --weights ROOT` writes ROOT/calibration.json next to ROOT/ensemble
+        root = Path(spec.weights) if spec.weights else model_dir.parent
+        default_cal = root if (root / "calibration.json").is_file() else model_dir
+        cal_dir = Path(spec.calibration) if spec.calibration else default_cal
     elif spec.predictor == "kinematic":
         from predictors.baselines import KinematicPredictor
 
