@@ -17,8 +17,9 @@ import torch
 import torch.nn.functional as fn
 
 from predictors.base import FRAME_DT_S, TF, TH, Prediction, PredictionInput, Z
-from predictors.features import SceneBatch, build_batch, to_world
+from predictors.features import SceneBatch, build_batch
 from predictors.grip import OUT_SCALE_M, GripNet
+from predictors.stacked import StackedForward
 
 
 def evidence(logits: torch.Tensor) -> torch.Tensor:
@@ -39,6 +40,7 @@ class GripPredictor:
         self.net = net.eval()
         self.evidential = evidential
         self.name = name or ("grip_edl" if evidential else f"grip_ens{net.members}")
+        self._forward = StackedForward(net)  # inference-only pass, weights re-laid out once
 
     @property
     def members(self) -> int:
@@ -63,9 +65,8 @@ class GripPredictor:
         """
         batch = build_batch(hist, valid, kind, agent_mask)
         with torch.inference_mode():
-            logits, local = self.net(batch)
-            world = to_world(local, batch.origin, batch.heading)
-        out = finalize(logits, world, batch, self.evidential)
+            logits, world = self._forward(batch)
+            out = finalize(logits, world, batch, self.evidential)
         return {key: val.numpy() for key, val in out.items()}
 
     def predict(self, inp: PredictionInput) -> Prediction:
@@ -97,8 +98,15 @@ def finalize(
         probs = alpha / alpha.sum(-1, keepdim=True)
     else:
         probs = torch.softmax(logits, -1)
-    finite = torch.isfinite(probs).all(-1).all(0) & torch.isfinite(world).flatten(3).all(-1).all(0)
-    ok = batch.agent_ok & finite
+    # A sum is non-finite iff a term is (or it overflows, which is no trustworthy output).
+    k, bsz, n = probs.shape[:3]
+    total = probs.sum(-1) + world.reshape(k, bsz, n, Z * TF * 2).sum(-1)
+    ok = batch.agent_ok & torch.isfinite(total).all(0)
+    if bool(ok.all()):
+        out["probs"], out["traj"], out["valid"] = probs, world, ok
+        if evidential:
+            out["alpha"] = alpha
+        return out
     bad = ~ok
     probs = torch.where(bad[None, ..., None], torch.full_like(probs, 1.0 / Z), probs)
     here = torch.nan_to_num(batch.origin, 0.0, 0.0, 0.0)[None, :, :, None, None]

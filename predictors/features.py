@@ -99,7 +99,7 @@ def sanitize(
     if agent_mask is not None:
         agent_ok &= np.asarray(agent_mask, dtype=bool)
     valid = valid & agent_ok[..., None]
-    clean = np.where(valid[..., None], hist, 0.0).astype(np.float32)
+    clean = np.where(valid[..., None], hist, 0.0).astype(np.float32, copy=False)
     return clean, valid, agent_ok
 
 
@@ -127,74 +127,73 @@ def build_batch(
     if agent_mask is not None:
         mask_np = agent_mask.numpy() if isinstance(agent_mask, torch.Tensor) else agent_mask
     clean, valid_np, ok_np = sanitize(hist_np, valid_np, mask_np)
-    kind_np = np.clip(np.asarray(kind, dtype=np.int64), 0, NUM_KINDS - 1)
-    h = torch.from_numpy(np.ascontiguousarray(clean.transpose(0, 2, 1, 3)))  # (B, TH, N, F)
-    fv = torch.from_numpy(np.ascontiguousarray(valid_np.transpose(0, 2, 1)))  # (B, TH, N)
-    fvf = fv.to(torch.float32)[..., None]
-
-    xy, yaw, speed = h[..., :2], h[..., 2], h[..., 3:4]
-    origin = xy[:, -1]  # (B, N, 2)
-    head0 = yaw[:, -1]  # (B, N)
-    cyaw = torch.stack((torch.cos(yaw), torch.sin(yaw)), -1)  # (B, TH, N, 2)
-    cs0 = cyaw[:, -1]  # (B, N, 2) cos, sin of the current heading
-    vel = speed * cyaw  # world velocity (B, TH, N, 2)
-    ok_f = torch.from_numpy(ok_np).to(torch.float32)[:, None, :, None]  # (B, 1, N, 1)
-    centre = (origin[:, None] * ok_f).sum(2, keepdim=True) / ok_f.sum(2, keepdim=True).clamp_min(1)
-    xv = torch.cat(((xy - centre) / POS_SCALE_M, vel / SPEED_SCALE_MPS), -1) * fvf
+    kind_np = np.minimum(np.maximum(np.asarray(kind, dtype=np.int64), 0), NUM_KINDS - 1)
+    # Small per-agent arrays are cheaper in numpy than as torch ops (per-call overhead). Every
+    # value is computed with the same correctly rounded float32 operations as the original
+    # torch code (trig and the centre's reduction stay in torch), so the features, and above
+    # all the distances that threshold the graph, are bit-identical to it.
+    h = clean.transpose(3, 0, 2, 1)  # (F, B, TH, N) view
+    fv_np = np.ascontiguousarray(valid_np.transpose(0, 2, 1))  # (B, TH, N)
+    fvf = fv_np.astype(np.float32)
+    bsz, n = fv_np.shape[0], fv_np.shape[2]
+    xy, speed = h[:2], h[3]
+    yaw = torch.from_numpy(np.ascontiguousarray(h[2]))
+    cyaw = np.empty((2, bsz, TH, n), np.float32)  # cos, sin of the heading (torch's trig)
+    torch.cos(yaw, out=torch.from_numpy(cyaw[0]))
+    torch.sin(yaw, out=torch.from_numpy(cyaw[1]))
+    c, s = cyaw[0, :, -1:], cyaw[1, :, -1:]  # (B, 1, N) current heading
+    origin = np.ascontiguousarray(clean[:, :, -1, :2])  # (B, N, 2)
+    ok_f = ok_np.astype(np.float32)[:, None, :, None]  # (B, 1, N, 1)
+    centre = (torch.from_numpy(origin)[:, None] * torch.from_numpy(ok_f)).sum(2, keepdim=True)
+    centre = centre.numpy() / np.maximum(ok_f.sum(2, keepdims=True), 1.0)  # (B, 1, 1, 2)
+    xv_c = np.empty((4, bsz, TH, n), np.float32)  # channel-first positions, velocities
+    np.divide(xy - centre.transpose(3, 0, 1, 2), POS_SCALE_M, out=xv_c[:2])
+    np.divide(speed * cyaw, SPEED_SCALE_MPS, out=xv_c[2:])
+    xv_c *= fvf
 
     # Node features in each agent's own current frame.
-    c, s = cs0[:, None, :, 0:1], cs0[:, None, :, 1:2]  # (B, 1, N, 1)
-    rel_cos = cyaw[..., 0:1] * c + cyaw[..., 1:2] * s  # cos(yaw - head0)
-    rel_sin = cyaw[..., 1:2] * c - cyaw[..., 0:1] * s
-    d = xy - origin[:, None]
-    pos_local = torch.cat(
-        (c * d[..., 0:1] + s * d[..., 1:2], c * d[..., 1:2] - s * d[..., 0:1]), -1
-    )
-    onehot = np.zeros((*kind_np.shape, NUM_KINDS), np.float32)
-    np.put_along_axis(onehot, kind_np[..., None], 1.0, -1)
-    node = torch.cat(
-        (
-            pos_local / POS_SCALE_M,
-            speed / SPEED_SCALE_MPS * torch.cat((rel_cos, rel_sin), -1),
-            rel_sin,
-            rel_cos,
-            speed / SPEED_SCALE_MPS,
-            torch.ones_like(speed),
-            torch.from_numpy(onehot)[:, None].expand(-1, TH, -1, -1),
-        ),
-        -1,
-    )
-    node = node * fvf
+    node = np.empty((bsz, TH, n, C_IN), np.float32)
+    d = xy - origin.transpose(2, 0, 1)[:, :, None]
+    rel_cos = cyaw[0] * c + cyaw[1] * s  # cos(yaw - head0)
+    rel_sin = cyaw[1] * c - cyaw[0] * s
+    speed_s = speed / SPEED_SCALE_MPS
+    node[..., 0] = (c * d[0] + s * d[1]) / POS_SCALE_M
+    node[..., 1] = (c * d[1] - s * d[0]) / POS_SCALE_M
+    node[..., 2] = speed_s * rel_cos
+    node[..., 3] = speed_s * rel_sin
+    node[..., 4] = rel_sin
+    node[..., 5] = rel_cos
+    node[..., 6] = speed_s
+    node[..., 7] = 1.0
+    node[..., 8:] = kind_np[:, None, :, None] == np.arange(NUM_KINDS)  # one-hot kind
+    node *= fvf[..., None]
 
-    # Pair geometry: j's offset and relative velocity, rotated into i's current frame.
-    n = xy.shape[2]
-    diff = xv[:, :, None, :, :] - xv[:, :, :, None, :]  # (B, TH, i, j, 4) = x_j - x_i
-    dist = (diff[..., 0].square() + diff[..., 1].square()).sqrt() * POS_SCALE_M
-    pair_valid = fv[..., :, None] & fv[..., None, :] & ~torch.eye(n, dtype=torch.bool)
-    ci, si = cs0[:, None, :, None, 0:1], cs0[:, None, :, None, 1:2]  # (B, 1, i, 1, 1)
-    ci, si = ci[..., 0], si[..., 0]
-    dx, dy, dvx, dvy = diff.unbind(-1)
-    edge = torch.stack(
-        (
-            ci * dx + si * dy,
-            ci * dy - si * dx,
-            ci * dvx + si * dvy,
-            ci * dvy - si * dvx,
-            dist / POS_SCALE_M,
-        )
-    )
-    edge = edge * pair_valid
+    # Pair geometry, channel-first: j's offset and relative velocity in i's current frame
+    # (torch: large arrays, and no fresh temporaries per call as with numpy).
+    xv_t = torch.from_numpy(xv_c)
+    diff = xv_t[..., None, :] - xv_t[..., :, None]  # (4, B, TH, i, j) = x_j - x_i
+    dist = (diff[0].square() + diff[1].square()).sqrt() * POS_SCALE_M
+    pair_np = fv_np[..., :, None] & fv_np[..., None, :] & ~np.eye(n, dtype=bool)
+    pair_valid = torch.from_numpy(pair_np)
+    ci = torch.from_numpy(c[..., None])  # (B, 1, i, 1)
+    si = torch.from_numpy(s[..., None])
+    edge = torch.empty(C_EDGE, bsz, TH, n, n)
+    for p in (0, 2):  # offset, then relative velocity: (c dx + s dy, c dy - s dx)
+        torch.mul(diff[p], ci, out=edge[p]).add_(diff[p + 1] * si)
+        torch.mul(diff[p + 1], ci, out=edge[p + 1]).sub_(diff[p] * si)
+    torch.div(dist, POS_SCALE_M, out=edge[4])
+    edge *= pair_valid
     return SceneBatch(
-        node=node,
-        frame_valid=fv,
-        xv=xv,
-        rot=cs0,
+        node=torch.from_numpy(node),
+        frame_valid=torch.from_numpy(fv_np),
+        xv=torch.from_numpy(np.ascontiguousarray(xv_c.transpose(1, 2, 3, 0))),
+        rot=torch.from_numpy(np.ascontiguousarray(np.stack((c[:, 0], s[:, 0]), -1))),
         edge=edge,
         dist_m=dist,
         pair_valid=pair_valid,
-        speed=speed[:, -1, :, 0],
-        origin=origin,
-        heading=head0,
+        speed=torch.from_numpy(np.ascontiguousarray(speed[:, -1])),
+        origin=torch.from_numpy(origin),
+        heading=yaw[:, -1].contiguous(),
         agent_ok=torch.from_numpy(ok_np),
     )
 

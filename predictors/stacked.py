@@ -1,0 +1,221 @@
+"""Inference-only stacked forward of GRIP+++: all ``K`` members at once, few and large ops.
+
+:meth:`predictors.grip.GripNet.forward` is the differentiable stacked pass used in training.
+:class:`StackedForward` computes the same function for inference (no autograd) with the
+weights re-laid out once (cached until a parameter changes) so that one scene costs about a
+hundred ATen calls, nearly all of them batched matrix products over the member axis:
+
+- shared inputs are multiplied by per-member weights with one broadcast ``baddbmm``;
+- the fixed graph ``A_fix`` is the same for all members, so ``A_fix h`` of every member is
+  one ``bmm`` with the members side by side in the columns;
+- the trainable graphs of all blocks and members come from one product with the edge
+  features; the neighbour-geometry terms of all blocks (``u``'s last ``2 * GEO`` columns times
+  their weights) are computed before the blocks, so a block is ``h W_h + (A_fix h) W_f +
+  (A_tr h) W_tr + const``: three ``baddbmm`` into one buffer, no concatenation;
+- the maneuver head's first layer and the decoder's input and initial-state projections share
+  one product on ``G``; the maneuver-embedding parts and the constant GRU gate biases are
+  precomputed per member;
+- the GRU runs on ``q = (h + 1) / 2`` (so ``tanh = 2 sigmoid(2x) - 1`` needs no extra ops): with
+  ``W' = 2 W`` and ``b' = b - 1 W`` the hidden product is unchanged, the candidate is
+  ``sigmoid(.)`` and the update ``q <- s + u (q - s)``; factors of 2 (tanh pre-scaling, the
+  output scale) are folded into the weights, which is exact in floating point;
+- rotations (neighbour geometry into the agent frame, trajectories into the world frame) are
+  one complex multiplication each.
+
+The result equals ``GripNet.forward`` followed by :func:`~predictors.features.to_world` and
+:func:`predictors.ensemble.reference_forward` member by member to float32 rounding (tested
+to 1e-5).
+"""
+
+from __future__ import annotations
+
+import torch
+
+from predictors.base import FRAME_DT_S, TF, TH, Z
+from predictors.features import C_EDGE, C_IN, SceneBatch
+from predictors.grip import GEO, OUT_SCALE_M, GripNet
+
+
+class StackedForward:
+    """Fast inference pass of a :class:`~predictors.grip.GripNet` (all members together).
+
+    Args:
+        net: the stacked network; its weights are re-laid out on first use and again after
+            any parameter changes (checked by tensor version counters, so loading new weights
+            into ``net`` is picked up).
+    """
+
+    def __init__(self, net: GripNet) -> None:
+        self.net = net
+        self._key: tuple | None = None
+        self._w: dict[str, torch.Tensor] = {}
+
+    def weights(self) -> dict[str, torch.Tensor]:
+        """The re-laid-out weights (rebuilt if a parameter of ``net`` changed)."""
+        key = tuple((p.data_ptr(), p._version) for p in self.net.parameters())
+        if key != self._key:
+            self._w = prepare_weights(self.net)
+            self._key = key
+        return self._w
+
+    def __call__(self, batch: SceneBatch) -> tuple[torch.Tensor, torch.Tensor]:
+        """Maneuver scores and world-frame trajectories of every member and maneuver.
+
+        Args:
+            batch: a shared batch of ``B`` scenes (fields ``(B, ...)``, as from
+                :func:`~predictors.features.build_batch`).
+
+        Returns:
+            ``logits (K, B, N, Z)`` and ``traj (K, B, N, Z, TF, 2)`` in metres, world frame.
+        """
+        with torch.inference_mode():
+            bsz, n = batch.speed.shape
+            if bsz * n == 0:  # nothing to predict (complex views need non-empty tensors)
+                k = self.net.members
+                return torch.zeros(k, bsz, n, Z), torch.zeros(k, bsz, n, Z, TF, 2)
+            g = self._encode(batch)
+            return self._heads(g, batch)
+
+    # ------------------------------------------------------------------------- encoder
+    def _encode(self, batch: SceneBatch) -> torch.Tensor:
+        """Graph feature ``G (K, B * N, D)``."""
+        w = self.weights()
+        cfg, k = self.net.cfg, self.net.members
+        nb, c = cfg.blocks, cfg.hidden
+        bsz, _, n, _ = batch.node.shape
+        bt, rows = bsz * TH, bsz * TH * n
+        fv = batch.frame_valid.reshape(1, rows, 1).to(torch.float32)
+        xv = batch.xv.reshape(bt, n, 4)
+        # Hidden state h lives in the first C columns of [h | xv]: every graph product then
+        # also aggregates the neighbour positions/velocities (skinny products are slow).
+        hx = torch.empty(k, bt, n, c + 4)
+        hx[..., c:] = xv
+        h = hx[..., :c].view(k, rows, c)
+        node = batch.node.reshape(1, rows, C_IN).expand(k, -1, -1)
+        torch.mul(torch.baddbmm(w["in.b"], node, w["in.w"]).relu_(), fv, out=h)
+        # Members side by side in the columns for the shared fixed graph: [h_1 .. h_K | xv].
+        hc = torch.empty(bt, n, k * c + 4)
+        hc[..., k * c :] = xv
+
+        near = (batch.pair_valid & (batch.dist_m < cfg.radius_m)).to(torch.float32)
+        near = near.view(bt, n, n)
+        deg = near.sum(-1, keepdim=True)  # (BT, N, 1)
+        a_fix = near / deg.clamp_min(1e-6)
+        own = (deg > 0).to(torch.float32) * xv  # rows of A sum to 1 where i has neighbours
+        # Trainable graphs of every block and member: (blocks * K, BT, N, N), row-normalised.
+        a_tr = torch.addmm(w["edge.b"], w["edge.w"], batch.edge.reshape(C_EDGE, -1))
+        a_tr = a_tr.sigmoid_().view(nb * k, bt, n, n).mul_(near)
+        a_tr.div_(a_tr.sum(-1, keepdim=True).clamp_min_(1e-6))
+        turn = torch.view_as_complex(batch.rot.contiguous()).conj().view(bsz, 1, n, 1)
+
+        const = torch.empty(0)
+        for b in range(nb):
+            hc[..., : k * c].view(bt, n, k, c).copy_(h.view(k, bt, n, c).permute(1, 2, 0, 3))
+            agg_f = torch.bmm(a_fix, hc)  # (BT, N, K * C + 4)
+            if b == 0:  # sum_j a_ij (x_j - x_i) in i's frame and its term for every block
+                geo_f = _rotate(agg_f[..., k * c :] - own, turn, bsz)  # (rows, 4)
+                const = torch.addmm(w["geo_f.b"], geo_f, w["geo_f.w"]).view(rows, nb, k, c)
+            agg_f = agg_f[..., : k * c].view(rows, k, c).transpose(0, 1)  # (K, rows, C)
+            agg_t = torch.matmul(a_tr[b * k : (b + 1) * k], hx)  # (K, BT, N, C + 4)
+            geo_t = _rotate(agg_t[..., c:] - own, turn, bsz)  # (K, rows, 4)
+            u = torch.baddbmm(const[:, b].transpose(0, 1), h, w[f"blk{b}.w_h"])
+            u.baddbmm_(agg_f, w[f"blk{b}.w_f"])
+            u.baddbmm_(agg_t[..., :c].view(k, rows, c), w[f"blk{b}.w_t"])
+            u.baddbmm_(geo_t, w[f"blk{b}.w_gt"]).relu_().mul_(fv)
+            y = torch.bmm(u, w[f"blk{b}.tconv.w"]).view(k, bsz, TH, n, 3 * c)  # taps t-1, t, t+1
+            t = y[..., c : 2 * c] + w[f"blk{b}.tconv.b"]
+            t[:, :, 1:] += y[:, :, :-1, :, :c]  # zero padding at the first frame
+            t[:, :, :-1] += y[:, :, 1:, :, 2 * c :]
+            h.add_(t.relu_().view(k, rows, c)).mul_(fv)
+        flat = h.view(k, bsz, TH, n, c).permute(0, 1, 3, 2, 4).reshape(k, bsz * n, TH * c)
+        return torch.baddbmm(w["g.b"], flat, w["g.w"]).relu_()
+
+    # ------------------------------------------------------------------- head, decoder
+    def _heads(self, g: torch.Tensor, batch: SceneBatch) -> tuple[torch.Tensor, torch.Tensor]:
+        w = self.weights()
+        cfg, k = self.net.cfg, self.net.members
+        m, hd = cfg.maneuver_hidden, cfg.decoder_hidden
+        bsz, n = batch.speed.shape
+        agents = bsz * n
+        pre = torch.baddbmm(w["head.b"], g, w["head.w"])  # (K, BN, M | 3H | H)
+        logits = torch.baddbmm(w["man2.b"], pre[..., :m].relu(), w["man2.w"])
+        gi = pre[:, :, None, m : m + 3 * hd]
+        rows = agents * Z
+        # Per-row input gate terms: r/u parts are added to the product, n part kept aside.
+        gi_ru = torch.add(gi[..., : 2 * hd], w["z.ru"]).view(k, rows, 2 * hd)
+        gi_n = torch.add(gi[..., 2 * hd :], w["z.n"]).view(k, rows, hd)
+        # State q with a constant 1 column: the product then carries the column biases.
+        qa = torch.ones(k, rows, hd + 1)
+        q = qa[..., :hd]
+        torch.sigmoid(pre[:, :, None, m + 3 * hd :] + w["z.h0"], out=q.view(k, agents, Z, hd))
+        w_ext = w["gru.w"]  # (K, H + 1, 3H + 2): columns r | u | n | out
+        delta = torch.empty(k, rows, TF, 2)
+        for step in range(TF):
+            gh = torch.bmm(qa, w_ext)
+            if step:
+                delta[:, :, step - 1] = gh[..., 3 * hd :]
+            ru = gh[..., : 2 * hd].add_(gi_ru).sigmoid_()
+            s = torch.addcmul(gi_n, ru[..., :hd], gh[..., 2 * hd : 3 * hd]).sigmoid_()
+            torch.lerp(s, q, ru[..., hd:], out=q)  # s + u (q - s)
+        delta[:, :, TF - 1] = torch.bmm(qa, w["out.w"])
+        local = torch.view_as_complex(delta.cumsum_(2)).view(k, bsz, n, Z, TF)
+        ahead = torch.arange(1, TF + 1, dtype=torch.float32) * FRAME_DT_S
+        local = local + batch.speed[:, :, None, None] * ahead  # constant-velocity prior on x
+        turn = torch.view_as_complex(batch.rot.contiguous()).view(bsz, n, 1, 1)
+        origin = torch.view_as_complex(batch.origin.contiguous()).view(bsz, n, 1, 1)
+        world = torch.view_as_real(local * turn + origin)
+        return logits.view(k, bsz, n, Z), world
+
+
+def _rotate(v: torch.Tensor, turn: torch.Tensor, bsz: int) -> torch.Tensor:
+    """Rotate pairs: ``(L, B * TH, N, 4)`` world vectors times ``turn (B, 1, N, 1)``.
+
+    Returns ``(L, rows, 4)`` (or ``(rows, 4)`` without a leading axis), rows = B * TH * N.
+    """
+    lead = v.shape[:-3]
+    n = v.shape[-2]
+    vc = torch.view_as_complex(v.reshape(*lead, bsz, TH, n, 2, 2))
+    out = torch.view_as_real(vc * turn)
+    return out.reshape(*lead, bsz * TH * n, 4) if lead else out.reshape(bsz * TH * n, 4)
+
+
+def prepare_weights(net: GripNet) -> dict[str, torch.Tensor]:
+    """Re-lay out the stacked parameters of ``net`` for :class:`StackedForward`."""
+    cfg, k = net.cfg, net.members
+    nb, c, d, hd = cfg.blocks, cfg.hidden, cfg.graph_feature, cfg.decoder_hidden
+    with torch.no_grad():
+        p = {name: t.detach().clone() for name, t in net.state().items()}
+        w: dict[str, torch.Tensor] = {"in.w": p["in.w"], "in.b": p["in.b"][:, None]}
+        edge_w = torch.stack([p[f"blk{b}.edge.w"][..., 0] for b in range(nb)])
+        w["edge.w"] = edge_w.reshape(nb * k, C_EDGE)
+        w["edge.b"] = torch.stack([p[f"blk{b}.edge.b"] for b in range(nb)]).reshape(nb * k, 1)
+        # graph.w rows: h (C), A_fix h (C), A_tr h (C), fixed geometry (GEO), trainable (GEO).
+        gw = [p[f"blk{b}.graph.w"] for b in range(nb)]
+        geo_f = torch.stack([x[:, 3 * c : 3 * c + GEO] for x in gw])  # (blocks, K, GEO, C)
+        w["geo_f.w"] = geo_f.permute(2, 0, 1, 3).reshape(GEO, nb * k * c).contiguous()
+        w["geo_f.b"] = torch.stack([p[f"blk{b}.graph.b"] for b in range(nb)]).reshape(-1)
+        for b in range(nb):
+            w[f"blk{b}.w_h"] = gw[b][:, :c].contiguous()
+            w[f"blk{b}.w_f"] = gw[b][:, c : 2 * c].contiguous()
+            w[f"blk{b}.w_t"] = gw[b][:, 2 * c : 3 * c].contiguous()
+            w[f"blk{b}.w_gt"] = gw[b][:, 3 * c + GEO :].contiguous()
+            w[f"blk{b}.tconv.w"] = p[f"blk{b}.tconv.w"]
+            w[f"blk{b}.tconv.b"] = p[f"blk{b}.tconv.b"].view(k, 1, 1, 1, c)
+        w["g.w"], w["g.b"] = p["g.w"], p["g.b"][:, None]
+        # One product on G: [man1 | GRU input (n gate x2) | initial state (x2, tanh via sigmoid)].
+        n2 = torch.ones(3 * hd)
+        n2[2 * hd :] = 2.0
+        w_ih, w0, emb = p["gru.w_ih"], p["dec0.w"], p["zemb"]
+        w["head.w"] = torch.cat((p["man1.w"], w_ih[:, :d] * n2, 2.0 * w0[:, :d]), -1)
+        w["head.b"] = torch.cat((p["man1.b"], p["gru.b_ih"] * n2, 2.0 * p["dec0.b"]), -1)[:, None]
+        w["man2.w"], w["man2.b"] = p["man2.w"], p["man2.b"][:, None]
+        # Hidden product on q = (h + 1) / 2: W' = 2 W, b' = b - sum_rows W (h = 2 q - 1).
+        w_ext = torch.cat((p["gru.w_hh"] * n2, OUT_SCALE_M * p["out.w"]), -1)  # (K, H, 3H+2)
+        b_ext = torch.cat((p["gru.b_hh"] * n2, OUT_SCALE_M * p["out.b"]), -1) - w_ext.sum(1)
+        w["gru.w"] = torch.cat((2.0 * w_ext, b_ext[:, None]), 1)  # bias row for the 1 column
+        w["out.w"] = w["gru.w"][..., 3 * hd :]
+        gi_z = torch.matmul(emb, w_ih[:, d:]) * n2  # (K, Z, 3H)
+        w["z.ru"] = gi_z[:, None, :, : 2 * hd]  # (K, 1, Z, 2H)
+        w["z.n"] = gi_z[:, None, :, 2 * hd :]  # (K, 1, Z, H)
+        w["z.h0"] = 2.0 * torch.matmul(emb, w0[:, d:])[:, None]  # (K, 1, Z, H)
+        return {key: val.contiguous() for key, val in w.items()}
