@@ -30,6 +30,10 @@ class Hypotheses:
         margin: ``(H, TF + 1)`` extra clearance, metres.
         agent_id: ``(H,)`` the agent each hypothesis belongs to.
         in_lane: ``(H,)`` the agent drives in the ego's lane ahead now (a leader).
+        primary: ``(H,)`` the agent's main hypothesis (ensemble mean of its most probable
+            maneuver, or constant velocity); the others are alternatives (fallback only).
+        trailing: ``(H,)`` the agent goes the ego's way beside or behind it (not ahead of
+            its front bumper, within ``TRAILING_LATERAL_M`` of the route).
     """
 
     xy: np.ndarray
@@ -38,10 +42,60 @@ class Hypotheses:
     margin: np.ndarray
     agent_id: np.ndarray
     in_lane: np.ndarray | None = None
+    primary: np.ndarray | None = None
+    trailing: np.ndarray | None = None
 
     @property
     def count(self) -> int:
         return int(self.agent_id.shape[0])
+
+    def subset(self, keep: np.ndarray) -> Hypotheses:
+        """The hypotheses where ``keep (H,)`` is True."""
+        return Hypotheses(
+            self.xy[keep],
+            self.heading[keep],
+            self.size[keep],
+            self.margin[keep],
+            self.agent_id[keep],
+            None if self.in_lane is None else self.in_lane[keep],
+            None if self.primary is None else self.primary[keep],
+            None if self.trailing is None else self.trailing[keep],
+        )
+
+
+@dataclass(frozen=True)
+class RouteFootprints:
+    """Hypotheses seen from the ego route, on the plan grid ``(H, T)`` (metres).
+
+    Attributes:
+        s: arc length of the centre along the route; d: signed lateral offset.
+        ext: half extent of the footprint along the route; lat: half extent across it.
+        margin: the hypothesis margin.
+    """
+
+    s: np.ndarray
+    d: np.ndarray
+    ext: np.ndarray
+    lat: np.ndarray
+    margin: np.ndarray
+
+
+def on_route(hyp: Hypotheses, route: Route, times: np.ndarray) -> RouteFootprints:
+    """Project the 2 Hz hypotheses onto ``route`` and interpolate them to ``times (T,)``."""
+    hs, hd, hh = route.project(hyp.xy)  # (H, TF+1) each
+    rel = wrap_angle(hyp.heading - hh)
+    cos, sin = np.abs(np.cos(rel)), np.abs(np.sin(rel))
+    length, width = hyp.size[:, None, 0], hyp.size[:, None, 1]
+    ext = 0.5 * (length * cos + width * sin)
+    lat = 0.5 * (length * sin + width * cos)
+    t_h = np.arange(hyp.xy.shape[1]) * FRAME_DT_S
+    idx = np.clip(np.searchsorted(t_h, times, side="right") - 1, 0, t_h.size - 2)
+    w = (times - t_h[idx]) / FRAME_DT_S
+
+    def grid(x: np.ndarray) -> np.ndarray:
+        return x[:, idx] * (1.0 - w) + x[:, idx + 1] * w  # (H, T)
+
+    return RouteFootprints(grid(hs), grid(hd), grid(ext), grid(lat), grid(hyp.margin))
 
 
 def _headings(xy: np.ndarray, heading0: np.ndarray) -> np.ndarray:
@@ -72,6 +126,18 @@ def in_ego_lane(
     return (np.abs(d) < 2.0) & aligned, s
 
 
+TRAILING_LATERAL_M = 5.0
+"""Lateral reach of :func:`trailing`: the ego's lane and the next one, metres."""
+
+
+def trailing(observed: Snapshot, route: Route, front_s: float, rows: np.ndarray) -> np.ndarray:
+    """``(len(rows),)`` True for agents going the ego's way whose centre is not ahead of the
+    ego's front bumper ``front_s``, in its lane or the next (they have to yield to it)."""
+    s, d, h = route.project(observed.xy[rows])
+    aligned = np.abs(wrap_angle(observed.heading[rows] - h)) < np.pi / 4
+    return aligned & (np.abs(d) < TRAILING_LATERAL_M) & (s < front_s)
+
+
 def followers(observed: Snapshot, route: Route, ego_s: float, rows: np.ndarray) -> np.ndarray:
     """``(len(rows),)`` True for agents behind the ego in its lane (they follow it)."""
     lane, s = in_ego_lane(observed, route, rows)
@@ -89,10 +155,12 @@ def build_hypotheses(
 ) -> Hypotheses:
     """Hypotheses of every agent near the ego (not the ego, not its followers).
 
-    Nominal: the ensemble-mean trajectory of each agent's most probable maneuver.
-    Conservative: every (member, maneuver) with probability above ``config.prob_eps``, with a
-    margin of ``spread_gain`` times the RMS distance of the members from their mean under that
-    maneuver. Agents without a valid prediction: constant velocity (conservative: with
+    Nominal: the ensemble-mean trajectory of each agent's most probable maneuver (primary).
+    Conservative: that primary hypothesis plus every (member, maneuver) with probability above
+    ``config.prob_eps`` (alternatives), all with a margin of ``spread_gain`` times the RMS
+    distance of the members from their mean under that maneuver (capped at
+    ``max_spread_margin_m``); the planner adds ``fallback_margin_m`` along the route.
+    Agents without a valid prediction: constant velocity (conservative: with
     ``invalid_margin_m``).
     """
     c = config
@@ -105,7 +173,10 @@ def build_hypotheses(
     if rows.size:
         rows = rows[~followers(observed, route, ego_s, rows)]
 
-    xys, margins, rows_of = [], [], []
+    xys: list[np.ndarray] = []
+    margins: list[np.ndarray] = []
+    rows_of: list[np.ndarray] = []
+    primaries: list[np.ndarray] = []
     pred_row = np.full(rows.size, -1)
     if prediction is not None and prediction.num_agents and rows.size:
         order = np.argsort(prediction.ids)
@@ -127,19 +198,27 @@ def build_hypotheses(
         full = np.concatenate(
             [np.broadcast_to(now[None, :, None, None], (*traj.shape[:3], 1, 2)), traj], axis=3
         )  # (K, A, Z, TF+1, 2)
+        z_star = np.argmax(probs.mean(axis=0), axis=-1)  # (A,)
+        mean_z = full.mean(axis=0)  # (A, Z, TF+1, 2)
+        mean = mean_z[np.arange(r_obs.size), z_star]  # (A, TF+1, 2)
         if not conservative:
-            z_star = np.argmax(probs.mean(axis=0), axis=-1)  # (A,)
-            mean = full.mean(axis=0)[np.arange(r_obs.size), z_star]  # (A, TF+1, 2)
             xys.append(mean)
             margins.append(np.zeros(mean.shape[:2]))
             rows_of.append(r_obs)
+            primaries.append(np.ones(r_obs.size, bool))
         else:
-            mean_z = full.mean(axis=0, keepdims=True)  # (1, A, Z, TF+1, 2)
-            spread = np.sqrt(np.mean(np.sum((full - mean_z) ** 2, axis=-1), axis=0))  # (A, Z, TF+1)
+            # RMS distance of the members from their mean, per maneuver: (A, Z, TF+1)
+            spread = np.sqrt(np.mean(np.sum((full - mean_z[None]) ** 2, axis=-1), axis=0))
+            grow = np.minimum(c.spread_gain * spread, c.max_spread_margin_m)
+            xys.append(mean)
+            margins.append(grow[np.arange(r_obs.size), z_star])
+            rows_of.append(r_obs)
+            primaries.append(np.ones(r_obs.size, bool))
             k_i, a_i, z_i = np.nonzero(probs > c.prob_eps)
             xys.append(full[k_i, a_i, z_i])
-            margins.append(c.spread_gain * spread[a_i, z_i])
+            margins.append(grow[a_i, z_i])
             rows_of.append(r_obs[a_i])
+            primaries.append(np.zeros(a_i.size, bool))
     cv_rows = rows[~has]
     if cv_rows.size:
         cv = constant_velocity(
@@ -149,20 +228,25 @@ def build_hypotheses(
         extra = c.invalid_margin_m if conservative else 0.0
         margins.append(np.full((cv_rows.size, TF + 1), extra))
         rows_of.append(cv_rows)
+        primaries.append(np.ones(cv_rows.size, bool))
 
     if not rows_of:
         empty = np.zeros((0, TF + 1))
         none = np.zeros(0, np.int64)
+        no = np.zeros(0, bool)
         return Hypotheses(
-            np.zeros((0, TF + 1, 2)), empty, np.zeros((0, 2)), empty, none, np.zeros(0, bool)
+            np.zeros((0, TF + 1, 2)), empty, np.zeros((0, 2)), empty, none, no, no, no
         )
     xy = np.concatenate(xys)
     src = np.concatenate(rows_of)
     margin = np.concatenate(margins)
+    primary = np.concatenate(primaries)
     # drop hypotheses that never come near the route window (footprint + margin + slack)
     keep = route.near(xy, 10.0 + margin.max(axis=1, keepdims=True)).any(axis=1)
-    xy, src, margin = xy[keep], src[keep], margin[keep]
+    xy, src, margin, primary = xy[keep], src[keep], margin[keep], primary[keep]
     in_lane = in_ego_lane(observed, route, src)[0] if src.size else np.zeros(0, bool)
+    front_s = ego_s + 0.5 * float(observed.size[e, 0])
+    behind = trailing(observed, route, front_s, src) if src.size else np.zeros(0, bool)
     return Hypotheses(
         xy=xy,
         heading=_headings(xy, observed.heading[src]),
@@ -170,4 +254,6 @@ def build_hypotheses(
         margin=margin,
         agent_id=observed.ids[src].astype(np.int64),
         in_lane=in_lane,
+        primary=primary,
+        trailing=behind,
     )

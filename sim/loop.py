@@ -11,6 +11,10 @@ Per step (``dt_s``, 0.1 s by default)::
     plan  = (fallback if gate.fallback else nominal).plan(obs, road_map, pred, gate)
     recorder.log_step(...); metrics.update(truth, gate); online.add(...)
 
+When recording, the ego status passed to the recorder carries the ego's minimum TTC at the
+step (:func:`sim.step_ttc.min_ttc_now`, ground truth), which the recorder plots and turns
+into "TTC breach" events below 1.5 s.
+
 Metrics are computed on ground truth; predictors, detector, gate and planners see only
 the observed snapshot. A predictor exception or non-finite output is a *fault*: logged,
 no prediction that step, the policy falls back (``"fault"``), the run goes on. Stage
@@ -43,6 +47,7 @@ from sim.recording import NullRecorder, Recorder
 from sim.route import Route
 from sim.sensing import SensingModel
 from sim.state import SimError
+from sim.step_ttc import min_ttc_now
 from sim.world import World, make_world
 
 STAGES = ("world", "history", "predict", "detect", "plan", "record")
@@ -241,6 +246,8 @@ def run_episode(
                         "speed_mps": float(truth.speed[e]),
                         "accel_mps2": float(truth.accel[e]),
                         "planned_speed_mps": plan.planned_speed_mps,
+                        # the recorder plots it and logs a TTC-breach event below 1.5 s
+                        "min_ttc_s": min_ttc_now(truth, route) if route is not None else math.inf,
                     }
                 rel_id = gate.agent_id
                 rec.log_step(truth, obs, pred, scores, gate, ego_status, rel_id, thresholds)
@@ -289,5 +296,4 @@ def _result(
     m["steps"] = steps
     m["interrupted"] = interrupted
     m["faults"] = sum(1 for _, lvl, txt in events if txt.startswith("predictor fault"))
-    _ = math  # (kept for NaN checks by callers)
     return EpisodeResult(m, timings, steps, events, interrupted)

@@ -17,9 +17,16 @@ stays clear of every hypothesis of every nearby agent (an "s-t" check on the rou
 
 Nominal: each predicted agent's most probable maneuver (ensemble mean of probabilities),
 its ensemble-mean trajectory; agents without a prediction move at constant velocity.
-Fallback: every (member, maneuver) with probability above ``prob_eps``, margins grown by
-the spread of the members' positions, a lower speed cap inside the junction, and a stop
-wall before every conflict zone that any agent hypothesis reaches within the horizon.
+
+Fallback (cautious, not frozen): the same primary hypotheses with margins grown by the
+spread of the members' positions (capped) and a longer time headway; every (member,
+maneuver) with probability above ``prob_eps`` of a leader in the ego's lane; a lower speed
+cap inside the junction (the ego creeps through it); and the yielding rule of
+:mod:`sim.yielding`: the ego keeps out of a conflict zone while any hypothesis of any other
+agent (every member, every likely maneuver) claims it, with a time buffer, and enters as soon
+as it is clear. Alternative hypotheses of agents outside the ego's lane act only through the
+zones: a turn hypothesis of a car in the next lane, 40 m before the junction, sweeps across
+the ego's lane and would otherwise stop the ego behind every car it drives beside.
 
 Values (metres, seconds, m/s, m/s^2, m/s^3) are in :class:`PlannerConfig`.
 """
@@ -31,10 +38,11 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from predictors.base import FRAME_DT_S, TF, Prediction
-from sim.hypotheses import Hypotheses, build_hypotheses
-from sim.route import Route, wrap_angle
+from predictors.base import TF, Prediction
+from sim.hypotheses import Hypotheses, build_hypotheses, on_route
+from sim.route import Route
 from sim.state import GateDecision, RoadMap, Snapshot
+from sim.yielding import zone_claims, zone_ok
 
 STOP_SIGNALS = ("r", "u")
 """SUMO signal letters that always mean stop (red, red-yellow); ``y`` stops if it can."""
@@ -61,10 +69,14 @@ class PlannerConfig:
     lat_margin_m: float = 0.4  # clearance added to the half widths across the route
     # fallback only
     prob_eps: float = 0.05  # keep every (member, maneuver) above this probability
-    spread_gain: float = 1.5  # margin added per metre of member spread
+    fallback_margin_m: float = 0.5  # extra clearance to every agent, along the route
+    spread_gain: float = 1.5  # margin added per metre of member spread ...
+    max_spread_margin_m: float = 2.0  # ... up to this much
+    fallback_headway_s: float = 1.0  # time headway kept to agents (nominal: headway_s)
     invalid_margin_m: float = 2.0  # extra margin for agents whose prediction is invalid
-    junction_speed_mps: float = 5.0  # speed cap inside the junction
-    yield_margin_m: float = 1.0  # an agent within zone radius + this "reaches" the zone
+    junction_speed_mps: float = 5.0  # speed cap inside the junction (the creep speed)
+    yield_margin_m: float = 0.5  # along-route clearance an agent keeps from a zone
+    zone_buffer_s: float = 1.0  # time kept between an agent's claim of a zone and the ego's
     junction_radius_m: float = 20.0  # junction extent along the route when no zones exist
 
 
@@ -200,31 +212,56 @@ class SpeedPlanner:
             return np.ones(n_c, dtype=bool)
         c = self.config
         half_len, half_wid = 0.5 * ego_size[0], 0.5 * ego_size[1]
-        hs, hd, hh = route.project(hyp.xy)  # (H, 7) each
-        rel = wrap_angle(hyp.heading - hh)
-        cos, sin = np.abs(np.cos(rel)), np.abs(np.sin(rel))
-        ext = 0.5 * hyp.size[:, None, 0] * cos + 0.5 * hyp.size[:, None, 1] * sin  # (H, 7)
-        lat = 0.5 * hyp.size[:, None, 0] * sin + 0.5 * hyp.size[:, None, 1] * cos
-        # interpolate the 2 Hz hypotheses onto the plan grid (T,)
-        t_h = np.arange(hyp.xy.shape[1]) * FRAME_DT_S
-        idx = np.clip(np.searchsorted(t_h, self.times, side="right") - 1, 0, t_h.size - 2)
-        w = (self.times - t_h[idx]) / FRAME_DT_S
-
-        def grid(x: np.ndarray) -> np.ndarray:
-            return x[:, idx] * (1.0 - w) + x[:, idx + 1] * w  # (H, T)
-
-        hs_t, hd_t, ext_t, lat_t = grid(hs), grid(hd), grid(ext), grid(lat)
-        margin_t = grid(hyp.margin)  # (H, T)
+        fp = on_route(hyp, route, self.times)
+        hs_t, hd_t, ext_t, lat_t, margin_t = fp.s, fp.d, fp.ext, fp.lat, fp.margin  # (H, T)
         in_corridor = np.abs(hd_t) < half_wid + lat_t + c.lat_margin_m + margin_t  # (H, T)
         ego_rear = s - half_len  # (C, T)
-        ego_front = s + half_len + c.long_margin_m + c.headway_s * v
-        a_lo = hs_t - ext_t - margin_t  # (H, T)
-        a_hi = hs_t + ext_t + margin_t
+        headway = c.fallback_headway_s if self.conservative else c.headway_s
+        ego_front = s + half_len + c.long_margin_m + headway * v
+        # the fallback's extra margin is along the route only: across it, the next lane's
+        # traffic is only ~1.4 m away and would otherwise block the ego
+        long_t = margin_t + (c.fallback_margin_m if self.conservative else 0.0)
+        a_lo = hs_t - ext_t - long_t  # (H, T)
+        a_hi = hs_t + ext_t + long_t
         # agents behind the ego's rear are its followers: not the ego's to avoid
         ahead = hs_t[None] >= ego_rear[:, None, :]
         overlap = (a_lo[None] <= ego_front[:, None, :]) & (a_hi[None] >= ego_rear[:, None, :])
         hit = overlap & ahead & in_corridor[None]  # (C, H, T)
         return ~np.any(hit, axis=(1, 2))
+
+    def _yield_ok(
+        self,
+        s: np.ndarray,
+        v: np.ndarray,
+        road_map: RoadMap,
+        hyp: Hypotheses,
+        route: Route,
+        front0: float,
+        v0: float,
+        half_len: float,
+        half_wid: float,
+    ) -> np.ndarray | None:
+        """``(C,)`` the fallback's yielding rule (:mod:`sim.yielding`); ``None``: no zone to
+        check. It applies before the stop line only: past it the ego is in the junction and
+        clears it (standing in the crossing traffic is worse), guarded by the agent check."""
+        c = self.config
+        zones = road_map.conflict_zones
+        entries = [z.ego_s_m - z.radius_m - c.stop_margin_m for z in zones]
+        checked = np.array(
+            [front0 < e and self._can_stop_before(front0, v0, e) for e in entries], dtype=bool
+        )
+        if not checked.any():
+            return None
+        stop_s = float(road_map.ego_stop_s_m)
+        entry_s = (
+            stop_s
+            if np.isfinite(stop_s)
+            else junction_span(self._routes.get(road_map), road_map, c.junction_radius_m)[0]
+        )
+        if front0 > entry_s:
+            return None  # in the junction: committed, clear it (the agent check still guards)
+        claims = zone_claims(zones, hyp, route, self.times, half_wid, c, c.zone_buffer_s)
+        return zone_ok(s, v, zones, claims, half_len, checked, c)
 
     # -- the plan -------------------------------------------------------------------
     def plan(
@@ -268,15 +305,20 @@ class SpeedPlanner:
             wall = stop_line - c.stop_margin_m
             if sig in STOP_SIGNALS or (sig == "y" and self._can_stop_before(front0, v0, wall)):
                 walls.append(("stop_line", wall))
-        if self.conservative:
-            for wall in yield_walls(road_map, hyp, front0, c):
-                if self._can_stop_before(front0, v0, wall):
-                    walls.append(("yield", wall))
         for reason, wall in walls:
             ok = self._wall_ok(s, v, wall, half_len)
             limits.append((reason, ok))
             feasible &= ok
-        ok = self._agent_ok(s, v, hyp, win, ego_size)
+        st_hyp = hyp
+        if self.conservative:
+            half_wid = 0.5 * float(ego_size[1])
+            ok = self._yield_ok(s, v, road_map, hyp, win, front0, v0, half_len, half_wid)
+            if ok is not None:
+                limits.append(("yield", ok))
+                feasible &= ok
+            if hyp.count and hyp.primary is not None and hyp.in_lane is not None:
+                st_hyp = hyp.subset(hyp.primary | hyp.in_lane)
+        ok = self._agent_ok(s, v, st_hyp, win, ego_size)
         limits.append(("agent", ok))
         feasible &= ok
         feasible[-1] = False  # emergency braking only when nothing else works
@@ -313,32 +355,6 @@ def junction_span(route: Route, road_map: RoadMap, radius_m: float) -> tuple[flo
     d = np.hypot(*(route.points - road_map.junction_center).T)
     inside = route.s[d <= radius_m]
     return (float(inside.min()), float(inside.max())) if inside.size else (np.inf, np.inf)
-
-
-def yield_walls(road_map: RoadMap, hyp: Hypotheses, front0: float, c: PlannerConfig) -> list[float]:
-    """Front-bumper walls before every conflict zone ahead that a hypothesis reaches.
-
-    A hypothesis reaches a zone when one of its future points (0.5 ... 3 s) comes within the
-    zone radius + ``yield_margin_m`` + its margin + half its length, and it moves (> 1 m over
-    the horizon) or is inside the zone now. Leaders in the ego's lane are left to the
-    following check (yielding to them would block the ego behind every car it follows).
-    """
-    walls = []
-    if hyp.count == 0:
-        return walls
-    moving = np.hypot(*(hyp.xy[:, -1] - hyp.xy[:, 0]).T) > 1.0  # (H,)
-    crossers = ~hyp.in_lane if hyp.in_lane is not None else np.ones(hyp.count, bool)
-    for zone in road_map.conflict_zones:
-        entry = zone.ego_s_m - zone.radius_m
-        if front0 >= entry:
-            continue  # already in (or past) the zone: clear it rather than stop in it
-        d = np.hypot(*(hyp.xy - zone.center).transpose(2, 0, 1))  # (H, TF+1)
-        reach = zone.radius_m + c.yield_margin_m + hyp.margin + 0.5 * hyp.size[:, None, 0]
-        inside_now = d[:, 0] <= zone.radius_m
-        hits = np.any(d[:, 1:] <= reach[:, 1:], axis=1) & (moving | inside_now) & crossers
-        if np.any(hits):
-            walls.append(entry - c.stop_margin_m)
-    return walls
 
 
 def nominal_planner(config: PlannerConfig | None = None) -> SpeedPlanner:

@@ -24,8 +24,25 @@ values agree with SUMO's own output on SUMO runs:
 
 Paths are ground truth known after the fact: the ego's route and each foe's realized track
 (extended straight beyond its last position). SUMO tracks only vehicles (bicycles
-included, pedestrians not); here every road user is measured, and :func:`compare_with_sumo`
-restricts to what SUMO measures.
+included, pedestrians not); here every road user is measured, and the agreement check
+(``tests/sim/test_loop.py::test_ssm_agrees_with_sumo``) compares only the foes SUMO reports.
+
+**Agreement with SUMO's SSM device** (same run, per foe, minimum over the episode):
+
+- *following* (SUMO conflict types 2 and 3, lead/follow): within **0.05 s**. Same formula
+  (gap over closing speed) on the same gap: SUMO's gap is lane-based, ours is along the ego
+  route, the same on an approach lane; the 0.05 s covers the rounding of SUMO's output and
+  the small gap differences where a lane ends and the next begins.
+- *crossing and merging TTC, and PET*: within **1.5 s**. The formulas are the same, but the
+  geometry is not: SUMO's conflict point and conflict-area lengths come from its internal
+  junction lanes and their foe-lane crossing table (``MSLink`` conflict lanes), ours from the
+  intersection of the ego route with the foe's realized track and the other party's width.
+  The conflict point can sit a metre or more apart along a curved left turn, and SUMO's
+  entry/exit estimates use the lane length to the conflict while ours use the arc length of
+  the realized path; at the ego's junction speeds (2-6 m/s) that shifts entry times by up to
+  about a second, and SUMO samples PET at its step (0.1 s) where ours interpolates. The
+  tolerance is the TTC-breach threshold (1.5 s): an encounter we call a breach is one SUMO
+  calls near-critical too, which is what the safety metrics are used for.
 """
 
 from __future__ import annotations

@@ -7,6 +7,7 @@ import math
 import xml.etree.ElementTree as ET
 
 import numpy as np
+import pytest
 
 from detectors.calibration import Calibration
 from detectors.detector import FailureDetector
@@ -132,3 +133,45 @@ def test_cli_run_json_and_bad_policy(capsys):
     assert {"collision", "min_ttc_s", "time_to_cross_s", "gate_fallback_fraction"} <= set(out)
     assert main(["run", "sumo_cross", "--policy", "gated:NOPE"]) == 2
     assert "valid policies" in capsys.readouterr().err
+
+
+def test_closed_loop_recording_verifies_and_reads_back(tmp_path):
+    """A short real run recorded with RerunRecorder: `rerun rrd verify` accepts it, and the
+    file holds the map once, one frame per loop step on sim_time, scores and gate states."""
+    from sim.recording import RerunRecorder
+    from tests.sim.test_recording import column, read_back, verify
+
+    path = tmp_path / "loop.rrd"
+    rec = RerunRecorder(path)
+    res = run_episode(
+        short(duration_s=3.0),
+        2,
+        "gated:TE",
+        ConstantVelocityPredictor(),
+        FailureDetector(),
+        cal(),
+        rec,
+    )
+    frames = res.steps + 1  # the loop logs the reset snapshot and every step after it
+    result = verify(path)
+    assert result.returncode == 0, result.stderr
+    data = read_back(path)
+    for static in ("/map/lanes", "/map/ego_route", "/map/conflict_zones", "/meta"):
+        assert data[static]["static_rows"] == 1, static
+        assert data[static]["times"] == [], static
+    times = sorted(set(data["/world/agents"]["times"]))
+    assert len(times) == frames > 20
+    assert np.allclose(np.diff(times), 0.1e9)  # sim_time in ns, one 0.1 s step apart
+    gate = [v[0] for v in column(data["/gate/fallback"], "Scalars:scalars")]
+    assert len(gate) == frames and set(gate) <= {0.0, 1.0}
+    fraction = float(np.mean(gate))
+    assert fraction == pytest.approx(res.metrics["gate_fallback_fraction"], abs=1.0 / frames)
+    for name in ("TE", "DE", "MI", "NMaP"):
+        assert len(column(data[f"/scores/{name}/value"], "Scalars:scalars")) == frames, name
+    thr = [v[0] for v in column(data["/scores/TE/threshold"], "Scalars:scalars")]
+    assert thr and thr[0] == pytest.approx(0.9)
+    ttc = [v[0] for v in column(data["/ego/min_ttc_s"], "Scalars:scalars")]
+    assert len(ttc) == frames and all(0.0 <= x <= 10.0 for x in ttc)
+    assert data["/pred/mean"]["times"]  # predictions drawn
+    props = data["/__properties/run"]
+    assert props["static_rows"] == 1

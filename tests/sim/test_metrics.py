@@ -142,3 +142,27 @@ def test_collision_and_lead_time():
     assert res["collision_time_s"] == pytest.approx(2.5)
     assert res["detection_lead_s"] == pytest.approx(1.5)
     assert res["min_ttc_s"] < 4.0 and res["ttc_breach"]
+
+
+def test_step_ttc_following_and_crossing_known_answers():
+    from sim.step_ttc import min_ttc_now
+    from tests.sim.conftest import scene
+
+    # a leader 20 m ahead (centres), both 4.5 m long: gap 15.5 m, closing at 5 m/s -> 3.1 s
+    snap = scene(0.0, 50.0, 10.0, [(70.0, 0.0, 0.0, 5.0)])
+    assert min_ttc_now(snap, ROUTE) == pytest.approx(15.5 / 5.0)
+    # a slower follower behind: no defined TTC; nothing at all: inf
+    assert min_ttc_now(scene(0.0, 50.0, 10.0, [(30.0, 0.0, 0.0, 5.0)]), ROUTE) == math.inf
+    assert min_ttc_now(scene(0.0, 50.0, 10.0), ROUTE) == math.inf
+    # a crosser from the south heading for x = 80, 30 m away, the ego at 10 m/s
+    # 30 m before it: the foe (9 m/s) enters later, while the ego is still in the area, so
+    # the follower's TTC is its entry distance over its speed (sim.ssm.ttc_crossing)
+    crosser = (80.0, -30.0, np.pi / 2, 9.0)
+    snap = scene(0.0, 50.0, 10.0, [crosser])
+    de = 80.0 - 0.5 * 1.8 - (50.0 + 2.25)
+    df = 30.0 - 0.5 * 1.8 - 2.25
+    expected = ttc_crossing(de, de + 1.8 + 4.5, 10.0, 0.0, df, df + 1.8 + 4.5, 9.0, 0.0)
+    assert math.isfinite(float(expected))
+    assert min_ttc_now(snap, ROUTE) == pytest.approx(float(expected))
+    # a crosser that has already passed the route: no crossing ahead
+    assert min_ttc_now(scene(0.0, 50.0, 10.0, [(80.0, 10.0, np.pi / 2, 8.0)]), ROUTE) == math.inf

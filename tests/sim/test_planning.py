@@ -103,3 +103,23 @@ def test_emergency_when_nothing_is_feasible():
     snap = scene(0.0, 10.0, 10.0, [blocker])
     res = nominal_planner().plan(snap, straight_map(), cv_prediction(snap), NOMINAL)
     assert res.reason == "emergency" and res.accel_mps2 <= -6.0 + 1e-9
+
+
+def test_fallback_goes_once_the_zone_is_clear():
+    """Cautious, not frozen: a crosser that has passed the zone does not hold the ego."""
+    zone = ConflictZone(center=np.array([70.0, 0.0]), radius_m=3.0, ego_s_m=70.0, movement="S->N")
+    road = straight_map(zones=(zone,))
+    gone = (70.0, 12.0, np.pi / 2, 6.0)  # north of the route, driving away from it
+    x, v, _, _ = drive(fallback_planner(), road, 40.0, 8.0, [gone], seconds=8.0)
+    assert x - 2.25 > 73.0 and v > 3.0  # through the zone and on
+
+
+def test_fallback_keeps_out_while_a_crosser_comes():
+    """The same crosser, approaching (in this frozen scene always 10 m away): the fallback
+    keeps out of the zone and stands before it."""
+    zone = ConflictZone(center=np.array([70.0, 0.0]), radius_m=3.0, ego_s_m=70.0, movement="S->N")
+    road = straight_map(zones=(zone,))
+    coming = (70.0, -10.0, np.pi / 2, 6.0)  # 10 m south of the zone, heading for it
+    _, v, _, xs = drive(fallback_planner(), road, 40.0, 8.0, [coming], seconds=10.0)
+    assert np.all(xs + 2.25 <= 70.0 - 3.0 + 1e-6)  # never entered while it was coming
+    assert v < 0.05 and xs[-1] + 2.25 > 70.0 - 3.0 - 4.0  # stands close before it
