@@ -1,15 +1,28 @@
-"""Closed-loop speed: real-time factor of the full loop vs bare world stepping, stage
-breakdown, and sweep throughput with 1 vs 2 worker processes.
+"""Closed-loop speed on ``sumo_cross``: real-time factor of the full loop vs bare world
+stepping in the same run, the stage breakdown, the recorder's cost and size, and sweep
+throughput with 1 vs 2 worker processes.
 
-- ``loop_rtf``: simulated seconds per wall second of ``run_episode`` on ``sumo_cross``
-  (predictor + every score of the detector every 0.1 s step, gated:TE policy), and the
-  same episode length of bare ``SumoWorld.step`` in the same run (``world_rtf``).
-- ``stage_share``: fraction of the loop's time per stage (world, history, predict,
-  detect, plan, record).
-- ``sweep_speedup_2w``: cells per second with 2 workers over 1 worker (same cells).
+Per predictor (``kinematic`` and the shipped GRIP ensemble ``grip`` from
+``predictors/weights``, when its weights exist), one episode of ``run_episode`` with the
+predictor and every score of the detector every 0.1 s step:
 
-The predictor is the shipped GRIP ensemble when its weights and calibration exist,
-otherwise the kinematic baseline with a fixed TE threshold (reported as ``predictor``).
+- ``loop_rtf``: simulated seconds per wall second of the loop's stages (world, history =
+  sensing + history, predict, detect, plan, record); ``world_rtf``: bare ``SumoWorld.step``
+  over the same number of steps in the same run; ``loop_over_world_cost`` = their ratio.
+- ``stage_ms_per_step`` and ``stage_share`` (fraction of the loop's time).
+- ``policy``: ``gated:TE`` with the shipped calibration (``grip``), a fixed TE threshold
+  (``kinematic``), or ``ungated`` when the GRIP calibration is not there yet (the detector
+  scores every step either way).
+
+``recording``: the same kinematic episode again with a ``RerunRecorder`` at
+``--record-detail low``: the recorder's share of the loop's time (record-stage time with the
+recorder minus without, over the loop time with it; issue 6 budget <= 15 %), the whole
+record stage's share (recorder + metrics bookkeeping) and the file's MB per simulated
+minute (budget <= 5).
+
+``sweep``: cells per second of the same cells (levels 0 and 1, 25 s episodes) with 1 and 2
+worker processes, both through the process pool (same start-up cost; the predictor is
+loaded once per worker), and the speed-up (target >= 1.8 on 2 free cores).
 """
 
 from __future__ import annotations
@@ -19,21 +32,33 @@ import time
 from pathlib import Path
 
 SCENARIO = "scenarios/presets/sumo_cross.toml"
+STAGES = ("world", "history", "predict", "detect", "plan", "record")
 
 
-def _components():
+def _fixed_calibration() -> Path:
     from detectors.calibration import Calibration
+
+    tmp = Path(tempfile.mkdtemp(prefix="bench_loop_cal_"))
+    Calibration(thresholds={"TE": 0.9}, rate=0.05, num_samples=0).save(tmp)
+    return tmp
+
+
+def _components(name: str):
+    """``(predictor, detector, calibration, policy, spec)`` or ``None`` (weights missing)."""
     from sim.sweep import SweepSpec, load_components
 
+    if name == "kinematic":
+        spec = SweepSpec(SCENARIO, predictor="kinematic", calibration=str(_fixed_calibration()))
+        return (*load_components(spec, need_calibration=True), "gated:TE", spec)
+    spec = SweepSpec(SCENARIO, predictor="grip")
     try:
-        pred, det, cal = load_components(SweepSpec(SCENARIO), need_calibration=True)
-        return "grip", pred, det, cal, None
+        return (*load_components(spec, need_calibration=True), "gated:TE", spec)
     except Exception:
-        tmp = Path(tempfile.mkdtemp(prefix="bench_loop_cal_"))
-        Calibration(thresholds={"TE": 0.9}, rate=0.05, num_samples=0).save(tmp)
-        spec = SweepSpec(SCENARIO, predictor="kinematic", calibration=str(tmp))
-        pred, det, cal = load_components(spec, need_calibration=True)
-        return "kinematic", pred, det, cal, tmp
+        pass
+    try:
+        return (*load_components(spec, need_calibration=False), "ungated", spec)
+    except Exception:
+        return None
 
 
 def _scenario(duration_s: float):
@@ -57,42 +82,79 @@ def _bare_world(sc, seed: int, steps: int) -> float:
         return n * sc.episode.step_s / (time.perf_counter() - tic)
 
 
+def _loop_seconds(res) -> float:
+    return sum(res.timings_s[k] for k in STAGES)
+
+
+def _figures(res, step_s: float, world_rtf: float) -> dict:
+    loop_s = _loop_seconds(res)
+    rtf = res.steps * step_s / loop_s
+    return {
+        "steps": res.steps,
+        "loop_rtf": round(rtf, 2),
+        "world_rtf": round(world_rtf, 2),
+        "loop_over_world_cost": round(world_rtf / rtf, 2),
+        "stage_ms_per_step": {
+            k: round(1000 * res.timings_s[k] / max(res.steps, 1), 3) for k in STAGES
+        },
+        "stage_share": {k: round(res.timings_s[k] / loop_s, 3) for k in STAGES},
+    }
+
+
 def run(quick: bool = False) -> dict:
     from sim.loop import LoopConfig, run_episode
+    from sim.recording import RerunRecorder
     from sim.sweep import run_sweep
 
-    name, pred, det, cal, cal_dir = _components()
     duration = 15.0 if quick else 40.0
     sc = _scenario(duration)
-    res = run_episode(
-        sc, 1, "gated:TE", pred, det, cal, config=LoopConfig(stop_when_ego_gone=False)
-    )
-    loop_s = sum(v for k, v in res.timings_s.items() if k != "total")
-    sim_s = res.steps * sc.episode.step_s
-    world_rtf = _bare_world(sc, 1, res.steps)
-    out = {
-        "predictor": name,
-        "steps": res.steps,
-        "loop_rtf": round(sim_s / loop_s, 2),
-        "loop_rtf_incl_metrics": round(sim_s / res.timings_s["total"], 2),
-        "world_rtf": round(world_rtf, 2),
-        "loop_over_world_cost": round(world_rtf / (sim_s / loop_s), 2),
-        "stage_ms_per_step": {
-            k: round(1000 * v / max(res.steps, 1), 3)
-            for k, v in res.timings_s.items()
-            if k != "total"
-        },
-        "stage_share": {k: round(v / loop_s, 3) for k, v in res.timings_s.items() if k != "total"},
-        "target_loop_rtf": 20.0,
+    step_s = sc.episode.step_s
+    cfg = LoopConfig(stop_when_ego_gone=False)
+    out: dict = {"scenario": SCENARIO, "duration_s": duration, "target_loop_rtf": 20.0}
+    world_rtf = None
+    kinematic = None
+    for name in ("kinematic", "grip"):
+        comps = _components(name)
+        if comps is None:
+            out[name] = {"skipped": "no weights in predictors/weights"}
+            continue
+        pred, det, cal, policy, spec = comps
+        res = run_episode(sc, 1, policy, pred, det, cal, config=cfg)
+        if world_rtf is None:
+            world_rtf = _bare_world(sc, 1, res.steps)
+        out[name] = {"policy": policy, **_figures(res, step_s, world_rtf)}
+        if name == "kinematic":
+            kinematic = (pred, det, cal, policy, res)
+
+    # the recorder at --record-detail low, on the kinematic episode (the cheapest loop, so
+    # the recorder's largest share)
+    pred, det, cal, policy, bare = kinematic
+    with tempfile.TemporaryDirectory(prefix="bench_loop_rrd_") as tmp:
+        path = Path(tmp) / "run.rrd"
+        rec = run_episode(sc, 1, policy, pred, det, cal, RerunRecorder(path), config=cfg)
+        size_mb = path.stat().st_size / 1e6
+    loop_rec = _loop_seconds(rec)
+    recorder_s = max(0.0, rec.timings_s["record"] - bare.timings_s["record"])
+    sim_min = rec.steps * step_s / 60.0
+    out["recording"] = {
+        "detail": "low",
+        "recorder_share": round(recorder_s / loop_rec, 3),
+        "record_stage_share": round(rec.timings_s["record"] / loop_rec, 3),
+        "recorder_ms_per_step": round(1000 * recorder_s / max(rec.steps, 1), 3),
+        "mb_per_sim_minute": round(size_mb / sim_min, 2),
+        "budget_share": 0.15,
+        "budget_mb_per_min": 5.0,
     }
 
     # sweep throughput: the same cells with 1 and 2 workers
-    # both through worker processes (same start-up cost), cells long enough to amortise it
-    levels, seeds = [0.0, 1.0], 2 if quick else 4
+    name = "grip" if isinstance(out.get("grip"), dict) and "policy" in out["grip"] else "kinematic"
+    comps = _components(name)
+    policy, spec = comps[3], comps[4]
+    levels, seeds = [0.0, 1.0], 2 if quick else 3
     over = {"warmup_s": 10.0, "duration_s": 15.0 if quick else 25.0}
-    spec = dict(
-        predictor=name,
-        calibration=str(cal_dir) if cal_dir else None,
+    kwargs = dict(
+        predictor=spec.predictor,
+        calibration=spec.calibration,
         overrides=over,
         progress=False,
         report=False,
@@ -102,16 +164,25 @@ def run(quick: bool = False) -> dict:
     for workers in (1, 2):
         with tempfile.TemporaryDirectory(prefix="bench_sweep_") as tmp:
             tic = time.perf_counter()
-            cells = run_sweep(SCENARIO, levels, seeds, ["gated:TE"], tmp, workers=workers, **spec)
+            cells = run_sweep(SCENARIO, levels, seeds, [policy], tmp, workers=workers, **kwargs)
             rates[workers] = len(cells) / (time.perf_counter() - tic)
-    out["sweep_cells_per_s_1w"] = round(rates[1], 3)
-    out["sweep_cells_per_s_2w"] = round(rates[2], 3)
-    out["sweep_speedup_2w"] = round(rates[2] / rates[1], 2)
-    out["target_sweep_speedup_2w"] = 1.8
+            errors = [c for c in cells if c.get("status") != "ok"]
+    out["sweep"] = {
+        "predictor": name,
+        "policy": policy,
+        "cells": len(cells),
+        "episode_s": over["duration_s"],
+        "errors": len(errors),
+        "cells_per_s_1w": round(rates[1], 3),
+        "cells_per_s_2w": round(rates[2], 3),
+        "speedup_2w": round(rates[2] / rates[1], 2),
+        "target_speedup_2w": 1.8,
+    }
     return out
 
 
 if __name__ == "__main__":
     import json
+    import sys
 
-    print(json.dumps(run(quick=True), indent=1))
+    print(json.dumps(run(quick="--quick" in sys.argv), indent=1))

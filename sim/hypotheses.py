@@ -170,8 +170,17 @@ def build_hypotheses(
         reach = 3.0 * (observed.speed[rows] + c.target_speed_mps) + 20.0
         near = np.hypot(*(observed.xy[rows] - observed.xy[e]).T) < reach
         rows = rows[near]
+    # where every nearby agent is relative to the ego's lane, projected once: (A,) each
+    lane_of = np.zeros(observed.num_agents, bool)
+    trailing_of = np.zeros(observed.num_agents, bool)
     if rows.size:
-        rows = rows[~followers(observed, route, ego_s, rows)]
+        r_s, r_d, r_h = route.project(observed.xy[rows])
+        aligned = np.abs(wrap_angle(observed.heading[rows] - r_h)) < np.pi / 4
+        lane = (np.abs(r_d) < 2.0) & aligned  # as in_ego_lane
+        front_s = ego_s + 0.5 * float(observed.size[e, 0])
+        lane_of[rows] = lane
+        trailing_of[rows] = aligned & (np.abs(r_d) < TRAILING_LATERAL_M) & (r_s < front_s)
+        rows = rows[~(lane & (r_s < ego_s))]  # not its followers
 
     xys: list[np.ndarray] = []
     margins: list[np.ndarray] = []
@@ -244,16 +253,13 @@ def build_hypotheses(
     # drop hypotheses that never come near the route window (footprint + margin + slack)
     keep = route.near(xy, 10.0 + margin.max(axis=1, keepdims=True)).any(axis=1)
     xy, src, margin, primary = xy[keep], src[keep], margin[keep], primary[keep]
-    in_lane = in_ego_lane(observed, route, src)[0] if src.size else np.zeros(0, bool)
-    front_s = ego_s + 0.5 * float(observed.size[e, 0])
-    behind = trailing(observed, route, front_s, src) if src.size else np.zeros(0, bool)
     return Hypotheses(
         xy=xy,
         heading=_headings(xy, observed.heading[src]),
         size=observed.size[src],
         margin=margin,
         agent_id=observed.ids[src].astype(np.int64),
-        in_lane=in_lane,
+        in_lane=lane_of[src],
         primary=primary,
-        trailing=behind,
+        trailing=trailing_of[src],
     )

@@ -61,6 +61,11 @@ class LoopConfig:
         predict_every: predict (and score) every this many steps; in between the last
             prediction and scores are reused.
         max_agents: agents given to the predictor (the closest to the ego).
+        predict_radius_m: only agents within this distance of the ego are predicted and
+            scored (``None``: all observed agents, up to ``max_agents``). The rest cannot
+            reach the ego's path within the 3 s horizon except at closing speeds above
+            ``radius / 3 s``; the planners treat them at constant velocity. It bounds the
+            predictor's and the detector's cost by the local traffic, not the scene's.
         hold_s: the gate's minimum fallback time per activation.
         stop_when_ego_gone: end the episode once the ego has left the simulation.
         online_detection: evaluate predictions against the realized future.
@@ -68,6 +73,7 @@ class LoopConfig:
 
     predict_every: int = 1
     max_agents: int = 60
+    predict_radius_m: float | None = 50.0
     hold_s: float = 1.0
     stop_when_ego_gone: bool = True
     online_detection: bool = True
@@ -211,7 +217,11 @@ def run_episode(
                 pred, scores, relevant = None, None, None
                 if obs.has_ego and route is not None:
                     tic = time.perf_counter()
-                    inp = hist.window(obs, max_agents=cfg.max_agents)
+                    ids = None
+                    if cfg.predict_radius_m is not None:
+                        d_ego = np.hypot(*(obs.xy - obs.xy[obs.ego]).T)
+                        ids = obs.ids[d_ego <= cfg.predict_radius_m]
+                    inp = hist.window(obs, agent_ids=ids, max_agents=cfg.max_agents)
                     try:
                         out = predictor.predict(inp)
                         if not _finite(out):

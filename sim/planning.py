@@ -163,28 +163,39 @@ class SpeedPlanner:
         (front bumper inside the stretch), on top of the cruise cap.
         """
         c = self.config
-        cruise = c.target_speed_mps
+        dt, cd = c.dt_s, c.comfort_decel_mps2
         n_c, n_t = self.accels.size, self.times.size
+        # caps over the whole route are constants; only stretches depend on the position
+        cruise = c.target_speed_mps
+        stretches = []
+        for s_start, s_end, cap_z in caps:
+            if s_start == -np.inf and s_end == np.inf:
+                cruise = min(cruise, cap_z)
+            else:
+                stretches.append((s_start, s_end, cap_z * cap_z))
+        # jerk-limited ramp from the last command to each target, in closed form (C, T-1)
+        steps = np.arange(1, n_t) * (c.jerk_max_mps3 * dt)
+        a0 = self._last_accel
+        acc = a0 + np.clip((self.accels - a0)[:, None], -steps[None], steps[None])
+        acc[-1] = self.accels[-1]  # emergency braking is not jerk limited
+        dv = acc * dt
         v = np.empty((n_c, n_t))
         s = np.empty((n_c, n_t))
         v[:, 0], s[:, 0] = v0, s0
-        ramp = c.jerk_max_mps3 * c.dt_s
-        a = np.full(n_c, self._last_accel)
+        v_prev, s_prev = v[:, 0], s[:, 0]
         for i in range(1, n_t):
-            a = np.clip(self.accels, a - ramp, a + ramp)
-            a[-1] = self.accels[-1]  # emergency braking is not jerk limited
-            front = s[:, i - 1] + half_len + v[:, i - 1] * c.dt_s  # where this step ends
-            cap = np.full(n_c, cruise)
-            for s_start, s_end, cap_z in caps:
-                ahead = front < s_end
+            cap: float | np.ndarray = cruise
+            for s_start, s_end, cap2 in stretches:
+                front = s_prev + (half_len + dt * v_prev)  # where this step ends
                 gap = np.maximum(0.0, s_start - front)
-                reach = np.sqrt(cap_z**2 + 2.0 * c.comfort_decel_mps2 * gap)
-                cap = np.where(ahead, np.minimum(cap, reach), cap)
-            vi = v[:, i - 1] + a * c.dt_s
-            upper = np.maximum(cap, v[:, i - 1] - c.comfort_decel_mps2 * c.dt_s)
-            v[:, i] = np.clip(vi, 0.0, upper)
-            v[-1, i] = max(0.0, v[-1, i - 1] + a[-1] * c.dt_s)
-            s[:, i] = s[:, i - 1] + 0.5 * (v[:, i] + v[:, i - 1]) * c.dt_s
+                reach = np.sqrt(cap2 + 2.0 * cd * gap)
+                cap = np.where(front < s_end, np.minimum(cap, reach), cap)
+            upper = np.maximum(cap, v_prev - cd * dt)
+            v_i = v[:, i]
+            np.minimum(np.maximum(v_prev + dv[:, i - 1], 0.0), upper, out=v_i)
+            v_i[-1] = max(0.0, v_prev[-1] + dv[-1, i - 1])  # emergency: no cap
+            s[:, i] = s_prev + 0.5 * dt * (v_i + v_prev)
+            v_prev, s_prev = v_i, s[:, i]
         return v, s
 
     # -- constraints ----------------------------------------------------------------

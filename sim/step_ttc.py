@@ -44,8 +44,8 @@ def min_ttc_now(
     rows = others[near]
     if rows.size == 0:
         return math.inf
-    s_e = float(route.project(exy)[0])
-    win = route.window(s_e - 10.0, s_e + range_m + 10.0)
+    win = route  # road routes are short polylines (a few segments): no window needed
+    s_e = float(win.project(exy)[0])
     fxy, fh = truth.xy[rows], truth.heading[rows]
     v_f, a_f = truth.speed[rows], truth.accel[rows]
     lf, wf = truth.size[rows, 0], truth.size[rows, 1]
@@ -77,6 +77,7 @@ def min_ttc_now(
             t = (qp[..., 0] * sv[None, :, 1] - qp[..., 1] * sv[None, :, 0]) / den
             u = (qp[..., 0] * r[:, None, 1] - qp[..., 1] * r[:, None, 0]) / den
         hit = (np.abs(den) > 1e-12) & (t >= 0) & (t <= 1) & (u >= 0) & (u < 1)
+        hit &= win.s[:-1][None] + u * win.seg_len[None] > s_e - 10.0  # not far behind
         angle = np.abs(wrap_angle(fh[cross][:, None] - win.seg_heading[None]))
         hit &= np.minimum(angle, np.pi - angle) >= MIN_CROSS_RAD
         se_p = win.s[:-1][None] + u * win.seg_len[None]  # (M, S) ego arc length at P
