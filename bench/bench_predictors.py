@@ -1,20 +1,30 @@
 """Predictor speed: batched K=5 ensemble inference vs member loops, GFLOP/s, training rate.
 
-All inference figures on ONE thread (``torch.set_num_threads(1)``), the loop's setting:
+All inference figures on ONE thread (``torch.set_num_threads(1)``), the loop's setting. The
+machine is shared and noisy, so every variant is timed in the SAME repetition loop
+(interleaved: a load spike hits all of them alike) and ratios use medians of that loop; min,
+median and p95 are reported.
 
-- ``latency_ms[N]``: end-to-end ``GripPredictor.predict`` (features, stacked forward, world
-  frame) for one scene of ``N`` agents, median and p95;
+- ``latency_ms[N]``: end-to-end ``GripPredictor.predict`` (features, stacked inference pass
+  ``predictors.stacked.StackedForward``, probabilities, world frame, numpy) for one scene of
+  ``N`` agents;
+- ``forward_ms[N]``: the stacked inference pass alone on prebuilt features;
+  ``train_pass_ms[N]``: the differentiable stacked pass of training (``GripNet.forward``);
 - ``loop_reference_ms[N]``: the same K members evaluated one after another with stock torch
   ops (``F.linear``, ``F.conv1d``, ``torch.gru_cell``; ``ensemble.reference_forward``),
-  features built once; ``loop_members_ms[N]``: K separate ``K = 1`` predictors in a loop;
+  features built once: the honest member-loop baseline of ``forward_ms``;
+- ``loop_members_ms[N]``: K separate ``K = 1`` predictors (each the fast stacked pass with one
+  member) one after another, end to end: the baseline of ``latency_ms``;
 - ``speedup_vs_*``: loop time / batched time (target >= 3);
-- ``gflops``: analytic FLOPs of the stacked forward (``grip.count_flops``) over its time, and
-  ``ratio_to_matmul`` against a 1024^3 float32 matmul timed in the same run (target <= 3);
+- ``gflops``: analytic FLOPs of the forward (``grip.count_flops``) over its median time, and
+  ``ratio_to_matmul``: a 1024^3 float32 matmul's GFLOP/s (timed inside the same loop) over it
+  (target <= 3);
 - ``train_samples_per_s``: member-samples per second of the two-stage trainer (2 threads).
 """
 
 from __future__ import annotations
 
+import os
 import time
 
 import numpy as np
@@ -26,16 +36,24 @@ from predictors.grip import GripConfig, GripNet, count_flops
 from predictors.synthetic import make_windows
 from predictors.train import TrainConfig, _Data, _losses
 
+MATMUL_N = 1024
 
-def _times(fn, reps: int, warmup: int = 3) -> np.ndarray:
-    for _ in range(warmup):
-        fn()
-    out = np.empty(reps)
+
+def _interleaved(fns: dict, reps: int, every: dict | None = None, warmup: int = 3) -> dict:
+    """Time every function once per repetition, in turn; ``every[name]`` thins a slow one."""
+    every = every or {}
+    for fn in fns.values():
+        for _ in range(warmup):
+            fn()
+    out: dict[str, list[float]] = {name: [] for name in fns}
     for i in range(reps):
-        t0 = time.perf_counter()
-        fn()
-        out[i] = time.perf_counter() - t0
-    return out * 1e3
+        for name, fn in fns.items():
+            if i % every.get(name, 1):
+                continue
+            t0 = time.perf_counter()
+            fn()
+            out[name].append(time.perf_counter() - t0)
+    return {name: np.asarray(v) * 1e3 for name, v in out.items()}
 
 
 def _stats(ms: np.ndarray) -> dict:
@@ -44,12 +62,6 @@ def _stats(ms: np.ndarray) -> dict:
         "p95": float(np.percentile(ms, 95)),
         "min": float(ms.min()),
     }
-
-
-def _matmul_gflops(reps: int) -> float:
-    a, b = torch.randn(1024, 1024), torch.randn(1024, 1024)
-    ms = _times(lambda: a @ b, reps, warmup=2)
-    return 2 * 1024**3 / (np.median(ms) * 1e-3) / 1e9
 
 
 def _train_rate(quick: bool) -> dict:
@@ -82,34 +94,50 @@ def run(quick: bool = False) -> dict:
     old = torch.get_num_threads()
     try:
         torch.set_num_threads(1)
-        reps = 20 if quick else 200
-        matmul = _matmul_gflops(5 if quick else 20)
+        reps = 20 if quick else 300
         cfg = GripConfig()
         net = GripNet(cfg, 5, seeds=[0, 1, 2, 3, 4])
         pred = GripPredictor(net)
         singles = [GripPredictor(net.member(k)) for k in range(5)]
-        out: dict = {"members": 5, "threads": 1, "matmul_gflops": matmul, "by_agents": {}}
+        a, b = torch.randn(MATMUL_N, MATMUL_N), torch.randn(MATMUL_N, MATMUL_N)
+        out: dict = {"members": 5, "threads": 1, "load_avg_1min": os.getloadavg()[0]}
+        out["by_agents"] = {}
+        matmul_ms: list[np.ndarray] = []
         for n in (10, 50, 100):
             inp = make_windows(episodes=1, scenes_per_episode=1, agents=(n, n), seed=n).scene(0)
             batch = build_batch(inp.hist[None], inp.valid[None], inp.kind[None])
             with torch.inference_mode():
-                fwd = _times(lambda b=batch: net(b), reps)
-                loop_ref = _times(lambda b=batch: member_loop_forward(net, b), reps)
-            e2e = _times(lambda i=inp: pred.predict(i), reps)
-            loop_members = _times(lambda i=inp: [p.predict(i) for p in singles], reps)
+                ms = _interleaved(
+                    {
+                        "forward": lambda b=batch: pred._forward(b),
+                        "train_pass": lambda b=batch: net(b),
+                        "loop_reference": lambda b=batch: member_loop_forward(net, b),
+                        "latency": lambda i=inp: pred.predict(i),
+                        "loop_members": lambda i=inp: [p.predict(i) for p in singles],
+                        "matmul": lambda: a @ b,
+                    },
+                    reps,
+                    every={"matmul": 10 if not quick else 5},
+                )
+            matmul_ms.append(ms["matmul"])
             flops = count_flops(cfg, 5, n)
-            gflops = flops / (np.median(fwd) * 1e-3) / 1e9
+            gflops = flops / (np.median(ms["forward"]) * 1e-3) / 1e9
+            mm_gflops = 2 * MATMUL_N**3 / (np.median(ms["matmul"]) * 1e-3) / 1e9
             out["by_agents"][str(n)] = {
-                "latency_ms": _stats(e2e),
-                "forward_ms": _stats(fwd),
-                "loop_reference_ms": _stats(loop_ref),
-                "loop_members_ms": _stats(loop_members),
-                "speedup_vs_reference_loop": float(np.median(loop_ref) / np.median(fwd)),
-                "speedup_vs_member_predictors": float(np.median(loop_members) / np.median(e2e)),
+                **{f"{k}_ms": _stats(v) for k, v in ms.items() if k != "matmul"},
+                "speedup_vs_reference_loop": float(
+                    np.median(ms["loop_reference"]) / np.median(ms["forward"])
+                ),
+                "speedup_vs_member_predictors": float(
+                    np.median(ms["loop_members"]) / np.median(ms["latency"])
+                ),
                 "mflop": flops / 1e6,
                 "gflops": gflops,
-                "ratio_to_matmul": matmul / gflops,
+                "matmul_gflops": mm_gflops,
+                "ratio_to_matmul": mm_gflops / gflops,
             }
+        all_mm = np.concatenate(matmul_ms)
+        out["matmul_gflops"] = 2 * MATMUL_N**3 / (np.median(all_mm) * 1e-3) / 1e9
         out.update(_train_rate(quick))
         return out
     finally:

@@ -84,7 +84,9 @@ class StackedForward:
         nb, c = cfg.blocks, cfg.hidden
         bsz, _, n, _ = batch.node.shape
         bt, rows = bsz * TH, bsz * TH * n
-        fv = batch.frame_valid.reshape(1, rows, 1).to(torch.float32)
+        fv: torch.Tensor | None = None  # frame mask, None if every frame is observed
+        if not bool(batch.frame_valid.all()):
+            fv = batch.frame_valid.reshape(1, rows, 1).to(torch.float32)
         xv = batch.xv.reshape(bt, n, 4)
         # Hidden state h lives in the first C columns of [h | xv]: every graph product then
         # also aggregates the neighbour positions/velocities (skinny products are slow).
@@ -92,7 +94,7 @@ class StackedForward:
         hx[..., c:] = xv
         h = hx[..., :c].view(k, rows, c)
         node = batch.node.reshape(1, rows, C_IN).expand(k, -1, -1)
-        torch.mul(torch.baddbmm(w["in.b"], node, w["in.w"]).relu_(), fv, out=h)
+        h.copy_(_masked(torch.baddbmm(w["in.b"], node, w["in.w"]).relu_(), fv))
         # Members side by side in the columns for the shared fixed graph: [h_1 .. h_K | xv].
         hc = torch.empty(bt, n, k * c + 4)
         hc[..., k * c :] = xv
@@ -121,12 +123,12 @@ class StackedForward:
             u = torch.baddbmm(const[:, b].transpose(0, 1), h, w[f"blk{b}.w_h"])
             u.baddbmm_(agg_f, w[f"blk{b}.w_f"])
             u.baddbmm_(agg_t[..., :c].view(k, rows, c), w[f"blk{b}.w_t"])
-            u.baddbmm_(geo_t, w[f"blk{b}.w_gt"]).relu_().mul_(fv)
+            _masked(u.baddbmm_(geo_t, w[f"blk{b}.w_gt"]).relu_(), fv)
             y = torch.bmm(u, w[f"blk{b}.tconv.w"]).view(k, bsz, TH, n, 3 * c)  # taps t-1, t, t+1
             t = y[..., c : 2 * c] + w[f"blk{b}.tconv.b"]
             t[:, :, 1:] += y[:, :, :-1, :, :c]  # zero padding at the first frame
             t[:, :, :-1] += y[:, :, 1:, :, 2 * c :]
-            h.add_(t.relu_().view(k, rows, c)).mul_(fv)
+            _masked(h.add_(t.relu_().view(k, rows, c)), fv)
         flat = h.view(k, bsz, TH, n, c).permute(0, 1, 3, 2, 4).reshape(k, bsz * n, TH * c)
         return torch.baddbmm(w["g.b"], flat, w["g.w"]).relu_()
 
@@ -144,27 +146,38 @@ class StackedForward:
         # Per-row input gate terms: r/u parts are added to the product, n part kept aside.
         gi_ru = torch.add(gi[..., : 2 * hd], w["z.ru"]).view(k, rows, 2 * hd)
         gi_n = torch.add(gi[..., 2 * hd :], w["z.n"]).view(k, rows, hd)
-        # State q with a constant 1 column: the product then carries the column biases.
-        qa = torch.ones(k, rows, hd + 1)
-        q = qa[..., :hd]
-        torch.sigmoid(pre[:, :, None, m + 3 * hd :] + w["z.h0"], out=q.view(k, agents, Z, hd))
-        w_ext = w["gru.w"]  # (K, H + 1, 3H + 2): columns r | u | n | out
-        delta = torch.empty(k, rows, TF, 2)
+        # States q_0 .. q_TF, each with a constant 1 column: the products then add the biases.
+        qa = torch.ones(k, TF + 1, rows, hd + 1)
+        q_of, qa_of = qa[..., :hd].unbind(1), qa.unbind(1)
+        torch.sigmoid(pre[:, :, None, m + 3 * hd :] + w["z.h0"], out=q_of[0].view(k, agents, Z, hd))
+        gh = torch.empty(TF, k, rows, 3 * hd)  # hidden products [r | u | n] of every step
+        gh_of, ru_of, r_of = gh.unbind(0), gh[..., : 2 * hd].unbind(0), gh[..., :hd].unbind(0)
+        u_of, n_of = gh[..., hd : 2 * hd].unbind(0), gh[..., 2 * hd :].unbind(0)
+        w_hid = w["gru.w"]  # (K, H + 1, 3H)
         for step in range(TF):
-            gh = torch.bmm(qa, w_ext)
-            if step:
-                delta[:, :, step - 1] = gh[..., 3 * hd :]
-            ru = gh[..., : 2 * hd].add_(gi_ru).sigmoid_()
-            s = torch.addcmul(gi_n, ru[..., :hd], gh[..., 2 * hd : 3 * hd]).sigmoid_()
-            torch.lerp(s, q, ru[..., hd:], out=q)  # s + u (q - s)
-        delta[:, :, TF - 1] = torch.bmm(qa, w["out.w"])
-        local = torch.view_as_complex(delta.cumsum_(2)).view(k, bsz, n, Z, TF)
-        ahead = torch.arange(1, TF + 1, dtype=torch.float32) * FRAME_DT_S
-        local = local + batch.speed[:, :, None, None] * ahead  # constant-velocity prior on x
-        turn = torch.view_as_complex(batch.rot.contiguous()).view(bsz, n, 1, 1)
-        origin = torch.view_as_complex(batch.origin.contiguous()).view(bsz, n, 1, 1)
-        world = torch.view_as_real(local * turn + origin)
+            torch.bmm(qa_of[step], w_hid, out=gh_of[step])
+            ru_of[step].add_(gi_ru).sigmoid_()
+            s = torch.addcmul(gi_n, r_of[step], n_of[step]).sigmoid_()
+            torch.lerp(s, q_of[step], u_of[step], out=q_of[step + 1])  # s + u (q - s)
+        # Displacements emitted by q_1 .. q_TF in one product, computed transposed (a 2-column
+        # output is a slow BLAS shape): (K, 2, TF, B, N, Z), then summed over the steps.
+        q_all = qa[:, 1:].reshape(k, TF * rows, hd + 1).transpose(1, 2)
+        delta = torch.bmm(w["out.wt"], q_all).view(k, 2, TF, bsz, n, Z).cumsum_(2)
+        ahead = torch.arange(1, TF + 1, dtype=torch.float32).view(TF, 1, 1, 1) * FRAME_DT_S
+        lx = delta[:, 0] + batch.speed[:, :, None] * ahead  # constant-velocity prior on x
+        ly = delta[:, 1]
+        # To the world frame: rotate by the agent heading, add its position.
+        world = torch.empty(k, bsz, n, Z, TF, 2)
+        wx, wy = world.permute(5, 0, 4, 1, 2, 3)  # each (K, TF, B, N, Z)
+        cos, sin = batch.rot[..., 0, None], batch.rot[..., 1, None]  # (B, N, 1)
+        torch.mul(lx, cos, out=wx).sub_(ly * sin).add_(batch.origin[..., 0, None])
+        torch.mul(lx, sin, out=wy).add_(ly * cos).add_(batch.origin[..., 1, None])
         return logits.view(k, bsz, n, Z), world
+
+
+def _masked(x: torch.Tensor, fv: torch.Tensor | None) -> torch.Tensor:
+    """``x * fv`` in place (unobserved frames to zero); nothing to do without a mask."""
+    return x if fv is None else x.mul_(fv)
 
 
 def _rotate(v: torch.Tensor, turn: torch.Tensor, bsz: int) -> torch.Tensor:
@@ -212,8 +225,8 @@ def prepare_weights(net: GripNet) -> dict[str, torch.Tensor]:
         # Hidden product on q = (h + 1) / 2: W' = 2 W, b' = b - sum_rows W (h = 2 q - 1).
         w_ext = torch.cat((p["gru.w_hh"] * n2, OUT_SCALE_M * p["out.w"]), -1)  # (K, H, 3H+2)
         b_ext = torch.cat((p["gru.b_hh"] * n2, OUT_SCALE_M * p["out.b"]), -1) - w_ext.sum(1)
-        w["gru.w"] = torch.cat((2.0 * w_ext, b_ext[:, None]), 1)  # bias row for the 1 column
-        w["out.w"] = w["gru.w"][..., 3 * hd :]
+        w_all = torch.cat((2.0 * w_ext, b_ext[:, None]), 1)  # bias row for the 1 column
+        w["gru.w"], w["out.wt"] = w_all[..., : 3 * hd], w_all[..., 3 * hd :].transpose(1, 2)
         gi_z = torch.matmul(emb, w_ih[:, d:]) * n2  # (K, Z, 3H)
         w["z.ru"] = gi_z[:, None, :, : 2 * hd]  # (K, 1, Z, 2H)
         w["z.n"] = gi_z[:, None, :, 2 * hd :]  # (K, 1, Z, H)
