@@ -22,11 +22,13 @@ minute (budget <= 5).
 
 ``sweep``: cells per second of the same cells (levels 0 and 1, 25 s episodes) with 1 and 2
 worker processes, both through the process pool (same start-up cost; the predictor is
-loaded once per worker), and the speed-up (target >= 1.8 on 2 free cores).
+loaded once per worker), and the speed-up (target >= 1.8 on 2 free cores; the seconds per
+cell inside a worker and the load average show whether the cores were free).
 """
 
 from __future__ import annotations
 
+import os
 import tempfile
 import time
 from pathlib import Path
@@ -160,13 +162,16 @@ def run(quick: bool = False) -> dict:
         report=False,
         pool_always=True,
     )
-    rates = {}
+    rates, cell_s = {}, {}
+    load = os.getloadavg()[0]  # other work on the machine: 2 workers need 2 free cores
     for workers in (1, 2):
         with tempfile.TemporaryDirectory(prefix="bench_sweep_") as tmp:
             tic = time.perf_counter()
             cells = run_sweep(SCENARIO, levels, seeds, [policy], tmp, workers=workers, **kwargs)
             rates[workers] = len(cells) / (time.perf_counter() - tic)
             errors = [c for c in cells if c.get("status") != "ok"]
+            inside = [c["timings"]["total"] for c in cells if c.get("status") == "ok"]
+            cell_s[workers] = sum(inside) / max(len(inside), 1)
     out["sweep"] = {
         "predictor": name,
         "policy": policy,
@@ -176,6 +181,10 @@ def run(quick: bool = False) -> dict:
         "cells_per_s_1w": round(rates[1], 3),
         "cells_per_s_2w": round(rates[2], 3),
         "speedup_2w": round(rates[2] / rates[1], 2),
+        # seconds per cell inside a worker: equal at 1 and 2 workers when 2 cores are free
+        "cell_s_in_worker_1w": round(cell_s[1], 2),
+        "cell_s_in_worker_2w": round(cell_s[2], 2),
+        "load_avg_1min_before": round(load, 2),
         "target_speedup_2w": 1.8,
     }
     return out

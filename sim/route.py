@@ -69,22 +69,24 @@ class Route:
         q = np.asarray(xy, dtype=np.float64)
         shape = q.shape[:-1]
         q = q.reshape(-1, 2)  # (M, 2)
-        rel = q[:, None, :] - self.points[None, :-1, :]  # (M, S, 2)
-        along = np.einsum("msk,sk->ms", rel, self.seg_dir)  # (M, S)
-        t = np.clip(along, 0.0, self.seg_len[None, :])
-        foot = self.points[None, :-1, :] + t[..., None] * self.seg_dir[None]  # (M, S, 2)
-        dist2 = np.sum((q[:, None, :] - foot) ** 2, axis=-1)  # (M, S)
-        best = np.argmin(dist2, axis=1)  # (M,)
+        # per component, to keep the (M, S) temporaries 2-D (this is the planner's hot path)
+        p0x, p0y = self.points[:-1, 0], self.points[:-1, 1]  # (S,)
+        ux, uy = self.seg_dir[:, 0], self.seg_dir[:, 1]
+        rx = q[:, 0:1] - p0x  # (M, S)
+        ry = q[:, 1:2] - p0y
+        along = rx * ux + ry * uy  # (M, S)
+        t = np.minimum(np.maximum(along, 0.0), self.seg_len)
+        fx = q[:, 0:1] - (p0x + t * ux)  # (same rounding as the foot point q - (p + t u))
+        fy = q[:, 1:2] - (p0y + t * uy)
+        best = np.argmin(fx * fx + fy * fy, axis=1)  # (M,)
         rows = np.arange(q.shape[0])
         a = along[rows, best]
         # clamp to the foot segment, but extrapolate past the ends (before the start: s < 0)
         lo = np.where(best == 0, -np.inf, 0.0)
         hi = np.where(best == self.seg_len.size - 1, np.inf, self.seg_len[best])
-        a = np.clip(a, lo, hi)
+        a = np.minimum(np.maximum(a, lo), hi)
         s = self.s[best] + a
-        d_vec = rel[rows, best]
-        tang = self.seg_dir[best]
-        d = tang[:, 0] * d_vec[:, 1] - tang[:, 1] * d_vec[:, 0]
+        d = ux[best] * ry[rows, best] - uy[best] * rx[rows, best]
         return s.reshape(shape), d.reshape(shape), self.seg_heading[best].reshape(shape)
 
     def point_at(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
