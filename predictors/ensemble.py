@@ -3,11 +3,14 @@
 :class:`GripPredictor` implements the :class:`~predictors.base.Predictor` protocol for a
 stacked :class:`~predictors.grip.GripNet` of ``K`` members (the ensemble; members differ by
 initialisation seed and data shuffling) or ``K = 1`` (a single model, or the EDL model with
-``evidential=True``). All members run in one batched pass.
+``evidential=True``). All members run in one batched pass: the inference-only
+:class:`~predictors.stacked.StackedForward` (same function as ``GripNet.forward``, which
+training differentiates, with re-laid-out weights and far fewer ops).
 
 :func:`reference_forward` evaluates ONE member with stock torch ops (``F.linear``,
 ``F.conv1d``, ``torch.gru_cell``); the tests check that the stacked pass equals the loop over
-members to 1e-5, and the benchmark times the loop as the baseline.
+members to 1e-5 (both the training pass and the inference pass), and the benchmark times the
+loop as the baseline.
 """
 
 from __future__ import annotations

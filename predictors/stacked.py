@@ -104,10 +104,11 @@ class StackedForward:
         deg = near.sum(-1, keepdim=True)  # (BT, N, 1)
         a_fix = near / deg.clamp_min(1e-6)
         own = (deg > 0).to(torch.float32) * xv  # rows of A sum to 1 where i has neighbours
-        # Trainable graphs of every block and member: (blocks * K, BT, N, N), row-normalised.
-        a_tr = torch.addmm(w["edge.b"], w["edge.w"], batch.edge.reshape(C_EDGE, -1))
-        a_tr = a_tr.sigmoid_().view(nb * k, bt, n, n).mul_(near)
-        a_tr.div_(a_tr.sum(-1, keepdim=True).clamp_min_(1e-6))
+        # Trainable graphs of every block and member: (blocks * K, BT, N, N). Their row
+        # normalisation is applied to the (much smaller) aggregated products instead.
+        w_tr = torch.addmm(w["edge.b"], w["edge.w"], batch.edge.reshape(C_EDGE, -1))
+        w_tr = w_tr.sigmoid_().view(nb * k, bt, n, n).mul_(near)
+        inv_deg_tr = w_tr.sum(-1, keepdim=True).clamp_min_(1e-6).reciprocal_()
         turn = torch.view_as_complex(batch.rot.contiguous()).conj().view(bsz, 1, n, 1)
 
         const = torch.empty(0)
@@ -118,7 +119,8 @@ class StackedForward:
                 geo_f = _rotate(agg_f[..., k * c :] - own, turn, bsz)  # (rows, 4)
                 const = torch.addmm(w["geo_f.b"], geo_f, w["geo_f.w"]).view(rows, nb, k, c)
             agg_f = agg_f[..., : k * c].view(rows, k, c).transpose(0, 1)  # (K, rows, C)
-            agg_t = torch.matmul(a_tr[b * k : (b + 1) * k], hx)  # (K, BT, N, C + 4)
+            agg_t = torch.matmul(w_tr[b * k : (b + 1) * k], hx)  # (K, BT, N, C + 4)
+            agg_t.mul_(inv_deg_tr[b * k : (b + 1) * k])
             geo_t = _rotate(agg_t[..., c:] - own, turn, bsz)  # (K, rows, 4)
             u = torch.baddbmm(const[:, b].transpose(0, 1), h, w[f"blk{b}.w_h"])
             u.baddbmm_(agg_f, w[f"blk{b}.w_f"])
