@@ -160,8 +160,9 @@ def build_hypotheses(
     ``config.prob_eps`` (alternatives), all with a margin of ``spread_gain`` times the RMS
     distance of the members from their mean under that maneuver (capped at
     ``max_spread_margin_m``); the planner adds ``fallback_margin_m`` along the route.
-    Agents without a valid prediction: constant velocity (conservative: with
-    ``invalid_margin_m``).
+    Agents without a prediction: constant velocity (conservative: with ``invalid_margin_m``
+    when the prediction is missing altogether or invalid / non-finite for the agent, not
+    when the loop simply did not predict it, e.g. beyond its prediction radius).
     """
     c = config
     e = observed.ego
@@ -187,6 +188,9 @@ def build_hypotheses(
     rows_of: list[np.ndarray] = []
     primaries: list[np.ndarray] = []
     pred_row = np.full(rows.size, -1)
+    # no usable prediction: a fault (no prediction at all, or an invalid / non-finite one)
+    # gets the invalid margin; an agent the loop did not predict (out of its radius) not
+    doubtful = np.full(rows.size, prediction is None)
     if prediction is not None and prediction.num_agents and rows.size:
         order = np.argsort(prediction.ids)
         pos = np.clip(np.searchsorted(prediction.ids[order], observed.ids[rows]), 0, order.size - 1)
@@ -196,7 +200,9 @@ def build_hypotheses(
             np.isfinite(prediction.probs), axis=(0, 2)
         )
         good = prediction.valid & finite
-        pred_row = np.where((pred_row >= 0) & good[np.maximum(pred_row, 0)], pred_row, -1)
+        bad = (pred_row >= 0) & ~good[np.maximum(pred_row, 0)]
+        doubtful = bad
+        pred_row = np.where(bad, -1, pred_row)
 
     has = pred_row >= 0
     if np.any(has):
@@ -234,8 +240,8 @@ def build_hypotheses(
             observed.xy[cv_rows], observed.heading[cv_rows], observed.speed[cv_rows]
         )
         xys.append(cv)
-        extra = c.invalid_margin_m if conservative else 0.0
-        margins.append(np.full((cv_rows.size, TF + 1), extra))
+        extra = np.where(doubtful[~has], c.invalid_margin_m if conservative else 0.0, 0.0)
+        margins.append(np.repeat(extra[:, None], TF + 1, axis=1))
         rows_of.append(cv_rows)
         primaries.append(np.ones(cv_rows.size, bool))
 
