@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from predictors.base import F, PredictionInput, PredictorError, TF, TH
+from predictors.base import TF, TH, F, PredictionInput, PredictorError
 
 MANIFEST = "manifest.json"
 SHARD_ARRAYS: tuple[str, ...] = (
