@@ -10,15 +10,16 @@ predictor and every score of the detector every 0.1 s step:
   sensing + history, predict, detect, plan, record); ``world_rtf``: bare ``SumoWorld.step``
   over the same number of steps in the same run; ``loop_over_world_cost`` = their ratio.
 - ``stage_ms_per_step`` and ``stage_share`` (fraction of the loop's time).
+- ``loop_rtf_predict_every_2`` (grip): the same with ``LoopConfig.predict_every = 2``.
 - ``policy``: ``gated:TE`` with the shipped calibration (``grip``), a fixed TE threshold
   (``kinematic``), or ``ungated`` when the GRIP calibration is not there yet (the detector
   scores every step either way).
 
-``recording``: the same kinematic episode again with a ``RerunRecorder`` at
+``recording``: per predictor, the same episode again with a ``RerunRecorder`` at
 ``--record-detail low``: the recorder's share of the loop's time (record-stage time with the
 recorder minus without, over the loop time with it; issue 6 budget <= 15 %), the whole
 record stage's share (recorder + metrics bookkeeping) and the file's MB per simulated
-minute (budget <= 5).
+minute (budget <= 5). The stages exclude the world's start-up and warm-up (``reset``).
 
 ``sweep``: cells per second of the same cells (levels 0 and 1, 25 s episodes) with 1 and 2
 worker processes, both through the process pool (same start-up cost; the predictor is
@@ -31,6 +32,7 @@ from __future__ import annotations
 import os
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
 SCENARIO = "scenarios/presets/sumo_cross.toml"
@@ -104,6 +106,19 @@ def _figures(res, step_s: float, world_rtf: float) -> dict:
 
 
 def run(quick: bool = False) -> dict:
+    """The figures of the module docstring; the loop runs on one thread (one core), as the
+    issue's target and the sweep workers do."""
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        return _run(quick)
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _run(quick: bool) -> dict:
     from sim.loop import LoopConfig, run_episode
     from sim.recording import RerunRecorder
     from sim.sweep import run_sweep
@@ -114,7 +129,7 @@ def run(quick: bool = False) -> dict:
     cfg = LoopConfig(stop_when_ego_gone=False)
     out: dict = {"scenario": SCENARIO, "duration_s": duration, "target_loop_rtf": 20.0}
     world_rtf = None
-    kinematic = None
+    runs = {}
     for name in ("kinematic", "grip"):
         comps = _components(name)
         if comps is None:
@@ -125,28 +140,30 @@ def run(quick: bool = False) -> dict:
         if world_rtf is None:
             world_rtf = _bare_world(sc, 1, res.steps)
         out[name] = {"policy": policy, **_figures(res, step_s, world_rtf)}
-        if name == "kinematic":
-            kinematic = (pred, det, cal, policy, res)
+        runs[name] = (pred, det, cal, policy, res)
+        if name == "grip":  # the cheaper setting: predict and score every other step
+            half = run_episode(sc, 1, policy, pred, det, cal, config=replace(cfg, predict_every=2))
+            out[name]["loop_rtf_predict_every_2"] = round(
+                half.steps * step_s / _loop_seconds(half), 2
+            )
 
-    # the recorder at --record-detail low, on the kinematic episode (the cheapest loop, so
-    # the recorder's largest share)
-    pred, det, cal, policy, bare = kinematic
-    with tempfile.TemporaryDirectory(prefix="bench_loop_rrd_") as tmp:
-        path = Path(tmp) / "run.rrd"
-        rec = run_episode(sc, 1, policy, pred, det, cal, RerunRecorder(path), config=cfg)
-        size_mb = path.stat().st_size / 1e6
-    loop_rec = _loop_seconds(rec)
-    recorder_s = max(0.0, rec.timings_s["record"] - bare.timings_s["record"])
-    sim_min = rec.steps * step_s / 60.0
-    out["recording"] = {
-        "detail": "low",
-        "recorder_share": round(recorder_s / loop_rec, 3),
-        "record_stage_share": round(rec.timings_s["record"] / loop_rec, 3),
-        "recorder_ms_per_step": round(1000 * recorder_s / max(rec.steps, 1), 3),
-        "mb_per_sim_minute": round(size_mb / sim_min, 2),
-        "budget_share": 0.15,
-        "budget_mb_per_min": 5.0,
-    }
+    # the recorder at --record-detail low: the same episode again with a RerunRecorder (the
+    # recorder does not change what happens, so the difference is the recorder's cost)
+    out["recording"] = {"detail": "low", "budget_share": 0.15, "budget_mb_per_min": 5.0}
+    for name, (pred, det, cal, policy, bare) in runs.items():
+        with tempfile.TemporaryDirectory(prefix="bench_loop_rrd_") as tmp:
+            path = Path(tmp) / "run.rrd"
+            rec = run_episode(sc, 1, policy, pred, det, cal, RerunRecorder(path), config=cfg)
+            size_mb = path.stat().st_size / 1e6
+        loop_rec = _loop_seconds(rec)
+        recorder_s = max(0.0, rec.timings_s["record"] - bare.timings_s["record"])
+        out["recording"][name] = {
+            "recorder_share": round(recorder_s / loop_rec, 3),
+            "record_stage_share": round(rec.timings_s["record"] / loop_rec, 3),
+            "recorder_ms_per_step": round(1000 * recorder_s / max(rec.steps, 1), 3),
+            "loop_rtf_recording": round(rec.steps * step_s / loop_rec, 2),
+            "mb_per_sim_minute": round(size_mb / (rec.steps * step_s / 60.0), 2),
+        }
 
     # sweep throughput: the same cells with 1 and 2 workers
     name = "grip" if isinstance(out.get("grip"), dict) and "policy" in out["grip"] else "kinematic"

@@ -19,7 +19,8 @@ Metrics are computed on ground truth; predictors, detector, gate and planners se
 the observed snapshot. A predictor exception or non-finite output is a *fault*: logged,
 no prediction that step, the policy falls back (``"fault"``), the run goes on. Stage
 timings (``world``, ``history`` = sensing + history, ``predict``, ``detect``, ``plan``,
-``record`` = recorder + metrics) are accumulated per episode, in seconds.
+``record`` = recorder + metrics) are accumulated per episode, in seconds; ``reset`` (the
+world's start-up and warm-up) is kept apart, so the stages are the per-step cost.
 """
 
 from __future__ import annotations
@@ -85,7 +86,8 @@ class EpisodeResult:
 
     Attributes:
         metrics: every metric (:class:`~sim.metrics.EpisodeMetrics` plus online detection).
-        timings_s: wall-clock seconds per stage (:data:`STAGES`) and ``total``.
+        timings_s: wall-clock seconds per stage (:data:`STAGES`), ``reset`` (world start-up
+            and warm-up) and ``total``.
         steps: simulated steps.
         events: ``(t_s, level, text)`` faults and other notable events.
         interrupted: the episode was cut short (Ctrl-C); metrics cover what ran.
@@ -183,7 +185,7 @@ def run_episode(
     try:
         tic = time.perf_counter()
         truth = world.reset(seed)
-        timings["world"] += time.perf_counter() - tic
+        timings["reset"] = time.perf_counter() - tic  # start-up and warm-up, not a step
         road_map = world.road_map
         route = Route(road_map.ego_route) if road_map.ego_route.shape[0] >= 2 else None
         metrics = EpisodeMetrics(road_map, dt)
