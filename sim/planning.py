@@ -71,7 +71,8 @@ class PlannerConfig:
     prob_eps: float = 0.05  # keep every (member, maneuver) above this probability
     fallback_margin_m: float = 0.5  # extra clearance to every agent, along the route
     spread_gain: float = 1.5  # margin added per metre of member spread ...
-    max_spread_margin_m: float = 2.0  # ... up to this much
+    max_spread_margin_m: float = 2.0  # ... up to this much (along the route)
+    max_lateral_margin_m: float = 0.5  # ... and across it: the next lane is ~1.4 m away
     fallback_headway_s: float = 1.0  # time headway kept to agents (nominal: headway_s)
     invalid_margin_m: float = 2.0  # extra margin for agents whose prediction is invalid
     junction_speed_mps: float = 5.0  # speed cap inside the junction (the creep speed)
@@ -225,7 +226,9 @@ class SpeedPlanner:
         half_len, half_wid = 0.5 * ego_size[0], 0.5 * ego_size[1]
         fp = on_route(hyp, route, self.times)
         hs_t, hd_t, ext_t, lat_t, margin_t = fp.s, fp.d, fp.ext, fp.lat, fp.margin  # (H, T)
-        in_corridor = np.abs(hd_t) < half_wid + lat_t + c.lat_margin_m + margin_t  # (H, T)
+        # across the route the hypothesis margin counts only up to max_lateral_margin_m
+        lat_grow = np.minimum(margin_t, c.max_lateral_margin_m)
+        in_corridor = np.abs(hd_t) < half_wid + lat_t + c.lat_margin_m + lat_grow  # (H, T)
         ego_rear = s - half_len  # (C, T)
         headway = c.fallback_headway_s if self.conservative else c.headway_s
         ego_front = s + half_len + c.long_margin_m + headway * v

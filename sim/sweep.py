@@ -74,7 +74,12 @@ def _resolve_model_dir(weights: str | None) -> Path:
 
 
 def load_components(spec: SweepSpec, need_calibration: bool) -> tuple:
-    """``(predictor, detector, calibration)`` for ``spec``, cached per process."""
+    """``(predictor, detector, calibration)`` for ``spec``, cached per process.
+
+    Loading the ``grip`` predictor also puts torch on one thread for this process: the loop
+    predicts one small scene per step, where intra-op threads only add synchronisation (on a
+    busy 2-core machine a step took ~160 ms with torch's default threads, ~3 ms with one).
+    """
     key = (spec.predictor, spec.weights, spec.calibration, need_calibration)
     if key in _CACHE:
         return _CACHE[key]
@@ -83,6 +88,8 @@ def load_components(spec: SweepSpec, need_calibration: bool) -> tuple:
 
     if spec.predictor == "grip":
         from predictors.checkpoint import load_predictor
+
+        _one_thread()
 
         model_dir = _resolve_model_dir(spec.weights)
         predictor = load_predictor(model_dir)

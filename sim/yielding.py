@@ -10,8 +10,8 @@ A candidate speed profile is acceptable for a zone when
 
 - the ego never occupies the zone (front bumper past ``entry - stop_margin``, rear bumper
   before the exit) while the zone is claimed, and
-- if the zone is claimed at all and the ego has not entered it by the end of the horizon, it
-  can still stop comfortably before it (what happens after the horizon is unknown).
+- if the zone is still claimed at the end of the horizon and the ego has not entered it by
+  then, it can still stop comfortably before it (what happens after the horizon is unknown).
 
 So the ego waits before a zone an agent may reach, and creeps in (at the fallback's junction
 speed cap) as soon as the zone is clear for long enough. Zones the ego is already in, or can
@@ -82,7 +82,8 @@ def zone_claims(
     fp = on_route(sub, route, times)  # (H', T)
     # lateral clearance as in the agent check (the next lane is close); the extra margins
     # are along the route
-    in_corridor = np.abs(fp.d) < ego_half_width_m + fp.lat + c.lat_margin_m + fp.margin
+    lat_grow = np.minimum(fp.margin, c.max_lateral_margin_m)
+    in_corridor = np.abs(fp.d) < ego_half_width_m + fp.lat + c.lat_margin_m + lat_grow
     grow = fp.margin + c.fallback_margin_m + c.yield_margin_m
     a_lo, a_hi = fp.s - fp.ext - grow, fp.s + fp.ext + grow  # (H', T)
     overlap = (a_lo[:, None] <= hi[None, :, None]) & (a_hi[:, None] >= lo[None, :, None])
@@ -122,8 +123,10 @@ def zone_ok(
         rear[:, None, :] <= exit_[None, :, None]
     )  # (C, Zu, T)
     ok &= ~np.any(occupied & claims[use][None], axis=(1, 2))
-    stop_end = front[:, -1] + v[:, -1] ** 2 / (2.0 * c.comfort_decel_mps2)  # (C,)
-    entered = front[:, -1][:, None] >= entry[None]  # (C, Zu)
-    can_stop = stop_end[:, None] <= entry[None] + 0.05
-    ok &= np.all(entered | can_stop, axis=1)
+    late = claims[use][:, -1]  # (Zu,) still claimed at the horizon's end
+    if late.any():
+        stop_end = front[:, -1] + v[:, -1] ** 2 / (2.0 * c.comfort_decel_mps2)  # (C,)
+        entered = front[:, -1][:, None] >= entry[late][None]  # (C, Zl)
+        can_stop = stop_end[:, None] <= entry[late][None] + 0.05
+        ok &= np.all(entered | can_stop, axis=1)
     return ok
