@@ -21,7 +21,7 @@ recorder minus without, over the loop time with it; issue 6 budget <= 15 %), the
 record stage's share (recorder + metrics bookkeeping) and the file's MB per simulated
 minute (budget <= 5). The stages exclude the world's start-up and warm-up (``reset``).
 
-``sweep``: cells per second of the same cells (levels 0 and 1, 25 s episodes) with 1 and 2
+``sweep``: cells per second of the same cells (levels 0 and 1, 60 s episodes) with 1 and 2
 worker processes, both through the process pool (same start-up cost; the predictor is
 loaded once per worker), and the speed-up (target >= 1.8 on 2 free cores; the seconds per
 cell inside a worker and the load average show whether the cores were free).
@@ -169,8 +169,10 @@ def _run(quick: bool) -> dict:
     name = "grip" if isinstance(out.get("grip"), dict) and "policy" in out["grip"] else "kinematic"
     comps = _components(name)
     policy, spec = comps[3], comps[4]
-    levels, seeds = [0.0, 1.0], 2 if quick else 3
-    over = {"warmup_s": 10.0, "duration_s": 15.0 if quick else 25.0}
+    # full mode: 8 cells of full 60 s episodes, so that the ~3 s start-up of a worker (spawn,
+    # torch, weights, SUMO) is small against the 4 cells each worker runs
+    levels, seeds = [0.0, 1.0], 2 if quick else 4
+    over = {"warmup_s": 10.0, "duration_s": 15.0 if quick else 60.0}
     kwargs = dict(
         predictor=spec.predictor,
         calibration=spec.calibration,

@@ -10,9 +10,8 @@ stays clear of every hypothesis of every nearby agent (an "s-t" check on the rou
 - an agent hypothesis is a trajectory at 0 ... 3 s (2 Hz, interpolated to the 0.1 s plan
   grid), projected onto the route: it blocks the ego where it is within the route corridor
   laterally and its along-route extent, grown by a margin, overlaps the ego's footprint;
-- stop walls (a red or stoppable yellow signal, a conflict zone to yield to) must not be
-  crossed by the front bumper, and the ego must still be able to stop comfortably before
-  them at the end of the horizon;
+- a stop wall (a red or stoppable yellow signal) must not be crossed by the front bumper,
+  and the ego must still be able to stop comfortably before it at the end of the horizon;
 - no feasible candidate: brake at the emergency rate ("emergency").
 
 Nominal: each predicted agent's most probable maneuver (ensemble mean of probabilities),
@@ -24,9 +23,11 @@ maneuver) with probability above ``prob_eps`` of a leader in the ego's lane; a l
 cap inside the junction (the ego creeps through it); and the yielding rule of
 :mod:`sim.yielding`: the ego keeps out of a conflict zone while any hypothesis of any other
 agent (every member, every likely maneuver) claims it, with a time buffer, and enters as soon
-as it is clear. Alternative hypotheses of agents outside the ego's lane act only through the
-zones: a turn hypothesis of a car in the next lane, 40 m before the junction, sweeps across
-the ego's lane and would otherwise stop the ego behind every car it drives beside.
+as it is clear; past the stop line it is committed and clears the junction. Alternative
+hypotheses of agents outside the ego's lane act only through the zones: a turn hypothesis of
+a car in the next lane, 40 m before the junction, sweeps across the ego's lane and would
+otherwise stop the ego behind every car it drives beside. Margins grow along the route; across
+it they count only up to ``max_lateral_margin_m`` (the next lane is ~1.4 m away).
 
 Values (metres, seconds, m/s, m/s^2, m/s^3) are in :class:`PlannerConfig`.
 """
