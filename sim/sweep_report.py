@@ -79,8 +79,16 @@ def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float, float]:
     return p, max(0.0, mid - half), min(1.0, mid + half)
 
 
-def t_interval(values: Sequence[float]) -> tuple[float, float, float]:
-    """Mean and its 95 % Student-t interval (NaN when empty; zero width for one value)."""
+BOUNDS: dict[str, tuple[float, float]] = {"gate_fallback_fraction": (0.0, 1.0)}
+"""Domains of the means; every other mean is of a non-negative quantity."""
+
+
+def t_interval(
+    values: Sequence[float], bounds: tuple[float, float] = (0.0, math.inf)
+) -> tuple[float, float, float]:
+    """Mean and its 95 % Student-t interval clipped to the metric's domain ``bounds``
+    (NaN when empty; zero width for one value). Clipping keeps a few-seed interval of a
+    non-negative quantity from reaching below 0."""
     x = np.asarray([v for v in values if v is not None and math.isfinite(v)], dtype=float)
     if x.size == 0:
         return math.nan, math.nan, math.nan
@@ -90,7 +98,7 @@ def t_interval(values: Sequence[float]) -> tuple[float, float, float]:
     df = x.size - 1
     tq = T975[df - 1] if df <= len(T975) else Z95
     half = float(tq * x.std(ddof=1) / math.sqrt(x.size))
-    return m, m - half, m + half
+    return m, max(bounds[0], m - half), min(bounds[1], m + half)
 
 
 def _num(v) -> float:
@@ -118,7 +126,9 @@ def summarize(records: list[dict], levels: list[float], policies: list[str]) -> 
             for key, _ in RATES:
                 row[key] = wilson(sum(bool(m.get(key)) for m in ok), len(ok))
             for key, _ in MEANS:
-                row[key] = t_interval([_num(m.get(key)) for m in ok])
+                row[key] = t_interval(
+                    [_num(m.get(key)) for m in ok], BOUNDS.get(key, (0.0, math.inf))
+                )
             rows.append(row)
     return rows
 
@@ -167,16 +177,19 @@ def write_plots(
     import matplotlib.pyplot as plt
 
     paths = []
+    span = (max(levels) - min(levels)) or 1.0
     for key, label, is_rate in PLOTS:
         fig, ax = plt.subplots(figsize=(5.5, 3.6))
-        for pol in policies:
+        for i, pol in enumerate(policies):
             pr = [r for r in rows if r["policy"] == pol]
-            x = [r["level"] for r in pr]
+            # dodge the policies sideways so equal values do not hide each other
+            dx = (i - (len(policies) - 1) / 2) * 0.012 * span
+            x = np.array([r["level"] for r in pr], float) + dx
             m = np.array([r[key][0] for r in pr], float)
             lo = np.array([r[key][1] for r in pr], float)
             hi = np.array([r[key][2] for r in pr], float)
-            ax.plot(x, m, marker="o", label=pol)
-            ax.fill_between(x, lo, hi, alpha=0.15)
+            err = np.clip(np.vstack([m - lo, hi - m]), 0.0, None)  # float rounding at 0 and 1
+            ax.errorbar(x, m, yerr=err, marker="o", capsize=3, label=pol)
         ax.set_xlabel("shift level")
         ax.set_ylabel(label)
         if is_rate:
