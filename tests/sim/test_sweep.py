@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 
 import pytest
 
@@ -85,5 +86,9 @@ def test_ray_executor_agrees_with_local(tmp_path, cal_dir):
 def test_intervals():
     p, lo, hi = wilson(0, 10)
     assert p == 0 and lo == 0 and 0.25 < hi < 0.35
-    m, lo, hi = t_interval([1.0, 2.0, 3.0])
+    m, lo, hi = t_interval([1.0, 2.0, 3.0], bounds=(-math.inf, math.inf))
     assert m == 2.0 and lo == pytest.approx(2 - 4.303 / 3**0.5)
+    assert hi == pytest.approx(2 + 4.303 / 3**0.5)
+    # a non-negative quantity's interval stops at 0; a fraction's at 1
+    assert t_interval([1.0, 2.0, 3.0])[1] == 0.0
+    assert t_interval([0.9, 1.0, 0.2], bounds=(0.0, 1.0))[2] == 1.0
