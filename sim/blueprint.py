@@ -12,15 +12,25 @@ from collections.abc import Sequence
 import rerun.blueprint as rrb
 
 
-def build_blueprint(score_names: Sequence[str] = ()) -> rrb.Blueprint:
+def build_blueprint(
+    score_names: Sequence[str] = (),
+    focus: tuple[tuple[float, float], float] | None = None,
+) -> rrb.Blueprint:
     """The default blueprint; ``score_names`` gives one plot tab per score (else one plot of all).
 
+    ``focus = ((x_m, y_m), radius_m)`` frames the scene on the junction's region of interest
+    (the approaches reach much farther, and would shrink the junction to a few pixels).
     Entity paths are those written by :class:`sim.recording.RerunRecorder`.
     """
+    bounds = None
+    if focus is not None:
+        (cx, cy), r = focus
+        bounds = rrb.VisualBounds2D(x_range=[cx - r, cx + r], y_range=[cy - r, cy + r])
     scene = rrb.Spatial2DView(
         name="Scene (top-down)",
         origin="/",
         contents=["+ /map/**", "+ /world/**", "+ /pred/**"],
+        visual_bounds=bounds,
     )
     if score_names:
         score_views: list[rrb.View] = [
