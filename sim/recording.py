@@ -20,8 +20,10 @@ Entity paths (static = logged once with ``static=True``):
   ``gate/fallback`` (0/1), ``gate/value``, ``gate/threshold``, ``ego/speed_mps``,
   ``ego/accel_mps2``, ``ego/planned_speed_mps`` (next planned step), ``ego/min_ttc_s``
   (capped at :data:`TTC_CAP_S`).
-- The every-step layers (scalars, ``world/agents``, ``world/ego``, ``world/relevant``) are
-  buffered and sent with ``send_columns`` every 5 simulated seconds and on close.
+- Every per-step layer above (scalars, scene, predictions, bar charts) is buffered in a
+  :class:`~sim.recording_columns.ColumnBuffer` and sent with ``send_columns`` every 10
+  simulated seconds, on close, on exceptions, on Ctrl-C and at interpreter exit; constant
+  styles (radii, the ego's colour) are static, agent labels are logged when the set changes.
 - ``events``: TextLog of collisions, gate on/off (agent, score, threshold), TTC breaches,
   predictor faults, and whatever the loop passes to :meth:`Recorder.log_event`.
 
@@ -51,13 +53,16 @@ import rerun as rr
 from detectors.base import Scores
 from predictors.base import Prediction
 from sim.blueprint import build_blueprint
+from sim.recording_columns import ColumnBuffer
 from sim.recording_events import EventWatcher
-from sim.recording_scene import DETAILS, ColumnBuffer, ScenePainter
+from sim.recording_scene import DETAILS, ScenePainter
 from sim.state import GateDecision, RoadMap, SimError, Snapshot
 
 TIMELINE = "sim_time"
 TTC_CAP_S = 10.0
 """Minimum TTC is plotted capped at this value (``inf`` would break the plot), seconds."""
+GATE_ENTITIES = ("gate/fallback", "gate/value", "gate/threshold")
+EGO_ENTITIES = ("ego/speed_mps", "ego/accel_mps2", "ego/planned_speed_mps", "ego/min_ttc_s")
 
 
 @dataclass(frozen=True)
@@ -206,7 +211,7 @@ class RerunRecorder:
         detail: Literal["low", "full"] = "low",
         application_id: str = "predguard",
         ttc_breach_s: float = 1.5,
-        flush_every_s: float = 5.0,
+        flush_every_s: float = 10.0,
     ) -> None:
         if detail not in DETAILS:
             raise SimError(f"record detail must be one of {sorted(DETAILS)}, got {detail!r}")
@@ -229,6 +234,7 @@ class RerunRecorder:
         self._closed = False
         self._styled: set[str] = set()
         self._score_names: tuple[str, ...] = ()
+        self._score_entities: dict[tuple[str, ...], tuple[str, ...]] = {}
         self._last_pred_t = -math.inf
         self._last_flush_t = math.nan  # set at the first step
         self._last_t = 0.0
@@ -297,15 +303,15 @@ class RerunRecorder:
             return
         t = self._last_t = float(truth.t_s)
         status = EgoStatus.coerce(ego)
-        self.rec.set_time(TIMELINE, duration=t)
         self.painter.log_scene(truth, observed, relevant_agent_id)
         if prediction is not None and t - self._last_pred_t >= self.detail.pred_period_s - 1e-9:
             self._last_pred_t = t
-            self.painter.log_prediction(
-                prediction, observed if observed is not None else truth, relevant_agent_id
-            )
+            scene = observed if observed is not None else truth
+            self.painter.log_prediction(t, prediction, scene, relevant_agent_id)
             if len(status.planned_speed_mps):
-                self.rec.log("plan/speed_profile_mps", rr.BarChart(status.planned_speed_mps))
+                self._columns.rows(
+                    "plan/speed_profile_mps", rr.BarChart, t, 1, values=status.planned_speed_mps
+                )
         self._add_scalars(t, scores, gate, status, relevant_agent_id, thresholds or {})
         for level, text in self.events.update(truth, prediction, gate, status.min_ttc_s):
             self.log_event(t, level, text)
@@ -319,8 +325,8 @@ class RerunRecorder:
     def log_event(self, t_s: float, level: str, text: str) -> None:
         if self._closed:
             return
-        self.rec.set_time(TIMELINE, duration=float(t_s))
-        self.rec.log("events", rr.TextLog(text, level=level.upper()))
+        # buffered like the rest: flushed with it (close, exceptions, Ctrl-C, exit)
+        self._columns.rows("events", rr.TextLog, float(t_s), 1, text=[text], level=[level.upper()])
 
     # ---------------------------------------------------------------- scalars
     def _add_scalars(
@@ -332,28 +338,34 @@ class RerunRecorder:
         relevant_id: int,
         thresholds: Mapping[str, float],
     ) -> None:
-        buf = self._columns
+        names: list[str] = []
+        values: list[float] = []
         if scores is not None:
             if scores.names != self._score_names:
                 self._score_names = tuple(dict.fromkeys((*self._score_names, *scores.names)))
                 self.rec.send_blueprint(build_blueprint(self._score_names))
-            hit = np.flatnonzero(scores.ids == relevant_id)
-            for name in scores.names:
-                self._style(f"scores/{name}/value", name, (60, 160, 255))
-                self._style(f"scores/{name}/threshold", "threshold", (255, 90, 90))
-                buf.scalar(
-                    f"scores/{name}/value", t, float(scores[name][hit[0]]) if hit.size else math.nan
+                for name in self._score_names:
+                    self._style(f"scores/{name}/value", name, (60, 160, 255))
+                    self._style(f"scores/{name}/threshold", "threshold", (255, 90, 90))
+            entities = self._score_entities.get(scores.names)
+            if entities is None:
+                entities = tuple(
+                    e for n in scores.names for e in (f"scores/{n}/value", f"scores/{n}/threshold")
                 )
-                buf.scalar(f"scores/{name}/threshold", t, float(thresholds.get(name, math.nan)))
+                self._score_entities[scores.names] = entities
+            names.extend(entities)
+            hit = np.flatnonzero(scores.ids == relevant_id)
+            row = int(hit[0]) if hit.size else -1
+            for name in scores.names:
+                values.append(float(scores[name][row]) if row >= 0 else math.nan)
+                values.append(float(thresholds.get(name, math.nan)))
         if gate is not None:
-            buf.scalar("gate/fallback", t, 1.0 if gate.fallback else 0.0)
-            buf.scalar("gate/value", t, float(gate.value))
-            buf.scalar("gate/threshold", t, float(gate.threshold))
-        buf.scalar("ego/speed_mps", t, ego.speed_mps)
-        buf.scalar("ego/accel_mps2", t, ego.accel_mps2)
+            names.extend(GATE_ENTITIES)
+            values += [1.0 if gate.fallback else 0.0, float(gate.value), float(gate.threshold)]
+        names.extend(EGO_ENTITIES)
         planned = float(ego.planned_speed_mps[0]) if len(ego.planned_speed_mps) else math.nan
-        buf.scalar("ego/planned_speed_mps", t, planned)
-        buf.scalar("ego/min_ttc_s", t, min(ego.min_ttc_s, TTC_CAP_S))
+        values += [ego.speed_mps, ego.accel_mps2, planned, min(ego.min_ttc_s, TTC_CAP_S)]
+        self._columns.scalars(tuple(names), t, values)
 
     def _style(self, entity: str, name: str, rgb: tuple[int, int, int]) -> None:
         if entity not in self._styled:

@@ -34,6 +34,10 @@ MANEUVER_COLORS: np.ndarray = np.array(
     dtype=np.uint8,
 )
 """``(Z, 3)`` RGB colour of each maneuver hypothesis."""
+MANEUVER_RGBA: np.ndarray = np.concatenate(
+    [MANEUVER_COLORS, np.full((len(MANEUVER_COLORS), 1), 255, dtype=np.uint8)], axis=1
+)
+"""``(Z, 4)`` the same, opaque RGBA."""
 
 SIGNAL_COLORS: dict[str, tuple[int, int, int, int]] = {
     "G": (0, 200, 0, 255),
@@ -54,6 +58,10 @@ assert KIND_COLORS.shape[0] == len(KINDS)
 assert MANEUVER_COLORS.shape[0] == len(MANEUVERS)
 
 
+_OUTLINE_X = np.array([-1.0, -1.0, 0.4, 1.0, 0.4, -1.0])  # in half lengths
+_OUTLINE_Y = np.array([1.0, -1.0, -1.0, 0.0, 1.0, 1.0])  # in half widths
+
+
 def footprints(xy: np.ndarray, heading: np.ndarray, size: np.ndarray) -> np.ndarray:
     """Closed outline of every agent's footprint, with a pointed nose so the heading shows.
 
@@ -66,17 +74,16 @@ def footprints(xy: np.ndarray, heading: np.ndarray, size: np.ndarray) -> np.ndar
         ``(N, 6, 2)`` float32 outline: rear-left, rear-right, front-right shoulder (at 70 %
         of the length), nose (front centre), front-left shoulder, rear-left again.
     """
-    half_l = size[:, 0:1] / 2.0  # (N, 1)
-    half_w = size[:, 1:2] / 2.0
-    shoulder = 0.4 * half_l  # 70 % of the length from the rear
-    zero = np.zeros_like(half_l)
-    # Local outline (N, 6): x forward, y left.
-    local_x = np.concatenate([-half_l, -half_l, shoulder, half_l, shoulder, -half_l], axis=1)
-    local_y = np.concatenate([half_w, -half_w, -half_w, zero, half_w, half_w], axis=1)
+    half_l = 0.5 * size[:, 0:1]  # (N, 1)
+    half_w = 0.5 * size[:, 1:2]
+    # Local outline (N, 6): x forward, y left; the shoulders at 70 % of the length.
+    local_x = half_l * _OUTLINE_X
+    local_y = half_w * _OUTLINE_Y
     c, s = np.cos(heading)[:, None], np.sin(heading)[:, None]
-    world_x = xy[:, 0:1] + c * local_x - s * local_y
-    world_y = xy[:, 1:2] + s * local_x + c * local_y
-    return np.stack([world_x, world_y], axis=-1).astype(np.float32)
+    out = np.empty((xy.shape[0], 6, 2), dtype=np.float32)
+    out[:, :, 0] = xy[:, 0:1] + c * local_x - s * local_y
+    out[:, :, 1] = xy[:, 1:2] + s * local_x + c * local_y
+    return out
 
 
 def kind_colors(kind: np.ndarray, ego_row: int = -1) -> np.ndarray:

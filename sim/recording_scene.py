@@ -1,12 +1,16 @@
 """The scene and prediction layers of a recording: what is drawn in the top-down view.
 
 One :class:`ScenePainter` per recording; it keeps the short history trails and the last
-logged signal states. Every method makes one ``rec.log`` call per layer (all agents batched).
+logged signal states. The map is logged at once (static); every per-step layer (all agents
+batched in one row) goes to a :class:`~sim.recording_columns.ColumnBuffer` and reaches Rerun
+as columns on its flush. Per-entity constants (radii, the ego's colour and label) are logged
+once as static styles; agent colours and labels only when the set of agents changes.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -14,6 +18,7 @@ import rerun as rr
 
 from predictors.base import MANEUVERS, Prediction
 from sim import recording_layers as layers
+from sim.recording_columns import ColumnBuffer
 from sim.state import RoadMap, Snapshot
 
 TRAIL_PERIOD_S = 0.5
@@ -41,50 +46,19 @@ DETAILS: dict[str, Detail] = {
 }
 
 
-class ColumnBuffer:
-    """Per-step values of the every-step entities, sent as columns: one ``send_columns`` call
-    per entity per flush instead of one ``log`` call per entity per step.
-
-    Holds scalars (``Scalars``) and batches of same-length line strips (``LineStrips2D``).
-    Whatever is buffered is lost only if the process dies without :meth:`flush` (SIGKILL);
-    the recorder flushes on close, on exceptions, on Ctrl-C and at exit.
-    """
-
-    def __init__(self, timeline: str) -> None:
-        self.timeline = timeline
-        self._scalars: dict[str, tuple[list[float], list[float]]] = {}
-        self._strips: dict[str, tuple[list[float], list[np.ndarray]]] = {}
-
-    def scalar(self, entity: str, t_s: float, value: float) -> None:
-        times, values = self._scalars.setdefault(entity, ([], []))
-        times.append(t_s)
-        values.append(value)
-
-    def strips(self, entity: str, t_s: float, strips: np.ndarray) -> None:
-        """``strips``: ``(n, P, 2)`` with the same P at every step of ``entity``."""
-        times, batches = self._strips.setdefault(entity, ([], []))
-        times.append(t_s)
-        batches.append(np.asarray(strips, dtype=np.float32))
-
-    def flush(self, rec: rr.RecordingStream) -> None:
-        for entity, (times, values) in self._scalars.items():
-            if times:
-                rec.send_columns(
-                    entity,
-                    indexes=[rr.TimeColumn(self.timeline, duration=np.asarray(times))],
-                    columns=rr.Scalars.columns(scalars=np.asarray(values, dtype=np.float64)),
-                )
-        for entity, (times, batches) in self._strips.items():
-            if times:
-                lengths = [b.shape[0] for b in batches]
-                columns = rr.LineStrips2D.columns(strips=np.concatenate(batches, axis=0))
-                rec.send_columns(
-                    entity,
-                    indexes=[rr.TimeColumn(self.timeline, duration=np.asarray(times))],
-                    columns=columns.partition(lengths),
-                )
-        self._scalars.clear()
-        self._strips.clear()
+STYLES: dict[str, Callable[[], rr.AsComponents]] = {
+    "world/ego": lambda: rr.LineStrips2D.from_fields(
+        colors=layers.EGO_COLOR, radii=0.2, labels="ego"
+    ),
+    "world/relevant": lambda: rr.LineStrips2D.from_fields(colors=[255, 255, 0, 255], radii=0.15),
+    "world/trails": lambda: rr.LineStrips2D.from_fields(radii=0.1),
+    "world/signals": lambda: rr.Points2D.from_fields(radii=0.8),
+    "world/observed": lambda: rr.Points2D.from_fields(colors=[255, 255, 255, 200], radii=0.3),
+    "pred/mean": lambda: rr.LineStrips2D.from_fields(radii=0.2),
+    "pred/fpe_ellipse": lambda: rr.LineStrips2D.from_fields(radii=0.1),
+    **{f"pred/members/{m}": lambda: rr.LineStrips2D.from_fields(radii=0.08) for m in MANEUVERS},
+}
+"""Static constants of the per-step entities (logged once, at the entity's first row)."""
 
 
 class ScenePainter:
@@ -98,8 +72,17 @@ class ScenePainter:
         self._trail_xy = np.zeros((0, TRAIL_POINTS, 2), dtype=np.float32)  # (M, P, 2)
         self._last_trail_t = -math.inf
         self._last_signal: np.ndarray | None = None
-        self._styled = False
         self._agent_key: tuple[bytes, bytes] | None = None  # ids and kinds whose labels are logged
+        self._styled: set[str] = set()
+        # unit circles for the relevant-agent ring: (17, 2)
+        angle = np.linspace(0.0, 2.0 * np.pi, 17)
+        self._unit_ring = np.stack([np.cos(angle), np.sin(angle)], -1)
+
+    def _style(self, entity: str) -> None:
+        """The entity's constants (:data:`STYLES`) once, static: the rows carry the rest."""
+        if entity not in self._styled:
+            self._styled.add(entity)
+            self.rec.log(entity, STYLES[entity](), static=True)
 
     def log_map(self, road_map: RoadMap) -> None:
         """Lanes, crossings, stop lines, conflict zones, ego route and junction ring (static)."""
@@ -143,30 +126,23 @@ class ScenePainter:
 
     def log_scene(self, truth: Snapshot, observed: Snapshot | None, relevant_id: int) -> None:
         """Agents (oriented outlines), ego, trails, signal heads, relevant ring, observed xy."""
-        rec, t = self.rec, float(truth.t_s)
-        outline = layers.footprints(truth.xy, truth.heading, truth.size)
-        colors = layers.kind_colors(truth.kind)
+        t, buf = float(truth.t_s), self.columns
+        strips = rr.LineStrips2D
+        outline = layers.footprints(truth.xy, truth.heading, truth.size)  # (N, 6, 2)
         others = np.ones(truth.num_agents, dtype=bool)
         if truth.has_ego:
             others[truth.ego] = False
-            if not self._styled:  # styles of the one-strip layers, once (static)
-                self._styled = True
-                style = rr.LineStrips2D.from_fields(
-                    colors=layers.EGO_COLOR, radii=0.2, labels="ego"
-                )
-                rec.log("world/ego", style, static=True)
-                ring_style = rr.LineStrips2D.from_fields(colors=[255, 255, 0, 255], radii=0.15)
-                rec.log("world/relevant", ring_style, static=True)
-            self.columns.strips("world/ego", t, outline[truth.ego : truth.ego + 1])
+            self._style("world/ego")
+            buf.rows("world/ego", strips, t, 1, strips=outline[truth.ego : truth.ego + 1])
         # Labels and colours only when the set of agents changes (latest-at keeps them).
-        key = (truth.ids[others].tobytes(), truth.kind[others].tobytes())
+        ids, kinds = truth.ids[others], truth.kind[others]
+        key = (ids.tobytes(), kinds.tobytes())
+        n = ids.shape[0]
         if key != self._agent_key:
             self._agent_key = key
-            labels = [str(i) for i in truth.ids[others]]
-            rec.log(
-                "world/agents", rr.LineStrips2D.from_fields(colors=colors[others], labels=labels)
-            )
-        self.columns.strips("world/agents", t, outline[others])
+            labels = [str(i) for i in ids.tolist()]
+            buf.rows("world/agents", strips, t, n, colors=layers.kind_colors(kinds), labels=labels)
+        buf.rows("world/agents", strips, t, n, strips=outline[others])
         sample = t - self._last_trail_t >= TRAIL_PERIOD_S - 1e-9
         if sample:
             self._last_trail_t = t
@@ -177,18 +153,30 @@ class ScenePainter:
             self._last_signal is None or not np.array_equal(self._last_signal, truth.signal_state)
         ):
             self._last_signal = truth.signal_state.copy()
-            sig_colors = [
-                layers.SIGNAL_COLORS.get(str(s), (200, 200, 200, 255)) for s in truth.signal_state
-            ]
-            rec.log("world/signals", rr.Points2D(truth.signal_xy, colors=sig_colors, radii=0.8))
-        row = truth.index_of(relevant_id) if relevant_id >= 0 else -1
-        radius = 0.6 * float(truth.size[row, 0]) + 1.0
-        ring = layers.circle(truth.xy[row], radius, segments=16)[None]  # (1, 17, 2)
-        self.columns.strips("world/relevant", t, ring if row >= 0 else ring[:0])
-        if self.detail.observed and observed is not None:
-            rec.log(
-                "world/observed", rr.Points2D(observed.xy, colors=[255, 255, 255, 200], radii=0.3)
+            self._style("world/signals")
+            grey = (200, 200, 200, 255)
+            sig_colors = np.array(
+                [layers.SIGNAL_COLORS.get(str(s), grey) for s in truth.signal_state], np.uint8
             )
+            buf.rows(
+                "world/signals",
+                rr.Points2D,
+                t,
+                sig_colors.shape[0],
+                positions=truth.signal_xy,
+                colors=sig_colors,
+            )
+        self._style("world/relevant")
+        row = truth.index_of(relevant_id) if relevant_id >= 0 else -1
+        if row >= 0:
+            radius = 0.6 * float(truth.size[row, 0]) + 1.0
+            ring = (truth.xy[row] + radius * self._unit_ring)[None]  # (1, 17, 2)
+            buf.rows("world/relevant", strips, t, 1, strips=ring)
+        else:
+            buf.rows("world/relevant", strips, t, 0, strips=np.zeros((0, 17, 2)))
+        if self.detail.observed and observed is not None:
+            self._style("world/observed")
+            buf.rows("world/observed", rr.Points2D, t, observed.num_agents, positions=observed.xy)
 
     def _push_trails(self, truth: Snapshot) -> None:
         """Shift every agent's trail by one sample; new agents start a trail at their position."""
@@ -208,14 +196,25 @@ class ScenePainter:
         strips = np.concatenate([self._trail_xy[rows[has]], now], axis=1)  # (n, P + 1, 2)
         colors = layers.kind_colors(truth.kind, truth.ego)[has]
         colors[:, 3] = 120
-        self.rec.log("world/trails", rr.LineStrips2D(strips, colors=colors, radii=0.1))
+        self._style("world/trails")
+        self.columns.rows(
+            "world/trails",
+            rr.LineStrips2D,
+            float(truth.t_s),
+            strips.shape[0],
+            strips=strips,
+            colors=colors,
+        )
 
-    def log_prediction(self, pred: Prediction, scene: Snapshot, relevant_id: int) -> None:
+    def log_prediction(
+        self, t_s: float, pred: Prediction, scene: Snapshot, relevant_id: int
+    ) -> None:
         """Member trajectories per maneuver, ensemble mean, FPE ellipse, relevant agent's probs.
 
         ``scene`` gives the current positions the trajectories start from (observed, usually).
         """
-        rec, d = self.rec, self.detail
+        d, buf, t = self.detail, self.columns, float(t_s)
+        strips_type = rr.LineStrips2D
         rows = layers.rows_of(scene.ids, pred.ids)
         start = np.where(rows[:, None] >= 0, scene.xy[np.clip(rows, 0, None)], np.nan)  # (N, 2)
         center = scene.xy[scene.ego] if scene.has_ego else None
@@ -238,25 +237,34 @@ class ScenePainter:
         # Rank of each maneuver per agent (0 = most likely): draw the top max_maneuvers.
         rank = np.argsort(np.argsort(-mean_probs, axis=-1), axis=-1)  # (n, Z)
         for z, name in enumerate(MANEUVERS):
+            entity = f"pred/members/{name}"
+            self._style(entity)
             drawn = (mean_probs[:, z] >= d.min_maneuver_prob) & (rank[:, z] < d.max_maneuvers)
             strips, colors = layers.member_strips(traj[:, drawn], start[drawn], probs[:, drawn], z)
-            rec.log(f"pred/members/{name}", rr.LineStrips2D(strips, colors=colors, radii=0.08))
+            buf.rows(entity, strips_type, t, strips.shape[0], strips=strips, colors=colors)
         best = layers.most_likely(probs) if len(keep) else np.zeros(0, dtype=np.int64)
         means = layers.mean_strips(traj, start, best)
-        rec.log(
+        self._style("pred/mean")
+        buf.rows(
             "pred/mean",
-            rr.LineStrips2D(
-                means,
-                colors=layers.MANEUVER_COLORS[best],
-                radii=0.2,
-                labels=layers.probability_labels(ids, mean_probs),
-            ),
+            strips_type,
+            t,
+            means.shape[0],
+            strips=means,
+            colors=layers.MANEUVER_RGBA[best],
+            labels=layers.probability_labels(ids, mean_probs),
         )
         ellipses, ok = layers.fpe_ellipses(traj, best, segments=16)
-        rec.log(
+        self._style("pred/fpe_ellipse")
+        buf.rows(
             "pred/fpe_ellipse",
-            rr.LineStrips2D(ellipses[ok], colors=layers.MANEUVER_COLORS[best[ok]], radii=0.1),
+            strips_type,
+            t,
+            int(ok.sum()),
+            strips=ellipses[ok],
+            colors=layers.MANEUVER_RGBA[best[ok]],
         )
         hit = np.flatnonzero(pred.ids == relevant_id)
         if hit.size:
-            rec.log("relevant/maneuver_probs", rr.BarChart(pred.probs[:, hit[0]].mean(axis=0)))
+            probs_now = pred.probs[:, hit[0]].mean(axis=0)
+            buf.rows("relevant/maneuver_probs", rr.BarChart, t, 1, values=probs_now)
