@@ -122,11 +122,11 @@ class ColumnBuffer:
 
         Args:
             entity: entity path.
-            archetype: ``rr.LineStrips2D``, ``rr.Points2D`` or ``rr.BarChart``.
+            archetype: ``rr.LineStrips2D``, ``rr.Points2D``, ``rr.BarChart`` or ``rr.TextLog``.
             n: instances in the row (strips, points; 1 for a bar chart).
             fields: per :data:`ENCODERS` key: ``strips`` ``(n, P, 2)``, ``colors`` ``(n, 4)``
                 uint8, ``labels`` ``n`` strings, ``positions`` ``(n, 2)``, ``values`` ``(H,)``
-                (bar chart; ``n`` = 1).
+                (bar chart; ``n`` = 1), ``text`` and ``level`` (text log; ``n`` = 1).
         """
         key = (entity, archetype, tuple(sorted(fields)))
         entry = self._rows.get(key)
@@ -139,23 +139,19 @@ class ColumnBuffer:
 
     def flush(self, rec: rr.RecordingStream) -> None:
         """Send everything buffered (one ``send_columns`` per entity and field group)."""
-        for entities, (times, rows) in self._scalars.items():
-            if not times:
-                continue
+        # popitem: a flush cut short (Ctrl-C inside send_columns) never resends what it sent
+        while self._scalars:
+            entities, (times, rows) = self._scalars.popitem()
             index = [rr.TimeColumn(self.timeline, duration=np.asarray(times))]
             table = np.asarray(rows, dtype=np.float64)  # (T, len(entities))
             for j, entity in enumerate(entities):
                 columns = rr.Scalars.columns(scalars=np.ascontiguousarray(table[:, j]))
                 rec.send_columns(entity, indexes=index, columns=columns)
-        for (entity, archetype, _), (times, counts, fields) in self._rows.items():
-            if not times:
-                continue
+        while self._rows:
+            (entity, archetype, _), (times, counts, fields) = self._rows.popitem()
             arrays = {name: ENCODERS[name](rows) for name, rows in fields.items()}
-            columns = archetype.columns(**arrays)
             rec.send_columns(
                 entity,
                 indexes=[rr.TimeColumn(self.timeline, duration=np.asarray(times))],
-                columns=columns.partition(counts),
+                columns=archetype.columns(**arrays).partition(counts),
             )
-        self._scalars.clear()
-        self._rows.clear()
