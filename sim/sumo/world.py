@@ -15,8 +15,15 @@ Design:
   movement from ``ego.approach`` with ``ego.turn``, on the leftmost lane that makes a left
   turn (rightmost otherwise), its front ``ego.start_offset_m`` before the stop line, appearing
   at ``t0 + ego.depart_s`` at ``min(target speed, lane limit)``. It is forced in with
-  ``moveTo`` (no insertion checks: it may appear overlapping a queued vehicle). Speed mode 0
-  and lane-change mode 0: no safety checks, so a bad command really collides. ``step(a)``
+  ``moveTo`` only where its footprint is clear (:func:`sim.sumo.runtime.insert_ego`): 1 m
+  bumper gaps to the vehicles ahead and behind on its lane, plus room to slow to a slower
+  leader at 4 m/s^2 or for a faster follower to slow to its speed. If the nominal spot is
+  taken it appears at the nearest clear spot up to 10 m upstream (0.5 m grid); if none is
+  clear it waits, stepping the world without the ego, and retries every step
+  (:attr:`ego_depart_t_s`, :attr:`ego_start_pos_m` say when and where it appeared); a lane
+  that stays blocked until the episode ends is a SimError. Deterministic (SUMO state only).
+  Speed mode 0 and lane-change mode 0: no safety checks, so a bad command really collides.
+  ``step(a)``
   sets its speed to ``max(0, v + a * dt)``; ``None`` holds the current speed. The ego is
   always in the snapshot while it is in the network, even outside the radius. On ``file``
   networks the ego starts on the incoming edge of the junction whose travel direction best
@@ -51,13 +58,11 @@ from sim.sumo.demand import write_routes
 from sim.sumo.netgen import ARM_OF_APPROACH, JUNCTION_ID, build_network
 from sim.sumo.roadmap import build_road_map
 from sim.sumo.runtime import (
-    EGO_ROUTE,
-    EGO_TYPE,
     SSM_ARGS,
     SUMO_ERRORS,
     Runtime,
     close_libsumo,
-    define_ego_type,
+    insert_ego,
     net_of_sumocfg,
 )
 from sim.sumo.snapshot import EGO_ID, PERSON_VARS, VEHICLE_VARS, SnapshotBuilder
@@ -235,6 +240,7 @@ class SumoWorld:
         libsumo.junction.subscribeContext(
             self.junction_id, tc.CMD_GET_PERSON_VARIABLE, radius, list(PERSON_VARS)
         )
+        self.ego_depart_t_s, self.ego_start_pos_m = math.nan, math.nan
         if self.scenario.ego.enabled:
             self._ego_state = "scheduled"
             self._ego_depart_t = self._t0 + self.scenario.ego.depart_s
@@ -247,35 +253,28 @@ class SumoWorld:
         return self._snapshot()
 
     def _advance(self) -> None:
-        """One SUMO step; inserts the ego in the step that ends at its departure time."""
-        if self._ego_state == "scheduled" and (
-            libsumo.simulation.getTime() + self.dt_s >= self._ego_depart_t - 1e-6
-        ):
-            self._insert_ego()
+        """One SUMO step; inserts the ego in the step that ends at its departure time, or in
+        a later one once its lane is clear (see the module docstring)."""
+        t_next = libsumo.simulation.getTime() + self.dt_s
+        if self._ego_state == "scheduled" and t_next >= self._ego_depart_t - 1e-6:
+            v0 = self._ego_depart_speed
+            front = insert_ego(
+                self._ego_edges,
+                self._ego_lanes[0],
+                self._ego_lane_index,
+                self._ego_depart_pos,
+                v0,
+                self.dt_s,
+            )
+            if front is not None:
+                self._ego_speed, self._ego_state = v0, "pending"
+                self.ego_depart_t_s, self.ego_start_pos_m = t_next, front
+            elif t_next >= self._t_end - 1e-6:
+                raise SimError(
+                    f"cannot insert the ego: its lane {self._ego_lanes[0]} stayed occupied "
+                    f"near its start (lane position {self._ego_depart_pos:.1f} m) until the end"
+                )
         libsumo.simulationStep()
-
-    def _insert_ego(self) -> None:
-        """Add the ego and force it onto its lane (``moveTo``: no insertion checks), placed so
-        it is ``start_offset_m`` before the stop line after the insertion step."""
-        define_ego_type()
-        libsumo.route.add(EGO_ROUTE, self._ego_edges)
-        v0 = self._ego_depart_speed
-        libsumo.vehicle.add(
-            EGO_ID,
-            EGO_ROUTE,
-            typeID=EGO_TYPE,
-            depart="now",
-            departLane=str(self._ego_lane_index),
-            departPos=f"{self._ego_depart_pos:.2f}",
-            departSpeed=f"{v0:.2f}",
-        )
-        libsumo.vehicle.setSpeedMode(EGO_ID, 0)
-        libsumo.vehicle.setLaneChangeMode(EGO_ID, 0)
-        lane_id = self._ego_lanes[0]
-        libsumo.vehicle.moveTo(EGO_ID, lane_id, max(0.0, self._ego_depart_pos - v0 * self.dt_s))
-        libsumo.vehicle.setSpeed(EGO_ID, v0)
-        self._ego_speed = v0
-        self._ego_state = "pending"
 
     def _find_signal_heads(self) -> None:
         """Position of each controlled link's signal head: end of its incoming lane (for a
