@@ -4,15 +4,20 @@
 ego's command; :meth:`EpisodeMetrics.finish` computes (names as in the returned dict):
 
 - ``collision`` (bool), ``collision_time_s``, ``collision_with`` (the other party's kind,
-  ``""`` when none); ``min_distance_m``: smallest footprint-to-footprint gap to any agent.
+  ``""`` when none); ``collision_ego_speed_mps``: the ego's ground-truth speed at the step of
+  first contact (NaN when none) and ``collision_ego_stationary``: that speed is below
+  ``stationary_mps`` (0.5 m/s), i.e. the ego was hit while (nearly) stopped rather than
+  driving into the other party (False when no collision);
+  ``min_distance_m``: smallest footprint-to-footprint gap to any agent.
 - ``min_ttc_s`` (``inf`` when never defined), ``ttc_exposed_s``: time with TTC below
   ``ttc_breach_s`` (1.5 s), ``ttc_breach`` (bool), ``min_pet_s`` at path crossings; TTC and
   PET as SUMO's SSM device defines them (:mod:`sim.ssm`), against every road user.
 - ``hard_brakes``: onsets of ego deceleration below -4 m/s^2; ``max_jerk_mps3``: largest
   |change of the ego's acceleration| per second.
 - ``crossed`` (the ego's front passed the end of the junction), ``time_to_cross_s`` (from
-  the first step, NaN when not crossed), ``route_completed`` (crossed, or reached the end
-  of the route, or left the simulation at its route's end without a collision).
+  the ego's first step, so a delayed insertion does not count; NaN when not crossed),
+  ``route_completed`` (crossed, or reached the end of the route, or left the simulation at
+  its route's end without a collision).
 - ``gate_fallback_fraction``, ``gate_activations`` (nominal -> fallback), ``gate_switches``
   (every change), ``gate_faults`` (steps with a predictor fault).
 - ``detection_lead_s``: time from the first alarm (fallback onset by ``alarm``, ``oracle``
@@ -96,17 +101,20 @@ class EpisodeMetrics:
         ttc_breach_s: float = 1.5,
         hard_brake_mps2: float = -4.0,
         lead_window_s: float = 10.0,
+        stationary_mps: float = 0.5,
     ) -> None:
         self.road_map = road_map
         self.dt_s = dt_s
         self.ttc_breach_s = ttc_breach_s
         self.hard_brake_mps2 = hard_brake_mps2
         self.lead_window_s = lead_window_s
+        self.stationary_mps = stationary_mps
         self.route = Route(road_map.ego_route) if road_map.ego_route.shape[0] >= 2 else None
         self.steps: list[_Step] = []
         self.decisions: list[tuple[float, GateDecision]] = []
         self.ego_id = -1
         self.collision: tuple[float, str] | None = None
+        self.collision_ego_speed = math.nan
         self.encounters: list[Encounter] = []
 
     def update(self, truth: Snapshot, gate: GateDecision | None = None) -> None:
@@ -133,6 +141,8 @@ class EpisodeMetrics:
                 if col.involves(self.ego_id):
                     other = col.victim_kind if col.collider == self.ego_id else col.collider_kind
                     self.collision = (truth.t_s, other)
+                    if truth.has_ego:
+                        self.collision_ego_speed = float(truth.speed[truth.ego])
                     break
 
     # -- tracks -----------------------------------------------------------------------
@@ -176,6 +186,9 @@ class EpisodeMetrics:
         m["collision"] = self.collision is not None
         m["collision_time_s"] = self.collision[0] if self.collision else math.nan
         m["collision_with"] = self.collision[1] if self.collision else ""
+        v_hit = self.collision_ego_speed if self.collision else math.nan
+        m["collision_ego_speed_mps"] = v_hit
+        m["collision_ego_stationary"] = bool(self.collision and v_hit < self.stationary_mps)
         m.update(self._gate_metrics())
         if ego is None or self.route is None:
             m.update(
@@ -235,7 +248,7 @@ class EpisodeMetrics:
         exit_s = j_hi if np.isfinite(j_hi) else self.route.length_m
         passed = np.flatnonzero(front >= exit_s)
         m["crossed"] = bool(passed.size)
-        m["time_to_cross_s"] = float(ego.t[passed[0]] - t0) if passed.size else math.nan
+        m["time_to_cross_s"] = float(ego.t[passed[0]] - ego.t[0]) if passed.size else math.nan
         left_early = ego.t[-1] < t_end - 1e-6 and self.collision is None
         reached_end = front.max() >= self.route.length_m - 10.0
         m["route_completed"] = bool(m["crossed"] or reached_end or left_early)

@@ -142,6 +142,29 @@ def test_collision_and_lead_time():
     assert res["collision_time_s"] == pytest.approx(2.5)
     assert res["detection_lead_s"] == pytest.approx(1.5)
     assert res["min_ttc_s"] < 4.0 and res["ttc_breach"]
+    # the ego drove into it at 10 m/s
+    assert res["collision_ego_speed_mps"] == pytest.approx(10.0)
+    assert res["collision_ego_stationary"] is False
+
+
+def test_collision_attribution_stopped_ego_and_no_collision():
+    road = straight_map()
+    hit = EpisodeMetrics(road, 0.1)
+    clean = EpisodeMetrics(road, 0.1)
+    for i in range(20):
+        v = max(0.0, 5.0 - i)  # the ego brakes to a stop by step 5 ...
+        cols = (Collision(1, 0, "vehicle", "car", "car"),) if i == 12 else ()
+        # ... and a follower runs into it (speed 0) at step 12; a later speed must not count
+        follower = [(14.0, 0.0, 0.0, 6.0, 0.0)]
+        hit.update(snap(i * 0.1, 20.0, v if i <= 12 else 3.0, 0.0, follower, cols))
+        clean.update(snap(i * 0.1, 20.0 + i, 5.0, 0.0))
+    res = hit.finish()
+    assert res["collision"] and res["collision_with"] == "car"
+    assert res["collision_ego_speed_mps"] == 0.0
+    assert res["collision_ego_stationary"] is True
+    none = clean.finish()
+    assert not none["collision"] and math.isnan(none["collision_ego_speed_mps"])
+    assert none["collision_ego_stationary"] is False
 
 
 def test_step_ttc_following_and_crossing_known_answers():
