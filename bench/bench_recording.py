@@ -9,6 +9,11 @@ The reference loop time per step (the denominator of the overhead) is measured o
 stream: world step + synthetic prediction + scoring. A real loop also runs a neural
 predictor, sensing, a planner and metrics, so the ratio here is an upper bound; the lead
 passes the real loop's step time to :func:`record_overhead` (``loop_ms_per_step``).
+
+``summary`` gives the issue-6 figures at a glance: ms/step at low and full detail (median of
+repeated recordings of the same stream: the machine is shared, single runs are noisy), MB per
+simulated minute at both, and the share the recorder would take of a loop running at
+:data:`TARGET_LOOP_MS` per step (the loop's speed target) against the 15 % budget.
 """
 
 from __future__ import annotations
@@ -30,6 +35,8 @@ MEMBERS = 5
 PRED_RADIUS_M = 50.0  # the loop predicts the agents near the ego
 HORIZON_S = np.arange(1, TF + 1) * FRAME_DT_S  # (TF,)
 META = {"scenario": "bench", "shift": 0.0, "policy": "gated:TE", "seed": 0}
+TARGET_LOOP_MS = 5.0
+"""The closed loop's target time per step (GRIP ensemble, one thread), milliseconds."""
 
 
 # ------------------------------------------------------------------ streams of snapshots
@@ -209,8 +216,9 @@ def record_overhead(
     loop_ms_per_step: float | None = None,
     road_map: RoadMap | None = None,
     out: Path | None = None,
+    repeats: int = 1,
 ) -> dict:
-    """Record ``steps`` and measure size and time.
+    """Record ``steps`` (``repeats`` times) and measure size and time.
 
     Args:
         steps: one :class:`StepData` per loop step (10 Hz usually).
@@ -218,23 +226,29 @@ def record_overhead(
             when given, the result has ``overhead_ratio`` = logging time / loop time.
         road_map: logged as static data first (as the loop does).
         out: where to write the recording (default: a temporary file, deleted).
+        repeats: record this many times; the time is the median (``log_ms_per_step``) and
+            the fastest (``log_ms_per_step_min``).
 
     Returns:
         JSON-able figures: ``steps``, ``sim_s``, ``mb``, ``mb_per_sim_min``,
         ``log_ms_per_step`` (log_step calls + final flush, wall clock), ``open_ms`` (once per
         run) and ``overhead_ratio``.
     """
-    with tempfile.TemporaryDirectory() as tmp:
-        path = out or Path(tmp) / "bench.rrd"
-        start = time.perf_counter()
-        rec = RerunRecorder(path, detail=detail)  # type: ignore[arg-type]
-        if road_map is not None:
-            rec.log_static(road_map, META)
-        opened = time.perf_counter()
-        with rec:
-            record_steps(rec, steps)
-        elapsed_s = time.perf_counter() - opened  # per-step logging plus the final flush
-        size = path.stat().st_size
+    times_ms, open_ms, size = [], [], 0
+    for _ in range(max(repeats, 1)):
+        with tempfile.TemporaryDirectory() as tmp:
+            path = out or Path(tmp) / "bench.rrd"
+            start = time.perf_counter()
+            rec = RerunRecorder(path, detail=detail)  # type: ignore[arg-type]
+            if road_map is not None:
+                rec.log_static(road_map, META)
+            opened = time.perf_counter()
+            with rec:
+                record_steps(rec, steps)
+            elapsed_s = time.perf_counter() - opened  # per-step logging plus the final flush
+            size = path.stat().st_size
+        times_ms.append(elapsed_s / max(len(steps), 1) * 1e3)
+        open_ms.append((opened - start) * 1e3)
     sim_s = steps[-1].truth.t_s - steps[0].truth.t_s + DT_S if steps else 0.0
     result = {
         "detail": detail,
@@ -242,8 +256,10 @@ def record_overhead(
         "sim_s": round(sim_s, 3),
         "mb": round(size / 1e6, 3),
         "mb_per_sim_min": round(size / 1e6 * 60.0 / sim_s, 3) if sim_s else math.nan,
-        "log_ms_per_step": round(elapsed_s / max(len(steps), 1) * 1e3, 3),
-        "open_ms": round((opened - start) * 1e3, 1),  # once per run: stream, blueprint, map
+        "log_ms_per_step": round(float(np.median(times_ms)), 3),
+        "log_ms_per_step_min": round(min(times_ms), 3),
+        "repeats": len(times_ms),
+        "open_ms": round(float(np.median(open_ms)), 1),  # once per run: stream, blueprint, map
     }
     if loop_ms_per_step:
         result["loop_ms_per_step"] = round(loop_ms_per_step, 3)
@@ -281,8 +297,24 @@ def run(quick: bool = False, loop_ms_per_step: float | None = None) -> dict:
     }
     for detail in ("low", "full"):
         results[detail] = record_overhead(
-            steps, detail=detail, loop_ms_per_step=reference_ms, road_map=road
+            steps,
+            detail=detail,
+            loop_ms_per_step=reference_ms,
+            road_map=road,
+            repeats=3 if quick else 5,
         )
+    low, full = results["low"], results["full"]
+    results["summary"] = {
+        "ms_per_step_low": low["log_ms_per_step"],
+        "ms_per_step_full": full["log_ms_per_step"],
+        "mb_per_sim_min_low": low["mb_per_sim_min"],
+        "mb_per_sim_min_full": full["mb_per_sim_min"],
+        "target_loop_ms_per_step": TARGET_LOOP_MS,
+        "share_of_target_loop_low": round(low["log_ms_per_step"] / TARGET_LOOP_MS, 3),
+        "within_budget_low": bool(
+            low["mb_per_sim_min"] <= 5.0 and low["log_ms_per_step"] / TARGET_LOOP_MS <= 0.15
+        ),
+    }
     return results
 
 

@@ -234,7 +234,8 @@ class RerunRecorder:
         self._closed = False
         self._styled: set[str] = set()
         self._score_names: tuple[str, ...] = ()
-        self._score_entities: dict[tuple[str, ...], tuple[str, ...]] = {}
+        # (score names, has gate) -> the scalar entities of one step, in value order
+        self._scalar_entities: dict[tuple[tuple[str, ...], bool], tuple[str, ...]] = {}
         self._last_pred_t = -math.inf
         self._last_flush_t = math.nan  # set at the first step
         self._last_t = 0.0
@@ -338,34 +339,34 @@ class RerunRecorder:
         relevant_id: int,
         thresholds: Mapping[str, float],
     ) -> None:
-        names: list[str] = []
         values: list[float] = []
+        names: tuple[str, ...] = ()
         if scores is not None:
-            if scores.names != self._score_names:
-                self._score_names = tuple(dict.fromkeys((*self._score_names, *scores.names)))
+            names = scores.names
+            if names != self._score_names and not set(names) <= set(self._score_names):
+                self._score_names = tuple(dict.fromkeys((*self._score_names, *names)))
                 self.rec.send_blueprint(build_blueprint(self._score_names))
                 for name in self._score_names:
                     self._style(f"scores/{name}/value", name, (60, 160, 255))
                     self._style(f"scores/{name}/threshold", "threshold", (255, 90, 90))
-            entities = self._score_entities.get(scores.names)
-            if entities is None:
-                entities = tuple(
-                    e for n in scores.names for e in (f"scores/{n}/value", f"scores/{n}/threshold")
-                )
-                self._score_entities[scores.names] = entities
-            names.extend(entities)
             hit = np.flatnonzero(scores.ids == relevant_id)
             row = int(hit[0]) if hit.size else -1
-            for name in scores.names:
-                values.append(float(scores[name][row]) if row >= 0 else math.nan)
-                values.append(float(thresholds.get(name, math.nan)))
+            nan = math.nan
+            for name in names:  # value, threshold, value, threshold ...
+                values.append(float(scores.values[name][row]) if row >= 0 else nan)
+                values.append(float(thresholds.get(name, nan)))
         if gate is not None:
-            names.extend(GATE_ENTITIES)
             values += [1.0 if gate.fallback else 0.0, float(gate.value), float(gate.threshold)]
-        names.extend(EGO_ENTITIES)
         planned = float(ego.planned_speed_mps[0]) if len(ego.planned_speed_mps) else math.nan
         values += [ego.speed_mps, ego.accel_mps2, planned, min(ego.min_ttc_s, TTC_CAP_S)]
-        self._columns.scalars(tuple(names), t, values)
+        layout = (names, gate is not None)
+        entities = self._scalar_entities.get(layout)
+        if entities is None:  # once per layout: scores (value, threshold), gate, ego
+            per_score = ((f"scores/{n}/value", f"scores/{n}/threshold") for n in names)
+            gate_part = GATE_ENTITIES if gate is not None else ()
+            entities = (*(e for pair in per_score for e in pair), *gate_part, *EGO_ENTITIES)
+            self._scalar_entities[layout] = entities
+        self._columns.scalars(entities, t, values)
 
     def _style(self, entity: str, name: str, rgb: tuple[int, int, int]) -> None:
         if entity not in self._styled:

@@ -203,13 +203,20 @@ def fpe_ellipses(
     mean = final.mean(axis=0)  # (N, 2)
     ok = np.isfinite(final).all(axis=(0, 2)) & (k >= 2)
     centred = np.where(ok[None, :, None], final - mean[None], 0.0)  # (K, N, 2)
-    cov = np.einsum("kni,knj->nij", centred, centred) / max(k - 1, 1)  # (N, 2, 2)
-    cov = cov + 1e-6 * np.eye(2)[None]  # keeps eigh stable for collapsed ensembles
-    eigval, eigvec = np.linalg.eigh(cov)  # (N, 2), (N, 2, 2)
+    dx, dy, dof = centred[..., 0], centred[..., 1], max(k - 1, 1)  # (K, N) each
+    # The n-sigma ellipse is the unit circle mapped by the Cholesky factor L of the covariance
+    # [[a, b], [b, c]] (L L^T = cov): closed form for 2x2, far cheaper than eigh per agent.
+    a = (dx * dx).sum(axis=0) / dof + 1e-6  # the jitter keeps collapsed ensembles finite
+    b = (dx * dy).sum(axis=0) / dof
+    c = (dy * dy).sum(axis=0) / dof + 1e-6
+    l11 = np.sqrt(a)
+    l21 = b / l11
+    l22 = np.sqrt(np.clip(c - l21 * l21, 0.0, None))
     angle = np.linspace(0.0, 2.0 * np.pi, segments + 1)
-    unit = np.stack([np.cos(angle), np.sin(angle)], axis=0)  # (2, S+1)
-    axes = eigvec * (n_sigma * np.sqrt(np.clip(eigval, 0.0, None)))[:, None, :]  # (N, 2, 2)
-    outline = mean[:, :, None] + axes @ unit[None]  # (N, 2, S+1)
+    cos, sin = n_sigma * np.cos(angle), n_sigma * np.sin(angle)  # (S+1,)
+    outline = np.empty((n, 2, segments + 1))
+    outline[:, 0] = mean[:, 0:1] + l11[:, None] * cos
+    outline[:, 1] = mean[:, 1:2] + l21[:, None] * cos + l22[:, None] * sin
     outline = np.where(ok[:, None, None], outline, 0.0)
     return np.transpose(outline, (0, 2, 1)).astype(np.float32), ok
 

@@ -45,6 +45,20 @@ def test_fpe_ellipse_matches_the_member_spread() -> None:
     assert abs(x.mean() - 5.0) < 0.5 and abs(y.mean() + 2.0) < 0.2
 
 
+def test_fpe_ellipse_lies_at_n_sigma_of_a_correlated_fit() -> None:
+    rng = np.random.default_rng(1)
+    cov = np.array([[4.0, 1.5], [1.5, 1.0]])
+    traj = np.zeros((300, 1, Z, TF, 2))
+    traj[:, 0, 0, -1] = rng.multivariate_normal([1.0, 2.0], cov, 300)
+    outline, ok = layers.fpe_ellipses(traj, np.array([0]), n_sigma=2.0)
+    final = traj[:, 0, 0, -1]
+    fit_mean, fit_cov = final.mean(0), np.cov(final.T)
+    d = outline[0] - fit_mean
+    mahalanobis = np.sqrt(np.einsum("si,ij,sj->s", d, np.linalg.inv(fit_cov), d))
+    assert np.allclose(mahalanobis, 2.0, atol=1e-3)  # every outline point at 2 sigma
+    assert np.allclose(outline[0, 0], outline[0, -1], atol=1e-5)  # closed
+
+
 def test_fpe_ellipse_undefined_for_single_member_or_nan() -> None:
     traj = np.zeros((1, 2, Z, TF, 2))
     assert layers.fpe_ellipses(traj, np.zeros(2, dtype=int))[1].tolist() == [False, False]
