@@ -234,6 +234,7 @@ class RerunRecorder:
         self._closed = False
         self._styled: set[str] = set()
         self._score_names: tuple[str, ...] = ()
+        self._focus: tuple[tuple[float, float], float] | None = None
         # (score names, has gate) -> the scalar entities of one step, in value order
         self._scalar_entities: dict[tuple[tuple[str, ...], bool], tuple[str, ...]] = {}
         self._last_pred_t = -math.inf
@@ -287,6 +288,10 @@ class RerunRecorder:
         )
         rec.log("meta", rr.TextDocument(doc, media_type=rr.MediaType.MARKDOWN), static=True)
         self.painter.log_map(road_map)
+        # frame the scene on the region of interest (the approaches reach much farther)
+        center = np.asarray(road_map.junction_center, dtype=float)
+        self._focus = ((float(center[0]), float(center[1])), float(road_map.radius_m) * 1.1)
+        rec.send_blueprint(build_blueprint(self._score_names, self._focus))
 
     # ---------------------------------------------------------------- per step
     def log_step(
@@ -345,7 +350,7 @@ class RerunRecorder:
             names = scores.names
             if names != self._score_names and not set(names) <= set(self._score_names):
                 self._score_names = tuple(dict.fromkeys((*self._score_names, *names)))
-                self.rec.send_blueprint(build_blueprint(self._score_names))
+                self.rec.send_blueprint(build_blueprint(self._score_names, self._focus))
                 for name in self._score_names:
                     self._style(f"scores/{name}/value", name, (60, 160, 255))
                     self._style(f"scores/{name}/threshold", "threshold", (255, 90, 90))
