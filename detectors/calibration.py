@@ -14,6 +14,15 @@ used at run time.
 
 The file ``calibration.json`` lives next to the weights it belongs to and records the target
 rate, the sample count, the score list and a hash of the weight files (:func:`weights_hash`).
+
+Gate thresholds (optional ``gate`` section, :class:`GateCalibration`): the per-agent thresholds
+above fix the false-alarm rate *per agent*, but a gate that falls back when *any* of ~10
+relevant agents alarms then alarms on most steps. ``predguard calibrate-gate`` therefore
+calibrates the gate's own statistic, the per-step maximum of a score over the relevant agents,
+in in-distribution closed-loop episodes (:mod:`sim.gate_calibration`), and stores those
+thresholds here next to the per-agent ones. :meth:`Calibration.policy_thresholds` is what a
+gated policy uses: the gate threshold of a score when there is one, else its per-agent one.
+A file without a ``gate`` section loads as before (``gate = None``).
 """
 
 from __future__ import annotations
@@ -22,7 +31,7 @@ import hashlib
 import json
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -32,6 +41,65 @@ from detectors.base import DetectorError
 CALIBRATION_FILE = "calibration.json"
 DEFAULT_RATE = 0.05
 FALSE_ALARM_DEFINITION = "fraction of all in-distribution samples with score > threshold"
+
+
+@dataclass(frozen=True)
+class GateCalibration:
+    """Thresholds on the gate's statistic: the per-step maximum of a score over the relevant
+    agents, at a target rate of alarmed steps in in-distribution closed-loop episodes.
+
+    Attributes:
+        thresholds: score name -> threshold (the gate alarms when the per-step maximum is
+            strictly above it).
+        rate: target fraction of alarmed steps (before the gate's hold), in (0, 1).
+        achieved: score name -> fraction of the calibration steps alarmed at the threshold.
+        steps: gate steps (ego present, prediction made) the thresholds were computed from,
+            steps without any relevant agent included (they never alarm).
+        relevant_steps: of those, steps with at least one relevant agent.
+        episodes: closed-loop episodes run.
+        seeds: their seeds.
+        scenario: the scenario (name or path) and shift level, e.g. ``"sumo_cross@0"``.
+        policy: the policy that drove the ego while collecting (``"ungated"``).
+    """
+
+    thresholds: dict[str, float]
+    rate: float
+    achieved: dict[str, float] = field(default_factory=dict)
+    steps: int = 0
+    relevant_steps: int = 0
+    episodes: int = 0
+    seeds: tuple[int, ...] = ()
+    scenario: str = ""
+    policy: str = "ungated"
+
+    def to_json(self) -> dict:
+        return {
+            "statistic": "per-step maximum of the score over the gate's relevant agents",
+            "rate": self.rate,
+            "false_alarm": "fraction of in-distribution closed-loop steps with max > threshold",
+            "thresholds": self.thresholds,
+            "achieved_rate": self.achieved,
+            "steps": self.steps,
+            "relevant_steps": self.relevant_steps,
+            "episodes": self.episodes,
+            "seeds": list(self.seeds),
+            "scenario": self.scenario,
+            "policy": self.policy,
+        }
+
+    @classmethod
+    def from_json(cls, raw: Mapping) -> GateCalibration:
+        return cls(
+            thresholds={str(k): float(v) for k, v in raw["thresholds"].items()},
+            rate=float(raw["rate"]),
+            achieved={str(k): float(v) for k, v in raw.get("achieved_rate", {}).items()},
+            steps=int(raw.get("steps", 0)),
+            relevant_steps=int(raw.get("relevant_steps", 0)),
+            episodes=int(raw.get("episodes", 0)),
+            seeds=tuple(int(s) for s in raw.get("seeds", ())),
+            scenario=str(raw.get("scenario", "")),
+            policy=str(raw.get("policy", "ungated")),
+        )
 
 
 @dataclass(frozen=True)
@@ -45,6 +113,7 @@ class Calibration:
         weights_hash: :func:`weights_hash` of the weights directory ("" if unknown).
         achieved: score name -> false-alarm rate on the calibration samples themselves.
         data: the data sets (paths or names) used.
+        gate: thresholds on the gate's per-step maximum (``None``: not calibrated).
     """
 
     thresholds: dict[str, float]
@@ -53,13 +122,26 @@ class Calibration:
     weights_hash: str = ""
     achieved: dict[str, float] = field(default_factory=dict)
     data: tuple[str, ...] = ()
+    gate: GateCalibration | None = None
 
     @property
     def scores(self) -> tuple[str, ...]:
         return tuple(self.thresholds)
 
+    def policy_thresholds(self) -> dict[str, float]:
+        """Score name -> the threshold a gated policy uses: the gate threshold when the
+        ``gate`` section has one for that score, else the per-agent threshold."""
+        out = dict(self.thresholds)
+        if self.gate is not None:
+            out.update(self.gate.thresholds)
+        return out
+
+    def with_gate(self, gate: GateCalibration | None) -> Calibration:
+        """A copy with ``gate`` as its gate section."""
+        return replace(self, gate=gate)
+
     def to_json(self) -> dict:
-        return {
+        out = {
             "rate": self.rate,
             "false_alarm": FALSE_ALARM_DEFINITION,
             "num_samples": self.num_samples,
@@ -69,6 +151,9 @@ class Calibration:
             "weights_hash": self.weights_hash,
             "data": list(self.data),
         }
+        if self.gate is not None:
+            out["gate"] = self.gate.to_json()
+        return out
 
     def save(self, weights_dir: Path | str) -> Path:
         """Write ``weights_dir/calibration.json`` atomically; returns its path."""
@@ -148,6 +233,7 @@ def load_calibration(weights_dir: Path | str, check_hash: bool = True) -> Calibr
             weights_hash=str(raw.get("weights_hash", "")),
             achieved={str(k): float(v) for k, v in raw.get("achieved_rate", {}).items()},
             data=tuple(raw.get("data", ())),
+            gate=GateCalibration.from_json(raw["gate"]) if raw.get("gate") else None,
         )
     except (json.JSONDecodeError, KeyError, TypeError, ValueError, AttributeError) as exc:
         raise DetectorError(f"{path}: not a valid calibration file ({exc}); {hint}") from None

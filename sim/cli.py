@@ -24,6 +24,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "sim.commands.view",
     "sim.commands.collect",
     "sim.commands.calibrate",
+    "sim.commands.calibrate_gate",
     "sim.commands.evaluate",
     "sim.commands.train",
     "sim.commands.predict_eval",

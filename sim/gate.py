@@ -7,6 +7,15 @@ relevant agent exceeds its calibrated threshold, and keeps the fallback in charg
 least ``hold_s`` after the last alarm (hysteresis), so a flickering score does not make the
 plan chatter. A faulty prediction (exception, non-finite output) forces the fallback for
 that step (reason ``"fault"``).
+
+Which threshold: the gate's statistic is the *per-step maximum* of the score over the
+relevant agents, so a threshold calibrated per agent at 5 % false alarms makes the gate
+alarm on most steps when ~10 agents are relevant. ``predguard calibrate-gate`` calibrates
+the maximum itself (:mod:`sim.gate_calibration`: the ``(1 - rate)`` quantile of the per-step
+maximum in in-distribution closed-loop episodes) and stores it in the ``gate`` section of
+``calibration.json``; ``gated:SCORE`` policies use that gate threshold when present, else
+the per-agent one (:meth:`detectors.calibration.Calibration.policy_thresholds`).
+:func:`step_maximum` is the statistic, shared by the gate and its calibration.
 """
 
 from __future__ import annotations
@@ -79,6 +88,16 @@ def relevant_agents(
     return out
 
 
+def step_maximum(values: np.ndarray, relevant: np.ndarray | None) -> tuple[float, int]:
+    """``(max, index)`` of ``values (N,)`` over the ``relevant (N,)`` agents; ``(-inf, -1)``
+    when none is relevant (the gate cannot alarm on that step)."""
+    if relevant is None or not np.any(relevant):
+        return -math.inf, -1
+    idx = np.flatnonzero(relevant)
+    j = int(idx[int(np.argmax(values[idx]))])
+    return float(values[j]), j
+
+
 class Gate:
     """Alarm when ``score_name`` of a relevant agent exceeds ``threshold``; hold ``hold_s``.
 
@@ -113,9 +132,8 @@ class Gate:
         value, agent = NAN, -1
         if scores is not None and relevant is not None and np.any(relevant):
             vals = np.asarray(scores[self.score_name], dtype=np.float64)
-            idx = np.flatnonzero(relevant)
-            j = idx[int(np.argmax(vals[idx]))]
-            value, agent = float(vals[j]), int(scores.ids[j])
+            value, j = step_maximum(vals, relevant)
+            agent = int(scores.ids[j])
         if fault:
             decision = self._decide(True, value, agent, "fault")
         elif value > self.threshold:

@@ -115,9 +115,15 @@ def _finite(pred: Prediction) -> bool:
 def resolve_policy(
     policy: Policy | str, calibration: Calibration | None, dt_s: float, hold_s: float
 ) -> Policy:
+    """The policy object for ``policy`` (a name or a ready :class:`Policy`).
+
+    ``gated:SCORE`` takes :meth:`Calibration.policy_thresholds`: the gate-level threshold of
+    SCORE (calibrated on the per-step maximum over relevant agents, ``predguard
+    calibrate-gate``) when the calibration has one, else its per-agent threshold.
+    """
     if isinstance(policy, Policy):
         return policy
-    thresholds = calibration.thresholds if calibration is not None else None
+    thresholds = calibration.policy_thresholds() if calibration is not None else None
     return make_policy(
         policy, thresholds=thresholds, score_names=score_names(), dt_s=dt_s, hold_s=hold_s
     )

@@ -3,7 +3,8 @@
 - ``ungated``: always nominal (a predictor fault is logged; the nominal planner then
   treats every agent at constant velocity).
 - ``gated:SCORE``: the :class:`~sim.gate.Gate` on any registered score, with its calibrated
-  threshold.
+  threshold (the loop passes the gate-level threshold of ``calibration.json``'s ``gate``
+  section when present, else the per-agent one; see :mod:`sim.gate`).
 - ``fallback``: always conservative.
 - ``random:RATE``: falls back at random, seeded, for the gate's hold time per activation,
   so that on average a fraction ``RATE`` of the steps are in fallback (chance at a gated
@@ -169,7 +170,8 @@ def make_policy(
 
     Args:
         name: ``ungated``, ``gated:SCORE``, ``fallback``, ``random:RATE`` or ``oracle``.
-        thresholds: calibrated threshold per score (needed by ``gated:``).
+        thresholds: calibrated threshold per score (needed by ``gated:``); the loop gives
+            :meth:`~detectors.calibration.Calibration.policy_thresholds` (gate-level first).
         score_names: the registered scores (for the error message and validation).
         dt_s: the world step (the random policy's clock).
         hold_s: minimum fallback time per activation (gate hysteresis, random policy).

@@ -2,7 +2,8 @@
 
 Weights layout: ``DIR/ensemble/`` (the deep ensemble, K > 1) and ``DIR/edl/`` (the evidential
 model), each loadable with ``predictors.checkpoint.load_predictor``; or ``DIR`` itself holds
-one predictor. Writes ``DIR/calibration.json`` (see :mod:`detectors.calibration`).
+one predictor. Writes ``DIR/calibration.json`` (see :mod:`detectors.calibration`), keeping
+the gate section of an existing file for the same weights (``predguard calibrate-gate``).
 """
 
 from __future__ import annotations
@@ -92,6 +93,18 @@ def dataset_names(paths: list[Path]) -> list[str]:
     return names
 
 
+def _kept_gate(weights: Path, current_hash: str):
+    """The ``gate`` section of an existing calibration of the same weights (it depends on
+    the weights, not on the per-agent thresholds), else None."""
+    from detectors.calibration import load_calibration
+
+    try:
+        old = load_calibration(weights, check_hash=False)
+    except DetectorError:
+        return None
+    return old.gate if old.weights_hash == current_hash else None
+
+
 def register(app: typer.Typer) -> None:
     """Add the ``calibrate`` command to the CLI."""
 
@@ -139,6 +152,7 @@ def register(app: typer.Typer) -> None:
         cal = calibrate(
             values, rate=rate, weights_hash=weights_hash(weights), data=[str(p) for p in data]
         )
+        cal = cal.with_gate(_kept_gate(weights, cal.weights_hash))
         path = cal.save(weights)
         typer.echo(
             f"wrote {path}: {len(cal.thresholds)} scores, {cal.num_samples} samples, "

@@ -43,7 +43,12 @@ def register(app: typer.Typer) -> None:
         shift_axes: ShiftAxesOption = None,
         seed: Annotated[int, typer.Option(help="Episode seed.")] = 0,
         policy: Annotated[
-            str, typer.Option(help="ungated, gated:SCORE, fallback, random:RATE or oracle.")
+            str,
+            typer.Option(
+                help="ungated, gated:SCORE, fallback, random:RATE or oracle. gated:SCORE uses "
+                "the gate threshold of calibration.json (predguard calibrate-gate) when "
+                "present, else the per-agent one."
+            ),
         ] = "ungated",
         predictor: PredictorOption = "grip",
         weights: WeightsOption = None,

@@ -31,7 +31,12 @@ def register(app: typer.Typer) -> None:
         levels: Annotated[str, typer.Option(help="Shift levels, comma-separated.")] = "0,0.5,1",
         seeds: Annotated[int, typer.Option(min=1, help="Seeds 0..N-1 per level and policy.")] = 5,
         policies: Annotated[
-            str, typer.Option(help="Comma-separated policies (random:auto pairs with gated).")
+            str,
+            typer.Option(
+                help="Comma-separated policies (random:auto pairs with gated). gated:SCORE "
+                "uses the gate threshold of calibration.json (predguard calibrate-gate) when "
+                "present, else the per-agent one."
+            ),
         ] = "ungated,gated:TE,fallback",
         shift_axes: ShiftAxesOption = None,
         workers: Annotated[int, typer.Option(min=1, help="Parallel worker processes.")] = 1,

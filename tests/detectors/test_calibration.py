@@ -61,3 +61,35 @@ def test_bad_inputs(tmp_path):
     (tmp_path / CALIBRATION_FILE).write_text("{not json")
     with pytest.raises(DetectorError, match="not a valid calibration file"):
         load_calibration(tmp_path)
+
+
+def test_gate_section_round_trip_and_backward_compatible(tmp_path):
+    from detectors.calibration import GateCalibration
+
+    (tmp_path / "model.safetensors").write_bytes(b"weights")
+    h = weights_hash(tmp_path)
+    cal = calibrate({"TE": np.linspace(0, 1, 101), "DE": np.linspace(0, 2, 101)}, weights_hash=h)
+    old = load_calibration(cal.save(tmp_path).parent)  # no gate section: loads as before
+    assert old.gate is None and old.policy_thresholds() == cal.thresholds
+    assert "gate" not in json.loads((tmp_path / CALIBRATION_FILE).read_text())
+    gate = GateCalibration(
+        thresholds={"TE": 1.25},
+        rate=0.05,
+        achieved={"TE": 0.049},
+        steps=1200,
+        relevant_steps=1100,
+        episodes=2,
+        seeds=(1000, 1001),
+        scenario="sumo_cross@0",
+    )
+    cal.with_gate(gate).save(tmp_path)
+    back = load_calibration(tmp_path)
+    assert back.gate == gate
+    assert back.thresholds == cal.thresholds  # per-agent thresholds kept
+    # the gate threshold wins where there is one, the per-agent one elsewhere
+    assert back.policy_thresholds() == {"TE": 1.25, "DE": cal.thresholds["DE"]}
+    raw = json.loads((tmp_path / CALIBRATION_FILE).read_text())
+    assert raw["gate"]["seeds"] == [1000, 1001] and raw["gate"]["steps"] == 1200
+    (tmp_path / "model.safetensors").write_bytes(b"other")  # the hash check still applies
+    with pytest.raises(DetectorError, match="belongs to other weights"):
+        load_calibration(tmp_path)
