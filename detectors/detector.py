@@ -52,31 +52,47 @@ class FailureDetector:
         if self.score_names is None:
             return tuple(n for n, spec in REGISTRY.items() if spec.applicable(prediction))
         for name in self.score_names:
-            spec = REGISTRY[name]
-            if not spec.applicable(prediction):
-                raise DetectorError(
-                    f"score {name!r} needs {spec.needs!r}; the prediction has "
-                    f"K={prediction.num_members} members and "
-                    f"{'no ' if prediction.alpha is None else ''}EDL alpha"
-                )
+            _check_applicable(name, prediction)
         return self.score_names
 
-    def score(self, prediction: Prediction, true_maneuver: np.ndarray | None = None) -> Scores:
-        """Every applicable score of every agent.
+    def score(
+        self,
+        prediction: Prediction,
+        true_maneuver: np.ndarray | None = None,
+        names: Sequence[str] | None = None,
+    ) -> Scores:
+        """Every applicable score of every agent (or only ``names``).
+
+        Each agent's scores depend on that agent's prediction alone, so scoring the agents of
+        many steps concatenated along the agent axis gives the same values, bit for bit, as
+        scoring each step (the closed loop's online detection batches them that way).
 
         Args:
             prediction: shapes as in :class:`~predictors.base.Prediction`.
             true_maneuver: optional ``(N,)`` true maneuver index (``-1`` unknown) for the
                 offline variants (``APE_z``, ``FPE_z``); at run time leave it ``None``.
+            names: compute only these scores (the closed loop: the one a gated policy
+                watches); ``None`` means :meth:`applicable`.
 
         Returns:
             :class:`Scores` aligned with ``prediction.ids``; every value finite.
+
+        Raises:
+            DetectorError: a malformed prediction, an unknown score, or one that needs
+                something ``prediction`` lacks.
         """
         try:
             prediction.validate()
         except ValueError as exc:
             raise DetectorError(f"malformed prediction: {exc}") from None
-        names = self.applicable(prediction)
+        if names is None:
+            names = self.applicable(prediction)
+        else:
+            names = tuple(get_score(name).name for name in names)
+            for name in names:
+                _check_applicable(name, prediction)
+        if not names:
+            return Scores(ids=prediction.ids, values={})
         ok = agents_ok(prediction)
         with sharing(prediction, true_maneuver):
             values = {n: REGISTRY[n].compute(prediction, true_maneuver, ok) for n in names}
@@ -108,3 +124,13 @@ class FailureDetector:
                 f"calibration covers {', '.join(thresholds)}"
             )
         return out
+
+
+def _check_applicable(name: str, prediction: Prediction) -> None:
+    spec = REGISTRY[name]
+    if not spec.applicable(prediction):
+        raise DetectorError(
+            f"score {name!r} needs {spec.needs!r}; the prediction has "
+            f"K={prediction.num_members} members and "
+            f"{'no ' if prediction.alpha is None else ''}EDL alpha"
+        )

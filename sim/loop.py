@@ -6,10 +6,15 @@ Per step (``dt_s``, 0.1 s by default)::
     obs   = sensing.observe(truth); hist.push(obs) what the ego perceives
     inp   = hist.window(obs, max_agents=60)        2 Hz, 3 s history of the closest agents
     pred  = predictor.predict(inp)                 every `predict_every` steps
-    score = detector.score(pred)
+    score = detector.score(pred, names=...)        the policy's score (all when recording)
     gate  = policy.decide(...)                     nominal or fallback, and why
     plan  = (fallback if gate.fallback else nominal).plan(obs, road_map, pred, gate)
     recorder.log_step(...); metrics.update(truth, gate); online.add(...)
+
+The detector computes only the score the policy watches every step (every score when
+recording: the recorder plots them all; and for policies other than the built-in ones, which
+may read any score); the online detection scores the kept predictions with the full set in
+batched passes (:mod:`sim.online_detection`), the same values as scoring every step.
 
 When recording, the ego status passed to the recorder carries the ego's minimum TTC at the
 step (:func:`sim.step_ttc.min_ttc_now`, ground truth), which the recorder plots and turns
@@ -18,8 +23,9 @@ into "TTC breach" events below 1.5 s.
 Metrics are computed on ground truth; predictors, detector, gate and planners see only
 the observed snapshot. A predictor exception or non-finite output is a *fault*: logged,
 no prediction that step, the policy falls back (``"fault"``), the run goes on. Stage
-timings (``world``, ``history`` = sensing + history, ``predict``, ``detect``, ``plan``,
-``record`` = recorder + metrics) are accumulated per episode, in seconds; ``reset`` (the
+timings (``world``, ``history`` = sensing + history, ``predict``, ``detect`` = scores,
+relevance and the online detection's batched scoring, ``plan``, ``record`` = recorder +
+metrics) are accumulated per episode, in seconds; ``reset`` (the
 world's start-up and warm-up) is kept apart, so the stages are the per-step cost.
 """
 
@@ -43,7 +49,16 @@ from sim.history import HistoryBuffer
 from sim.metrics import EpisodeMetrics
 from sim.online_detection import OnlineDetection
 from sim.planning import PlannerConfig, fallback_planner, nominal_planner
-from sim.policies import GateInput, Policy, make_policy
+from sim.policies import (
+    AlwaysFallback,
+    Gated,
+    GateInput,
+    Oracle,
+    Policy,
+    RandomFallback,
+    Ungated,
+    make_policy,
+)
 from sim.recording import NullRecorder, Recorder
 from sim.route import Route
 from sim.sensing import SensingModel
@@ -110,6 +125,19 @@ class EpisodeInterrupted(KeyboardInterrupt):
 
 def _finite(pred: Prediction) -> bool:
     return bool(np.isfinite(pred.probs).all() and np.isfinite(pred.traj).all())
+
+
+_READ_OWN_SCORE = (Ungated, AlwaysFallback, Gated, RandomFallback, Oracle)
+"""The built-in policies: each reads at most its own ``score_name`` from the scores."""
+
+
+def step_score_names(policy: Policy, recording: bool) -> tuple[str, ...] | None:
+    """The scores the loop computes every step: the policy's own (none for a policy without
+    one), or ``None`` (every applicable score) when recording or for any other policy (it
+    may read every score, e.g. the gate calibration's collector)."""
+    if recording or type(policy) not in _READ_OWN_SCORE:
+        return None
+    return (policy.score_name,) if policy.score_name else ()
 
 
 def resolve_policy(
@@ -179,7 +207,8 @@ def run_episode(
     nominal, fallback = nominal_planner(plan_cfg), fallback_planner(plan_cfg)
     sensing = SensingModel(scenario.sensing, dt, seed)
     hist = HistoryBuffer(dt)
-    online = OnlineDetection()
+    online = OnlineDetection(detector)
+    step_scores = step_score_names(pol, recording=not isinstance(rec, NullRecorder))
     steps, interrupted, seen_ego = 0, False, False
     metrics: EpisodeMetrics | None = None
 
@@ -220,7 +249,6 @@ def run_episode(
             timings["history"] += time.perf_counter() - tic
 
             fault = False
-            predicted = False
             if steps % cfg.predict_every == 0:
                 pred, scores, relevant = None, None, None
                 if obs.has_ego and route is not None:
@@ -241,10 +269,12 @@ def run_episode(
                     timings["predict"] += time.perf_counter() - tic
                     if pred is not None:
                         tic = time.perf_counter()
-                        scores = detector.score(pred)
+                        scores = detector.score(pred, names=step_scores)
                         relevant = relevant_agents(obs, route, pred)
+                        if cfg.online_detection:  # scored in batches unless all are here
+                            full = scores if step_scores is None else None
+                            online.add(obs.t_s, pred, full, relevant)
                         timings["detect"] += time.perf_counter() - tic
-                        predicted = True
 
             tic = time.perf_counter()
             gate = pol.decide(GateInput(obs.t_s, obs, pred, scores, relevant, fault))
@@ -254,8 +284,6 @@ def run_episode(
 
             tic = time.perf_counter()
             metrics.update(truth, gate if truth.has_ego else None)
-            if predicted and cfg.online_detection and scores is not None and relevant is not None:
-                online.add(obs.t_s, pred, scores, relevant)
             if not isinstance(rec, NullRecorder):
                 ego_status = None
                 if truth.has_ego:
@@ -285,6 +313,10 @@ def run_episode(
         if own_world:
             world.close()
 
+    if cfg.online_detection:  # the predictions still waiting for their batched scores
+        tic = time.perf_counter()
+        online.flush()
+        timings["detect"] += time.perf_counter() - tic
     result = _result(metrics, online, cfg, timings, steps, events, interrupted, t_start)
     if interrupted:
         raise EpisodeInterrupted(result)

@@ -7,6 +7,13 @@ the episode ends, each is matched with the agent's ground truth at ``t + 0.5 ...
 :func:`sim.maneuvers.label_maneuvers`, the error is the ADE of the trajectory under the
 *predicted* maneuver. Per score: AUROC of "maneuver wrong", and the cut-off AUCOC and IS of
 the ADE (``detectors.evaluation``), in closed loop.
+
+The full score set is computed in batched passes, not every step: a prediction added without
+its scores is copied and kept until about ``batch_agents`` agent rows are pending, then all
+of them are scored in one :meth:`~detectors.detector.FailureDetector.score` call on the
+predictions concatenated along the agent axis (the values are those of scoring each step,
+bit for bit: an agent's scores depend on its own prediction only). The loop itself then only
+computes the score its policy watches.
 """
 
 from __future__ import annotations
@@ -17,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from detectors.base import Scores
+from detectors.detector import FailureDetector
 from detectors.evaluation import auroc, summarize_cutoff
 from predictors.base import FRAME_DT_S, TF, Prediction
 from sim.maneuvers import label_maneuvers
@@ -33,29 +41,91 @@ class _Record:
     relevant: np.ndarray  # (N,)
 
 
+def _guess_and_mean(pred: Prediction) -> tuple[np.ndarray, np.ndarray]:
+    """``(N,)`` most probable maneuver under the member mean and ``(N, TF, 2)`` its
+    ensemble-mean trajectory."""
+    guess = np.argmax(pred.probs.mean(axis=0), axis=-1)
+    return guess, pred.traj.mean(axis=0)[np.arange(pred.num_agents), guess]
+
+
+def _concat(preds: list[Prediction]) -> Prediction:
+    """The predictions side by side on the agent axis (same K and dtypes)."""
+    alpha = None
+    if all(p.alpha is not None for p in preds):
+        alpha = np.concatenate([p.alpha for p in preds], axis=1)
+    return Prediction(
+        probs=np.concatenate([p.probs for p in preds], axis=1),
+        traj=np.concatenate([p.traj for p in preds], axis=1),
+        valid=np.concatenate([p.valid for p in preds]),
+        ids=np.concatenate([p.ids for p in preds]),
+        alpha=alpha,
+    )
+
+
 class OnlineDetection:
-    """Collects predictions during an episode; :meth:`finish` evaluates them."""
+    """Collects predictions during an episode; :meth:`finish` evaluates them.
 
-    def __init__(self) -> None:
+    Args:
+        detector: computes the full score set of the kept predictions (default: every
+            applicable registered score).
+        batch_agents: score the pending predictions once this many agent rows wait
+            (bounds the memory of the kept copies: ~1 KB per agent row for K = 5).
+    """
+
+    def __init__(self, detector: FailureDetector | None = None, batch_agents: int = 4096) -> None:
+        self.detector = detector if detector is not None else FailureDetector()
+        self.batch_agents = batch_agents
         self.records: list[_Record] = []
+        self._pending: list[tuple[float, Prediction, np.ndarray]] = []
+        self._pending_agents = 0
 
-    def add(self, t_s: float, pred: Prediction, scores: Scores, relevant: np.ndarray) -> None:
-        mean_p = pred.probs.mean(axis=0)  # (N, Z)
-        guess = np.argmax(mean_p, axis=-1)
-        traj = pred.traj.mean(axis=0)[np.arange(pred.num_agents), guess]  # (N, TF, 2)
-        self.records.append(
-            _Record(
-                t_s,
-                pred.ids.copy(),
-                guess,
-                traj,
-                {k: np.asarray(v, float).copy() for k, v in scores.values.items()},
-                np.asarray(relevant, bool).copy(),
-            )
+    def add(
+        self, t_s: float, pred: Prediction, scores: Scores | None, relevant: np.ndarray
+    ) -> None:
+        """Keep the prediction made at ``t_s`` with its ``relevant (N,)`` agents.
+
+        ``scores``: its full score set when already computed; ``None`` to have it scored
+        here, batched (the arrays of ``pred`` are copied, so a predictor may reuse them).
+        """
+        relevant = np.asarray(relevant, bool).copy()
+        if scores is not None:
+            self.flush()  # keep the records in step order
+            guess, traj = _guess_and_mean(pred)
+            values = {k: np.asarray(v, float).copy() for k, v in scores.values.items()}
+            self.records.append(_Record(t_s, pred.ids.copy(), guess, traj, values, relevant))
+            return
+        kept = Prediction(
+            probs=pred.probs.copy(),
+            traj=pred.traj.copy(),
+            valid=np.asarray(pred.valid, bool).copy(),
+            ids=np.asarray(pred.ids).copy(),
+            alpha=None if pred.alpha is None else pred.alpha.copy(),
         )
+        if self._pending and not _same_layout(self._pending[-1][1], kept):
+            self.flush()
+        self._pending.append((t_s, kept, relevant))
+        self._pending_agents += kept.num_agents
+        if self._pending_agents >= self.batch_agents:
+            self.flush()
+
+    def flush(self) -> None:
+        """Score every pending prediction now, in one batched pass."""
+        if not self._pending:
+            return
+        both = _concat([p for _, p, _ in self._pending])
+        scores = self.detector.score(both)
+        guess, traj = _guess_and_mean(both)
+        start = 0
+        for t, p, relevant in self._pending:
+            part = slice(start, start + p.num_agents)
+            values = {k: v[part] for k, v in scores.values.items()}
+            self.records.append(_Record(t, p.ids, guess[part], traj[part], values, relevant))
+            start = part.stop
+        self._pending, self._pending_agents = [], 0
 
     def samples(self, tracks: dict[int, Track], dt_s: float) -> dict[str, np.ndarray]:
         """Every (step, agent) with a complete realized future: arrays of equal length."""
+        self.flush()
         empty = {"wrong": np.zeros(0, bool), "ade": np.zeros(0), "relevant": np.zeros(0, bool)}
         if not self.records or not tracks:
             return empty
@@ -122,3 +192,13 @@ class OnlineDetection:
             res[f"online_aucoc_ade_{name}"] = summary.aucoc[name] if summary else math.nan
             res[f"online_is_ade_{name}"] = summary.improvement[name] if summary else math.nan
         return res
+
+
+def _same_layout(a: Prediction, b: Prediction) -> bool:
+    """``a`` and ``b`` concatenate on the agent axis (members, dtypes, EDL alpha)."""
+    return (
+        a.probs.shape[0] == b.probs.shape[0]
+        and a.probs.dtype == b.probs.dtype
+        and a.traj.dtype == b.traj.dtype
+        and (a.alpha is None) == (b.alpha is None)
+    )

@@ -175,30 +175,51 @@ class SpeedPlanner:
                 cruise = min(cruise, cap_z)
             else:
                 stretches.append((s_start, s_end, cap_z * cap_z))
+        # a stretch the front bumper cannot reach before it is past it, or one so far ahead
+        # that its reach speed stays above the cruise cap, never binds: dropped (exact). The
+        # speed never exceeds max(v0, cruise) and never drops below 0.
+        front_max = s0 + half_len + (n_t + 1) * dt * max(v0, cruise) + 1.0
+        stretches = [
+            (lo, hi, cap2)
+            for lo, hi, cap2 in stretches
+            if s0 + half_len < hi and lo - front_max < (cruise * cruise - cap2) / (2.0 * cd) + 1.0
+        ]
         # jerk-limited ramp from the last command to each target, in closed form (C, T-1)
         steps = np.arange(1, n_t) * (c.jerk_max_mps3 * dt)
         a0 = self._last_accel
         acc = a0 + np.clip((self.accels - a0)[:, None], -steps[None], steps[None])
         acc[-1] = self.accels[-1]  # emergency braking is not jerk limited
-        dv = acc * dt
-        v = np.empty((n_c, n_t))
-        s = np.empty((n_c, n_t))
-        v[:, 0], s[:, 0] = v0, s0
-        v_prev, s_prev = v[:, 0], s[:, 0]
+        # time-major (T, C) rows, so that each step works on one contiguous row
+        dv = np.ascontiguousarray((acc * dt).T)  # (T-1, C)
+        v = np.empty((n_t, n_c))
+        s = np.empty((n_t, n_c))
+        v[0], s[0] = v0, s0
+        half_dt, cd_dt = 0.5 * dt, cd * dt
         for i in range(1, n_t):
+            v_prev = v[i - 1]
             cap: float | np.ndarray = cruise
             for s_start, s_end, cap2 in stretches:
-                front = s_prev + (half_len + dt * v_prev)  # where this step ends
+                front = s[i - 1] + (half_len + dt * v_prev)  # where this step ends
                 gap = np.maximum(0.0, s_start - front)
                 reach = np.sqrt(cap2 + 2.0 * cd * gap)
                 cap = np.where(front < s_end, np.minimum(cap, reach), cap)
-            upper = np.maximum(cap, v_prev - cd * dt)
-            v_i = v[:, i]
-            np.minimum(np.maximum(v_prev + dv[:, i - 1], 0.0), upper, out=v_i)
-            v_i[-1] = max(0.0, v_prev[-1] + dv[-1, i - 1])  # emergency: no cap
-            s[:, i] = s_prev + 0.5 * dt * (v_i + v_prev)
-            v_prev, s_prev = v_i, s[:, i]
-        return v, s
+            upper = np.maximum(cap, v_prev - cd_dt)
+            np.minimum(np.maximum(v_prev + dv[i - 1], 0.0), upper, out=v[i])
+            if stretches:  # the caps ahead need the position of every step
+                s[i] = s[i - 1] + half_dt * (v[i] + v_prev)
+        # emergency braking has no cap: v_i = max(0, v_(i-1) + dv_i); with dv <= 0 that is
+        # the running sum clipped at 0 (the same additions, in the same order)
+        if self.accels[-1] <= 0.0:
+            np.maximum(np.cumsum(np.concatenate(([v0], dv[:, -1]))), 0.0, out=v[:, -1])
+        else:
+            for i in range(1, n_t):
+                v[i, -1] = max(0.0, v[i - 1, -1] + dv[i - 1, -1])
+        # s_i = s_(i-1) + dt (v_i + v_(i-1)) / 2 is a running sum (the same additions in the
+        # same order): of every row without stretches, else of the emergency row's own speeds
+        rows = slice(None) if not stretches else slice(n_c - 1, None)
+        s[1:, rows] = half_dt * (v[1:, rows] + v[:-1, rows])
+        s[:, rows] = np.cumsum(s[:, rows], axis=0)
+        return np.ascontiguousarray(v.T), np.ascontiguousarray(s.T)
 
     # -- constraints ----------------------------------------------------------------
     def _wall_ok(

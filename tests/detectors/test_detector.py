@@ -90,3 +90,36 @@ def test_alarms_need_calibration():
     cal = calibrate({"u": np.arange(10.0)})
     with pytest.raises(DetectorError, match="has no threshold for TE"):
         FailureDetector(["TE"], calibration=cal)
+
+
+def test_score_names_subset_equals_the_full_set_and_checks_names():
+    rng = np.random.default_rng(7)
+    pred = random_pred(rng)
+    full = FailureDetector().score(pred)
+    part = FailureDetector().score(pred, names=("FPE_z", "TE"))
+    assert part.names == ("FPE_z", "TE")
+    for name in part.names:
+        np.testing.assert_array_equal(part[name], full[name])
+    assert FailureDetector().score(pred, names=()).names == ()
+    with pytest.raises(DetectorError, match="unknown score 'XX'"):
+        FailureDetector().score(pred, names=("XX",))
+    with pytest.raises(DetectorError, match="needs"):
+        FailureDetector().score(pred, names=("u",))  # no EDL alpha
+
+
+def test_scoring_steps_side_by_side_equals_scoring_each_step():
+    """The closed loop's online detection scores many steps in one call on the agent axis."""
+    rng = np.random.default_rng(8)
+    steps = [random_pred(rng, n=n) for n in (3, 0, 7, 1)]
+    steps[2].traj[0, 4] = np.nan  # an invalid agent keeps its fail-safe maxima
+    both = Prediction(
+        np.concatenate([p.probs for p in steps], 1),
+        np.concatenate([p.traj for p in steps], 1),
+        np.concatenate([p.valid for p in steps]),
+        np.concatenate([p.ids for p in steps]),
+    )
+    det = FailureDetector()
+    batched = det.score(both)
+    for name in batched.names:
+        each = np.concatenate([det.score(p)[name] for p in steps])
+        np.testing.assert_array_equal(batched[name], each)  # bit for bit

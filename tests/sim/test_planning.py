@@ -123,3 +123,54 @@ def test_fallback_keeps_out_while_a_crosser_comes():
     _, v, _, xs = drive(fallback_planner(), road, 40.0, 8.0, [coming], seconds=10.0)
     assert np.all(xs + 2.25 <= 70.0 - 3.0 + 1e-6)  # never entered while it was coming
     assert v < 0.05 and xs[-1] + 2.25 > 70.0 - 3.0 - 4.0  # stands close before it
+
+
+def _reference_profiles(planner, s0, v0, caps, half_len):
+    """The candidate profiles stepped one 0.1 s step at a time, every row with the same
+    rule (the straightforward form of ``SpeedPlanner.profiles``)."""
+    c = planner.config
+    dt, cd = c.dt_s, c.comfort_decel_mps2
+    n_c, n_t = planner.accels.size, planner.times.size
+    cruise = c.target_speed_mps
+    stretches = []
+    for lo, hi, cap_z in caps:
+        if lo == -np.inf and hi == np.inf:
+            cruise = min(cruise, cap_z)
+        else:
+            stretches.append((lo, hi, cap_z * cap_z))
+    steps = np.arange(1, n_t) * (c.jerk_max_mps3 * dt)
+    a0 = planner._last_accel
+    acc = a0 + np.clip((planner.accels - a0)[:, None], -steps[None], steps[None])
+    acc[-1] = planner.accels[-1]
+    dv = acc * dt
+    v, s = np.empty((n_c, n_t)), np.empty((n_c, n_t))
+    v[:, 0], s[:, 0] = v0, s0
+    for i in range(1, n_t):
+        v_prev, s_prev = v[:, i - 1], s[:, i - 1]
+        cap = cruise
+        for lo, hi, cap2 in stretches:
+            front = s_prev + (half_len + dt * v_prev)
+            reach = np.sqrt(cap2 + 2.0 * cd * np.maximum(0.0, lo - front))
+            cap = np.where(front < hi, np.minimum(cap, reach), cap)
+        upper = np.maximum(cap, v_prev - cd * dt)
+        v[:, i] = np.minimum(np.maximum(v_prev + dv[:, i - 1], 0.0), upper)
+        v[-1, i] = max(0.0, v_prev[-1] + dv[-1, i - 1])  # emergency: no cap
+        s[:, i] = s_prev + 0.5 * dt * (v[:, i] + v_prev)
+    return v, s
+
+
+def test_profiles_equal_the_step_by_step_rule_bit_for_bit():
+    rng = np.random.default_rng(5)
+    for conservative in (False, True):
+        planner = fallback_planner() if conservative else nominal_planner()
+        for _ in range(300):
+            planner._last_accel = float(rng.uniform(-6.0, 2.5))
+            v0 = float(rng.choice([0.0, rng.uniform(0.0, 16.0)]))
+            caps = [(-np.inf, np.inf, float(rng.uniform(5.0, 16.0)))]
+            if rng.random() < 0.7:  # a junction stretch somewhere ahead, at, or behind
+                lo = float(rng.uniform(40.0, 260.0))
+                caps.append((lo, lo + float(rng.uniform(5.0, 40.0)), float(rng.uniform(2.0, 8.0))))
+            got = planner.profiles(100.0, v0, caps, 2.3)
+            want = _reference_profiles(planner, 100.0, v0, caps, 2.3)
+            np.testing.assert_array_equal(got[0], want[0])
+            np.testing.assert_array_equal(got[1], want[1])
