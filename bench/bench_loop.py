@@ -12,8 +12,12 @@ predictor and every score of the detector every 0.1 s step:
 - ``stage_ms_per_step`` and ``stage_share`` (fraction of the loop's time).
 - ``loop_rtf_predict_every_2`` (grip): the same with ``LoopConfig.predict_every = 2``.
 - ``policy``: ``gated:TE`` with the shipped calibration (``grip``), a fixed TE threshold
-  (``kinematic``), or ``ungated`` when the GRIP calibration is not there yet (the detector
-  scores every step either way).
+  (``kinematic``), or ``ungated`` when the GRIP calibration is not there yet. The detector
+  computes the policy's score every step and the full score set of every prediction for the
+  online detection in batched passes, all timed in the ``detect`` stage (with a recorder:
+  every score every step, as the recorder plots them).
+- Each episode (and the bare world stepping) runs ``repeats`` times (2, quick: 1) and the
+  fastest run counts: the load of a shared machine only ever slows a run down.
 
 ``recording``: per predictor, the same episode again with a ``RerunRecorder`` at
 ``--record-detail low``: the recorder's share of the loop's time (record-stage time with the
@@ -73,6 +77,13 @@ def _scenario(duration_s: float):
     return sc.model_copy(update={"episode": ep})
 
 
+def _best_episode(repeats: int, *args, **kwargs):
+    """The run of ``run_episode(*args, **kwargs)`` with the least loop time of ``repeats``."""
+    from sim.loop import run_episode
+
+    return min((run_episode(*args, **kwargs) for _ in range(repeats)), key=_loop_seconds)
+
+
 def _bare_world(sc, seed: int, steps: int) -> float:
     from sim.sumo.world import SumoWorld
 
@@ -124,10 +135,16 @@ def _run(quick: bool) -> dict:
     from sim.sweep import run_sweep
 
     duration = 15.0 if quick else 40.0
+    repeats = 1 if quick else 2
     sc = _scenario(duration)
     step_s = sc.episode.step_s
     cfg = LoopConfig(stop_when_ego_gone=False)
-    out: dict = {"scenario": SCENARIO, "duration_s": duration, "target_loop_rtf": 20.0}
+    out: dict = {
+        "scenario": SCENARIO,
+        "duration_s": duration,
+        "repeats": repeats,
+        "target_loop_rtf": 20.0,
+    }
     world_rtf = None
     runs = {}
     for name in ("kinematic", "grip"):
@@ -136,13 +153,14 @@ def _run(quick: bool) -> dict:
             out[name] = {"skipped": "no weights in predictors/weights"}
             continue
         pred, det, cal, policy, spec = comps
-        res = run_episode(sc, 1, policy, pred, det, cal, config=cfg)
+        res = _best_episode(repeats, sc, 1, policy, pred, det, cal, config=cfg)
         if world_rtf is None:
-            world_rtf = _bare_world(sc, 1, res.steps)
+            world_rtf = max(_bare_world(sc, 1, res.steps) for _ in range(repeats))
         out[name] = {"policy": policy, **_figures(res, step_s, world_rtf)}
         runs[name] = (pred, det, cal, policy, res)
         if name == "grip":  # the cheaper setting: predict and score every other step
-            half = run_episode(sc, 1, policy, pred, det, cal, config=replace(cfg, predict_every=2))
+            half_cfg = replace(cfg, predict_every=2)
+            half = _best_episode(repeats, sc, 1, policy, pred, det, cal, config=half_cfg)
             out[name]["loop_rtf_predict_every_2"] = round(
                 half.steps * step_s / _loop_seconds(half), 2
             )

@@ -73,13 +73,12 @@ class StackedForward:
             if bsz * n == 0:  # nothing to predict (complex views need non-empty tensors)
                 k = self.net.members
                 return torch.zeros(k, bsz, n, Z), torch.zeros(k, bsz, n, Z, TF, 2)
-            g = self._encode(batch)
-            return self._heads(g, batch)
+            w = self.weights()  # once per call: the version check walks every parameter
+            return self._heads(self._encode(batch, w), batch, w)
 
     # ------------------------------------------------------------------------- encoder
-    def _encode(self, batch: SceneBatch) -> torch.Tensor:
-        """Graph feature ``G (K, B * N, D)``."""
-        w = self.weights()
+    def _encode(self, batch: SceneBatch, w: dict[str, torch.Tensor]) -> torch.Tensor:
+        """Graph feature ``G (K, B * N, D)``; ``w`` from :meth:`weights`."""
         cfg, k = self.net.cfg, self.net.members
         nb, c = cfg.blocks, cfg.hidden
         bsz, _, n, _ = batch.node.shape
@@ -135,8 +134,9 @@ class StackedForward:
         return torch.baddbmm(w["g.b"], flat, w["g.w"]).relu_()
 
     # ------------------------------------------------------------------- head, decoder
-    def _heads(self, g: torch.Tensor, batch: SceneBatch) -> tuple[torch.Tensor, torch.Tensor]:
-        w = self.weights()
+    def _heads(
+        self, g: torch.Tensor, batch: SceneBatch, w: dict[str, torch.Tensor]
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         cfg, k = self.net.cfg, self.net.members
         m, hd = cfg.maneuver_hidden, cfg.decoder_hidden
         bsz, n = batch.speed.shape

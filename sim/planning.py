@@ -34,6 +34,7 @@ Values (metres, seconds, m/s, m/s^2, m/s^3) are in :class:`PlannerConfig`.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
@@ -175,15 +176,22 @@ class SpeedPlanner:
                 cruise = min(cruise, cap_z)
             else:
                 stretches.append((s_start, s_end, cap_z * cap_z))
-        # a stretch the front bumper cannot reach before it is past it, or one so far ahead
-        # that its reach speed stays above the cruise cap, never binds: dropped (exact). The
-        # speed never exceeds max(v0, cruise) and never drops below 0.
-        front_max = s0 + half_len + (n_t + 1) * dt * max(v0, cruise) + 1.0
-        stretches = [
-            (lo, hi, cap2)
-            for lo, hi, cap2 in stretches
-            if s0 + half_len < hi and lo - front_max < (cruise * cruise - cap2) / (2.0 * cd) + 1.0
-        ]
+        # Stretches that act the same on every step are settled here (exact): one the front
+        # bumper is past, or so far ahead that its reach speed stays above the cruise cap,
+        # never binds; one the front bumper is inside over the whole horizon is a constant
+        # cap. The speed stays in [0, max(v0, cruise)], so the front bumper stays in
+        # [front0, front_max].
+        front0 = s0 + half_len
+        front_max = front0 + (n_t + 1) * dt * max(v0, cruise) + 1.0
+        ahead = []
+        for lo, hi, cap2 in stretches:
+            if front0 >= hi or lo - front_max >= (cruise * cruise - cap2) / (2.0 * cd) + 1.0:
+                continue
+            if front0 >= lo and front_max < hi:  # gap 0 all along: reach = sqrt(cap2)
+                cruise = min(cruise, math.sqrt(cap2 + 2.0 * cd * 0.0))
+                continue
+            ahead.append((lo, hi, cap2))
+        stretches = ahead
         # jerk-limited ramp from the last command to each target, in closed form (C, T-1)
         steps = np.arange(1, n_t) * (c.jerk_max_mps3 * dt)
         a0 = self._last_accel

@@ -7,6 +7,8 @@ Everything is vectorised numpy; metres and radians.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -33,6 +35,7 @@ class Route:
         self.seg_heading = np.arctan2(seg[:, 1], seg[:, 0])  # (P-1,)
         self.s = s_offset + np.concatenate([[0.0], np.cumsum(self.seg_len)])  # (P,)
         self.lo, self.hi = self.points.min(axis=0), self.points.max(axis=0)  # bounding box
+        self._segments: list[tuple[float, float, float, float, float]] | None = None
 
     def window(self, s_lo: float, s_hi: float) -> Route:
         """The stretch ``[s_lo, s_hi]`` as a route with the same arc lengths (cheaper to
@@ -41,15 +44,18 @@ class Route:
         if s_hi - s_lo < 1e-3:
             s_hi = s_lo + 1e-3
         inner = self.points[(self.s > s_lo) & (self.s < s_hi)]
-        a, _ = self.point_at(np.array(s_lo))
-        b, _ = self.point_at(np.array(s_hi))
-        return Route(np.vstack([a, inner, b]), s_offset=s_lo)
+        ends, _ = self.point_at(np.array([s_lo, s_hi]))  # (2, 2)
+        return Route(np.vstack([ends[:1], inner, ends[1:]]), s_offset=s_lo)
 
     def near(self, xy: np.ndarray, margin_m: float) -> np.ndarray:
         """``(...)`` bool: points inside the route's bounding box grown by ``margin_m``."""
         q = np.asarray(xy)
-        m = np.asarray(margin_m)[..., None]  # scalar, or one margin per leading index
-        return np.all((q >= self.lo - m) & (q <= self.hi + m), axis=-1)
+        m = np.asarray(margin_m)  # scalar, or one margin per leading index
+        x, y = q[..., 0], q[..., 1]  # per component: no reduction over a length-2 axis
+        inside = (x >= self.lo[0] - m) & (x <= self.hi[0] + m)
+        inside &= y >= self.lo[1] - m
+        inside &= y <= self.hi[1] + m
+        return inside
 
     @property
     def length_m(self) -> float:
@@ -68,6 +74,9 @@ class Route:
         """
         q = np.asarray(xy, dtype=np.float64)
         shape = q.shape[:-1]
+        if not shape:  # one point (the ego, every step): the same operations on floats
+            s, d, heading = self._project_point(float(q[0]), float(q[1]))
+            return np.asarray(s), np.asarray(d), np.asarray(heading)
         q = q.reshape(-1, 2)  # (M, 2)
         # per component, to keep the (M, S) temporaries 2-D (this is the planner's hot path)
         p0x, p0y = self.points[:-1, 0], self.points[:-1, 1]  # (S,)
@@ -88,6 +97,38 @@ class Route:
         s = self.s[best] + a
         d = ux[best] * ry[rows, best] - uy[best] * rx[rows, best]
         return s.reshape(shape), d.reshape(shape), self.seg_heading[best].reshape(shape)
+
+    def _project_point(self, x: float, y: float) -> tuple[float, float, float]:
+        """:meth:`project` of one point, in Python floats: the same IEEE operations in the
+        same order (no numpy call overhead per segment), so the same result bit for bit."""
+        if self._segments is None:
+            self._segments = list(
+                zip(
+                    self.points[:-1, 0].tolist(),
+                    self.points[:-1, 1].tolist(),
+                    self.seg_dir[:, 0].tolist(),
+                    self.seg_dir[:, 1].tolist(),
+                    self.seg_len.tolist(),
+                    strict=True,
+                )
+            )
+        best, best_d2, best_along, best_rx, best_ry = 0, math.inf, 0.0, 0.0, 0.0
+        for i, (px, py, ux, uy, length) in enumerate(self._segments):
+            rx, ry = x - px, y - py
+            along = rx * ux + ry * uy
+            t = min(max(along, 0.0), length)
+            fx, fy = x - (px + t * ux), y - (py + t * uy)
+            d2 = fx * fx + fy * fy
+            if d2 < best_d2:  # the first minimum, as argmin
+                best, best_d2, best_along, best_rx, best_ry = i, d2, along, rx, ry
+        last = len(self._segments) - 1
+        _, _, ux, uy, length = self._segments[best]
+        lo = -math.inf if best == 0 else 0.0
+        hi = math.inf if best == last else length
+        a = min(max(best_along, lo), hi)
+        s = float(self.s[best]) + a
+        d = ux * best_ry - uy * best_rx
+        return s, d, float(self.seg_heading[best])
 
     def point_at(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Position ``(..., 2)`` and heading ``(...)`` at arc length ``s (...)``.

@@ -167,10 +167,21 @@ def test_profiles_equal_the_step_by_step_rule_bit_for_bit():
             planner._last_accel = float(rng.uniform(-6.0, 2.5))
             v0 = float(rng.choice([0.0, rng.uniform(0.0, 16.0)]))
             caps = [(-np.inf, np.inf, float(rng.uniform(5.0, 16.0)))]
-            if rng.random() < 0.7:  # a junction stretch somewhere ahead, at, or behind
+            if rng.random() < 0.7:  # a junction stretch ahead, around or behind the ego
                 lo = float(rng.uniform(40.0, 260.0))
-                caps.append((lo, lo + float(rng.uniform(5.0, 40.0)), float(rng.uniform(2.0, 8.0))))
+                hi = lo + float(rng.uniform(5.0, 100.0))
+                caps.append((lo, hi, float(rng.uniform(2.0, 8.0))))
             got = planner.profiles(100.0, v0, caps, 2.3)
             want = _reference_profiles(planner, 100.0, v0, caps, 2.3)
             np.testing.assert_array_equal(got[0], want[0])
             np.testing.assert_array_equal(got[1], want[1])
+    # inside a junction stretch for the whole horizon (a constant cap), and approaching one
+    planner = fallback_planner()
+    for v0, lo in ((4.0, 90.0), (12.0, 90.0), (8.0, 120.0), (0.0, 103.0)):
+        caps = [(-np.inf, np.inf, 13.9), (lo, 200.0, 5.0)]
+        got, want = (
+            planner.profiles(100.0, v0, caps, 2.3),
+            _reference_profiles(planner, 100.0, v0, caps, 2.3),
+        )
+        np.testing.assert_array_equal(got[0], want[0])
+        np.testing.assert_array_equal(got[1], want[1])

@@ -1,0 +1,49 @@
+"""Route: projections (one point in Python floats = the vectorised path), box test, windows."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sim.route import Route
+
+
+def test_one_point_projection_equals_the_vectorised_one_bit_for_bit():
+    rng = np.random.default_rng(11)
+    for _ in range(200):
+        pts = np.cumsum(rng.normal(scale=10.0, size=(int(rng.integers(1, 10)), 2)), axis=0)
+        route = Route(pts)
+        queries = np.concatenate([rng.normal(scale=30.0, size=(20, 2)) + pts.mean(0), pts])
+        batch = route.project(queries)  # (M,) each: the vectorised path
+        for i, q in enumerate(queries):
+            one = route.project(q)
+            for got, want in zip(one, batch, strict=True):
+                assert got.shape == ()
+                assert float(got) == float(want[i])
+
+
+def test_projection_of_a_straight_route():
+    route = Route(np.array([[0.0, 0.0], [10.0, 0.0], [10.0, 10.0]]))
+    s, d, h = route.project(np.array([5.0, 2.0]))
+    assert (float(s), float(d), float(h)) == (5.0, 2.0, 0.0)
+    s, d, _ = route.project(np.array([-3.0, -1.0]))  # before the start: extrapolated
+    assert (float(s), float(d)) == (-3.0, -1.0)
+
+
+def test_near_is_the_grown_bounding_box():
+    route = Route(np.array([[0.0, 0.0], [10.0, 5.0]]))
+    q = np.array([[[-1.0, 2.0], [11.5, 5.0], [5.0, 7.1]], [[3.0, -2.5], [0.0, 0.0], [9.0, 9.0]]])
+    np.testing.assert_array_equal(route.near(q, 2.0), [[True, True, False], [False, True, False]])
+    margins = np.array([[0.5], [3.0]])  # one per leading index
+    np.testing.assert_array_equal(
+        route.near(q, margins), [[False, False, False], [True, True, False]]
+    )
+
+
+def test_window_keeps_arc_lengths():
+    route = Route(np.array([[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [20.0, 10.0]]))
+    win = route.window(5.0, 15.0)
+    np.testing.assert_allclose(win.points, [[5.0, 0.0], [10.0, 0.0], [10.0, 5.0]])
+    np.testing.assert_allclose(win.s, [5.0, 10.0, 15.0])
+    assert float(win.project(np.array([10.0, 2.0]))[0]) == float(
+        route.project(np.array([10.0, 2.0]))[0]
+    )
