@@ -23,13 +23,16 @@ class Route:
         pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
         if pts.shape[0] == 0:
             raise ValueError("a route needs at least one point")
-        keep = np.ones(pts.shape[0], dtype=bool)
-        keep[1:] = np.any(np.abs(np.diff(pts, axis=0)) > 1e-9, axis=1)
-        pts = pts[keep]
+        seg = pts[1:] - pts[:-1]  # (P-1, 2)
+        # drop consecutive duplicates (per component: no reduction over a length-2 axis)
+        dup = ~((np.abs(seg[:, 0]) > 1e-9) | (np.abs(seg[:, 1]) > 1e-9))
+        if dup.any():
+            pts = pts[np.concatenate(([True], ~dup))]
+            seg = pts[1:] - pts[:-1]
         if pts.shape[0] == 1:
             pts = np.vstack([pts, pts + [1e-6, 0.0]])
+            seg = pts[1:] - pts[:-1]
         self.points = pts  # (P, 2)
-        seg = np.diff(pts, axis=0)  # (P-1, 2)
         self.seg_len = np.hypot(seg[:, 0], seg[:, 1])  # (P-1,)
         self.seg_dir = seg / self.seg_len[:, None]  # (P-1, 2) unit tangents
         self.seg_heading = np.arctan2(seg[:, 1], seg[:, 0])  # (P-1,)
@@ -136,7 +139,8 @@ class Route:
         Beyond either end the route continues straight along its end segment.
         """
         s = np.asarray(s, dtype=np.float64)
-        seg = np.clip(np.searchsorted(self.s, s, side="right") - 1, 0, self.seg_len.size - 1)
+        seg = np.searchsorted(self.s, s, side="right") - 1
+        seg = np.minimum(np.maximum(seg, 0), self.seg_len.size - 1)
         off = s - self.s[seg]
         xy = self.points[seg] + off[..., None] * self.seg_dir[seg]
         return xy, self.seg_heading[seg]
