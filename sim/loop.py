@@ -7,9 +7,10 @@ Per step (``dt_s``, 0.1 s by default)::
     inp   = hist.window(obs, max_agents=60)        2 Hz, 3 s history of the closest agents
     pred  = predictor.predict(inp)                 every `predict_every` steps
     score = detector.score(pred, names=...)        the policy's score (all when recording)
+    online.add(t, pred, ...)                       kept; all scores later, in batches
     gate  = policy.decide(...)                     nominal or fallback, and why
     plan  = (fallback if gate.fallback else nominal).plan(obs, road_map, pred, gate)
-    recorder.log_step(...); metrics.update(truth, gate); online.add(...)
+    recorder.log_step(...); metrics.update(truth, gate)
 
 The detector computes only the score the policy watches every step (every score when
 recording: the recorder plots them all; and for policies other than the built-in ones, which
@@ -25,8 +26,8 @@ the observed snapshot. A predictor exception or non-finite output is a *fault*: 
 no prediction that step, the policy falls back (``"fault"``), the run goes on. Stage
 timings (``world``, ``history`` = sensing + history, ``predict``, ``detect`` = scores,
 relevance and the online detection's batched scoring, ``plan``, ``record`` = recorder +
-metrics) are accumulated per episode, in seconds; ``reset`` (the
-world's start-up and warm-up) is kept apart, so the stages are the per-step cost.
+metrics) are accumulated per episode, in seconds; ``reset`` (the world's start-up and
+warm-up) is kept apart, so the stages are the per-step cost.
 """
 
 from __future__ import annotations
