@@ -33,16 +33,18 @@ included, pedestrians not); here every road user is measured, and the agreement 
   (gap over closing speed) on the same gap: SUMO's gap is lane-based, ours is along the ego
   route, the same on an approach lane; the 0.05 s covers the rounding of SUMO's output and
   the small gap differences where a lane ends and the next begins.
-- *crossing and merging TTC, and PET*: within **1.5 s**. The formulas are the same, but the
-  geometry is not: SUMO's conflict point and conflict-area lengths come from its internal
-  junction lanes and their foe-lane crossing table (``MSLink`` conflict lanes), ours from the
-  intersection of the ego route with the foe's realized track and the other party's width.
-  The conflict point can sit a metre or more apart along a curved left turn, and SUMO's
-  entry/exit estimates use the lane length to the conflict while ours use the arc length of
-  the realized path; at the ego's junction speeds (2-6 m/s) that shifts entry times by up to
-  about a second, and SUMO samples PET at its step (0.1 s) where ours interpolates. The
-  tolerance is the TTC-breach threshold (1.5 s): an encounter we call a breach is one SUMO
-  calls near-critical too, which is what the safety metrics are used for.
+- *crossing and merging TTC, and PET*: **no numeric agreement is claimed.** The formulas
+  are the same, but the geometry is not: SUMO's conflict point and conflict-area lengths
+  come from its internal junction lanes and their foe-lane crossing table (``MSLink``
+  conflict lanes), ours from the intersection of the ego route with the foe's realized
+  track and the other party's width; SUMO's entry/exit estimates use the lane length to the
+  conflict while ours use the arc length of the realized path, and SUMO samples PET at its
+  step where ours interpolates. Measured on ``sumo_cross`` seeds 0-5 (ego starting 50 m
+  before its stop line, nominal planner, no predictions): following TTC, 16 conflicts,
+  max |difference| 0.004 s; crossing TTC, 3 conflicts, |difference| 2.6 s median and 13.1 s
+  max; PET, 2 conflicts, 1.3 and 1.7 s. The test therefore checks crossing conflicts only
+  for detection (we report every foe SUMO reports, with a finite TTC or PET), and the
+  following TTC numerically. Making the crossing geometry match SUMO's is open work.
 """
 
 from __future__ import annotations
