@@ -24,7 +24,8 @@ EGO_TYPE = "predguard_ego"
 EGO_ROUTE = "predguard_ego_route"
 # Ego insertion (see ``clear_front_position``)
 EGO_INSERT_GAP_M = 1.0  # bumper gap kept to the vehicles ahead of and behind the ego, m
-EGO_INSERT_MAX_SHIFT_M = 10.0  # how far upstream of its nominal start the ego may appear, m
+EGO_INSERT_MAX_SHIFT_M = 60.0  # how far upstream of its nominal start the ego may appear, m
+# (60 m: at high demand the queue can cover the nominal start for a whole episode)
 EGO_INSERT_STEP_M = 0.5  # spacing of the candidate start positions, m
 EGO_INSERT_BRAKE_MPS2 = 4.0  # braking the ego is assumed to use to match a slower leader
 EGO_INSERT_REACTION_S = 0.5  # time before the closing vehicle starts braking, s
