@@ -203,7 +203,8 @@ def run_episode(
     assert world is not None
     timings = dict.fromkeys(STAGES, 0.0)
     events: list[tuple[float, str, str]] = []
-    thresholds = dict(calibration.thresholds) if calibration is not None else {}
+    # the recorder plots each score against the threshold the gate would use (gate level first)
+    thresholds = dict(calibration.policy_thresholds()) if calibration is not None else {}
     plan_cfg = PlannerConfig(target_speed_mps=scenario.ego.target_speed_mps)
     nominal, fallback = nominal_planner(plan_cfg), fallback_planner(plan_cfg)
     sensing = SensingModel(scenario.sensing, dt, seed)
