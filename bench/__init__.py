@@ -1,1 +1,4 @@
-"""Benchmarks: each ``bench/bench_<area>.py`` defines ``run() -> dict``; ``bench.run`` collects them."""
+"""Benchmarks: each ``bench/bench_<area>.py`` defines ``run(quick) -> dict``.
+
+``python -m bench.run`` (``make bench``) collects them into ``logs/bench.json``.
+"""

@@ -42,7 +42,11 @@ def main() -> int:
 
     results: dict = {
         "created": datetime.now(UTC).isoformat(timespec="seconds"),
-        "machine": {"python": platform.python_version(), "cpu": platform.processor(), "node": platform.node()},
+        "machine": {
+            "python": platform.python_version(),
+            "cpu": platform.processor(),
+            "node": platform.node(),
+        },
         "quick": args.quick,
         "areas": {},
     }
@@ -53,7 +57,11 @@ def main() -> int:
         try:
             module = importlib.import_module(f"bench.bench_{area}")
             figures = module.run(quick=args.quick)
-            results["areas"][area] = {"ok": True, "wall_s": round(time.perf_counter() - start, 2), **figures}
+            results["areas"][area] = {
+                "ok": True,
+                "wall_s": round(time.perf_counter() - start, 2),
+                **figures,
+            }
         except Exception as exc:  # keep going: record the failure next to the others
             results["areas"][area] = {
                 "ok": False,

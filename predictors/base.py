@@ -76,7 +76,9 @@ class PredictionInput:
         if self.hist.shape != (n, TH, F):
             raise ValueError(f"hist must be (N, {TH}, {F}), got {self.hist.shape}")
         if self.valid.shape != (n, TH) or self.valid.dtype != np.bool_:
-            raise ValueError(f"valid must be bool (N, {TH}), got {self.valid.dtype} {self.valid.shape}")
+            raise ValueError(
+                f"valid must be bool (N, {TH}), got {self.valid.dtype} {self.valid.shape}"
+            )
         if self.kind.shape != (n,) or self.ids.shape != (n,):
             raise ValueError("kind and ids must be (N,)")
         if n and (self.kind.min() < 0 or self.kind.max() >= NUM_KINDS):

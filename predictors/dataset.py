@@ -173,7 +173,9 @@ def read_manifest(data_dir: Path) -> dict:
     """The manifest of a data directory, or one clear error."""
     path = Path(data_dir) / MANIFEST
     if not path.is_file():
-        raise PredictorError(f"{data_dir}: no {MANIFEST}; is this a directory written by `predguard collect`?")
+        raise PredictorError(
+            f"{data_dir}: no {MANIFEST}; is this a directory written by `predguard collect`?"
+        )
     try:
         return json.loads(path.read_text())
     except json.JSONDecodeError as exc:
@@ -205,7 +207,9 @@ def load_dataset(data_dir: Path | str, verify_hash: bool = False) -> tuple[Scene
     for entry in shards:
         path = data_dir / entry["file"]
         if not path.is_file():
-            raise PredictorError(f"{data_dir}: shard {entry['file']} is in the manifest but not on disk")
+            raise PredictorError(
+                f"{data_dir}: shard {entry['file']} is in the manifest but not on disk"
+            )
         if verify_hash and file_sha256(path) != entry["sha256"]:
             raise PredictorError(f"{path}: SHA-256 does not match the manifest")
         w = read_shard(path)
