@@ -10,6 +10,7 @@ import pytest
 from predictors.base import TF, TH, F, PredictorError
 from predictors.dataset import (
     MANIFEST,
+    SHARD_ARRAYS,
     SceneWindows,
     load_dataset,
     manifest_hash,
@@ -75,24 +76,7 @@ def test_corrupted_shard_fails_the_hash_check(tmp_path):
     write_dir(tmp_path, [windows(3, 4)])
     other = windows(3, 4, seed=9)
     np.savez_compressed(
-        tmp_path / "episode_00000.npz",
-        **{
-            k: getattr(other, k)
-            for k in (
-                "hist",
-                "valid",
-                "kind",
-                "ids",
-                "agent_mask",
-                "future",
-                "future_valid",
-                "label",
-                "route_maneuver",
-                "target",
-                "episode",
-                "t_s",
-            )
-        },
+        tmp_path / "episode_00000.npz", **{k: getattr(other, k) for k in SHARD_ARRAYS}
     )
     with pytest.raises(PredictorError, match="SHA-256"):
         load_dataset(tmp_path, verify_hash=True)
