@@ -19,13 +19,10 @@ Maneuver stage (natural log throughout):
   ``NMaP_edl`` and ``u = Z / S`` (eq. 7), ``S = sum_z alpha_z``. With ``K > 1`` EDL members,
   expected probabilities and DE / u are averaged over members.
 
-Trajectory stage (eqs. 8-9): the entropy of a bivariate Gaussian fitted (maximum likelihood,
-covariance divided by the set size M) to a set of predicted positions at each future time,
-``H = ln(2 pi) + 1 + 0.5 ln|Sigma + eps I|`` with the covariance floor ``eps =``
-:data:`COV_FLOOR_M2` (1e-4 m^2, i.e. 1 cm standard deviation) so identical positions give a
-finite entropy (:data:`TRAJ_ENTROPY_MIN`); APE is the mean over the TF future times and FPE
-the value at the last one. Values are capped at :data:`TRAJ_ENTROPY_MAX` (per-axis variance
-1e4 m^2, a 100 m spread 3 s ahead), which is also their fail-safe maximum. Position sets:
+Trajectory stage (eqs. 8-9): the entropy of a bivariate Gaussian fitted to a set of
+predicted positions at each future time (:func:`detectors.entropy.gaussian_entropy`, with a
+1 cm covariance floor); APE is the mean over the TF future times, FPE the value at the last
+one; values are capped at :data:`TRAJ_ENTROPY_MAX`, also their fail-safe maximum. Sets:
 
 - ``APE_z`` / ``FPE_z``: the K member trajectories under one maneuver per agent: the true one
   when ``true_maneuver`` is given (offline; entries ``-1`` fall back), otherwise the most
@@ -39,135 +36,26 @@ the value at the last one. Values are capped at :data:`TRAJ_ENTROPY_MAX` (per-ax
 
 from __future__ import annotations
 
-import enum
 import math
 import threading
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass
 
 import numpy as np
 
 from detectors.base import DetectorError
+from detectors.entropy import COV_FLOOR_M2 as COV_FLOOR_M2  # re-exported for callers
+from detectors.entropy import TRAJ_ENTROPY_MAX, digamma, entropy, gaussian_entropy
+from detectors.entropy import TRAJ_ENTROPY_MIN as TRAJ_ENTROPY_MIN
+from detectors.entropy import TRAJ_MAX_VAR_M2 as TRAJ_MAX_VAR_M2
+from detectors.registry import REGISTRY as REGISTRY  # re-exported: the registry API
+from detectors.registry import Needs, ScoreSpec, Stage, register
+from detectors.registry import agents_ok as agents_ok
+from detectors.registry import get_score as get_score
+from detectors.registry import score_names as score_names
 from predictors.base import Prediction, Z
 
-COV_FLOOR_M2 = 1e-4
-"""Added to the diagonal of every fitted position covariance, m^2."""
-
-TRAJ_MAX_VAR_M2 = 1e4
-"""Per-axis variance at which trajectory entropies are capped, m^2."""
-
-_GAUSS_CONST = math.log(2.0 * math.pi) + 1.0
-TRAJ_ENTROPY_MIN = _GAUSS_CONST + math.log(COV_FLOOR_M2)
-"""Entropy of a set of identical positions (the covariance floor alone), nats."""
-TRAJ_ENTROPY_MAX = _GAUSS_CONST + math.log(TRAJ_MAX_VAR_M2 + COV_FLOOR_M2)
-"""Cap and fail-safe maximum of every trajectory entropy score, nats."""
-
 LN_Z = math.log(Z)
-
-ScoreFn = Callable[[Prediction, "np.ndarray | None"], np.ndarray]
-
-
-class Needs(enum.Flag):
-    """What a score consumes; the detector checks these against a prediction."""
-
-    NOTHING = 0
-    ENSEMBLE = enum.auto()
-    """More than one member (K > 1)."""
-    ALPHA = enum.auto()
-    """EDL Dirichlet parameters ``pred.alpha``."""
-    TRAJECTORIES = enum.auto()
-    """The maneuver-conditioned trajectories ``pred.traj``."""
-    TRUE_MANEUVER = enum.auto()
-    """Has an offline variant that uses the true maneuver when it is given."""
-
-
-class Stage(enum.Enum):
-    """The prediction stage whose failures a score is designed to detect."""
-
-    MANEUVER = "maneuver"
-    TRAJECTORY = "trajectory"
-
-
-@dataclass(frozen=True)
-class ScoreSpec:
-    """A registered score: its function, what it needs and its fail-safe maximum."""
-
-    name: str
-    fn: ScoreFn
-    needs: Needs
-    max_value: float
-    stage: Stage
-    description: str
-
-    def applicable(self, pred: Prediction) -> bool:
-        """True when ``pred`` carries what this score needs."""
-        if Needs.ENSEMBLE in self.needs and pred.num_members < 2:
-            return False
-        return not (Needs.ALPHA in self.needs and pred.alpha is None)
-
-    def compute(
-        self,
-        pred: Prediction,
-        true_maneuver: np.ndarray | None = None,
-        ok: np.ndarray | None = None,
-    ) -> np.ndarray:
-        """The score of every agent, ``(N,)`` float64, finite, at most :attr:`max_value`.
-
-        Args:
-            pred: the prediction to score (shapes as in :class:`Prediction`).
-            true_maneuver: optional ``(N,)`` int maneuver index per agent, ``-1`` unknown.
-            ok: optional ``(N,)`` bool from :func:`agents_ok` (pass it to share the check
-                between scores); agents where it is False get :attr:`max_value`.
-        """
-        if ok is None:
-            ok = agents_ok(pred)
-        with np.errstate(all="ignore"):
-            values = np.asarray(self.fn(pred, true_maneuver), dtype=np.float64)
-            # fmin maps NaN and values above the cap (incl. +inf) to the fail-safe maximum
-            values = np.fmin(values, self.max_value)
-        if not ok.all():
-            values[~ok] = self.max_value
-        return values
-
-
-REGISTRY: dict[str, ScoreSpec] = {}
-
-
-def register(spec: ScoreSpec) -> ScoreSpec:
-    """Add ``spec`` to :data:`REGISTRY`; a duplicate name is a :class:`DetectorError`."""
-    if spec.name in REGISTRY:
-        raise DetectorError(f"score {spec.name!r} is already registered")
-    REGISTRY[spec.name] = spec
-    return spec
-
-
-def score_names() -> tuple[str, ...]:
-    """Every registered score name, in registration order."""
-    return tuple(REGISTRY)
-
-
-def get_score(name: str) -> ScoreSpec:
-    """The spec of score ``name``, or one line listing the registered names."""
-    try:
-        return REGISTRY[name]
-    except KeyError:
-        raise DetectorError(
-            f"unknown score {name!r}; registered scores: {', '.join(REGISTRY)}"
-        ) from None
-
-
-def agents_ok(pred: Prediction) -> np.ndarray:
-    """``(N,)`` bool: the agent is valid and all of its predicted numbers are finite."""
-    k, n = pred.probs.shape[:2]
-    with np.errstate(all="ignore"):
-        # a sum is finite only if every term is (NaN and inf propagate; overflow is unsafe too)
-        traj_sum = pred.traj.reshape(k, n, -1 if n else 0).sum(axis=2).sum(axis=0)
-        total = pred.probs.sum(axis=(0, 2)) + traj_sum
-        if pred.alpha is not None:
-            total = total + pred.alpha.sum(axis=(0, 2))
-    return np.isfinite(total) & np.asarray(pred.valid, dtype=bool)
-
 
 # ----------------------------------------------------------------------------- helpers
 
@@ -199,48 +87,6 @@ def _shared(pred: Prediction, tm: np.ndarray | None, key: str, make: Callable[[]
     if key not in cache:
         cache[key] = make()
     return cache[key]
-
-
-def entropy(p: np.ndarray, axis: int = -1) -> np.ndarray:
-    """Shannon entropy in nats along ``axis``; ``0 ln 0 = 0``."""
-    return -np.sum(p * np.log(np.maximum(p, 1e-300)), axis=axis)
-
-
-def digamma(x: np.ndarray) -> np.ndarray:
-    """The digamma function for ``x > 0`` (recurrence to ``x + 6``, then the asymptotic series).
-
-    Absolute error below 1e-10 (checked against scipy in the tests); numpy has no digamma
-    and scipy is not a runtime dependency.
-    """
-    x = np.asarray(x, dtype=np.float64)
-    shift = 1.0 / x + 1.0 / (x + 1) + 1.0 / (x + 2) + 1.0 / (x + 3) + 1.0 / (x + 4) + 1.0 / (x + 5)
-    y = x + 6.0
-    inv2 = 1.0 / (y * y)
-    series = inv2 * (
-        1.0 / 12 - inv2 * (1.0 / 120 - inv2 * (1.0 / 252 - inv2 * (1.0 / 240 - inv2 * (1.0 / 132))))
-    )
-    return np.log(y) - 0.5 / y - series - shift
-
-
-def gaussian_entropy(x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Entropy (nats) of the bivariate Gaussian fitted to sets of positions.
-
-    Args:
-        x, y: ``(M, ...)`` coordinates in metres of M positions per set (set axis first,
-            where numpy reduces fastest).
-
-    Returns:
-        ``(...)`` ``ln(2 pi) + 1 + 0.5 ln|Sigma + eps I|`` with the maximum-likelihood
-        covariance ``Sigma`` (divided by M) and ``eps =`` :data:`COV_FLOOR_M2`.
-    """
-    m = x.shape[0]
-    dx = x - x.mean(axis=0)
-    dy = y - y.mean(axis=0)
-    # work with M * Sigma; |Sigma + eps I| = |M Sigma + M eps I| / M^2
-    sxx = (dx * dx).sum(axis=0) + COV_FLOOR_M2 * m
-    syy = (dy * dy).sum(axis=0) + COV_FLOOR_M2 * m
-    sxy = (dx * dy).sum(axis=0)
-    return (_GAUSS_CONST - math.log(m)) + 0.5 * np.log(sxx * syy - sxy * sxy)
 
 
 def _mean_probs(pred: Prediction) -> np.ndarray:
