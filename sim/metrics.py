@@ -34,8 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from predictors.base import KINDS
-from sim.planning import junction_span
-from sim.route import Route
+from sim.route import Route, junction_span
 from sim.ssm import Encounter, Track, encounter
 from sim.state import GateDecision, RoadMap, Snapshot
 

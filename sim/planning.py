@@ -40,9 +40,9 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from predictors.base import TF, Prediction
+from predictors.base import Prediction
 from sim.hypotheses import Hypotheses, build_hypotheses, on_route
-from sim.route import Route
+from sim.route import Route, junction_span
 from sim.state import GateDecision, RoadMap, Snapshot
 from sim.yielding import zone_claims, zone_ok
 
@@ -388,25 +388,9 @@ class SpeedPlanner:
         return PlanResult(accel, v[k].copy(), s[k].copy(), xy, k, reason)
 
 
-def junction_span(route: Route, road_map: RoadMap, radius_m: float) -> tuple[float, float]:
-    """Arc-length stretch ``(lo, hi)`` of the route inside the junction (metres)."""
-    zones = road_map.conflict_zones
-    if zones:
-        return (
-            min(z.ego_s_m - z.radius_m for z in zones),
-            max(z.ego_s_m + z.radius_m for z in zones),
-        )
-    d = np.hypot(*(route.points - road_map.junction_center).T)
-    inside = route.s[d <= radius_m]
-    return (float(inside.min()), float(inside.max())) if inside.size else (np.inf, np.inf)
-
-
 def nominal_planner(config: PlannerConfig | None = None) -> SpeedPlanner:
     return SpeedPlanner(config, conservative=False)
 
 
 def fallback_planner(config: PlannerConfig | None = None) -> SpeedPlanner:
     return SpeedPlanner(config, conservative=True)
-
-
-_ = TF  # the hypotheses carry TF + 1 frames (now and the 2 Hz future)

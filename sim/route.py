@@ -11,6 +11,8 @@ import math
 
 import numpy as np
 
+from sim.state import RoadMap
+
 
 class Route:
     """A polyline ``(P, 2)`` with cumulative arc length ``s`` (metres).
@@ -171,3 +173,16 @@ def segment_intersections(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.
     hit = (np.abs(denom) > 1e-12) & (t >= 0) & (t < 1) & (u >= 0) & (u < 1)
     ia, ib = np.nonzero(hit)
     return np.stack([ia, t[ia, ib]], axis=1), np.stack([ib, u[ia, ib]], axis=1)
+
+
+def junction_span(route: Route, road_map: RoadMap, radius_m: float) -> tuple[float, float]:
+    """Arc-length stretch ``(lo, hi)`` of the route inside the junction (metres)."""
+    zones = road_map.conflict_zones
+    if zones:
+        return (
+            min(z.ego_s_m - z.radius_m for z in zones),
+            max(z.ego_s_m + z.radius_m for z in zones),
+        )
+    d = np.hypot(*(route.points - road_map.junction_center).T)
+    inside = route.s[d <= radius_m]
+    return (float(inside.min()), float(inside.max())) if inside.size else (np.inf, np.inf)
