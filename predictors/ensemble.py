@@ -19,6 +19,7 @@ import numpy as np
 import torch
 import torch.nn.functional as fn
 
+from predictors.allocator import keep_inference_buffers
 from predictors.base import FRAME_DT_S, TF, TH, Prediction, PredictionInput, Z
 from predictors.features import SceneBatch, build_batch
 from predictors.grip import OUT_SCALE_M, GripNet
@@ -44,6 +45,7 @@ class GripPredictor:
         self.evidential = evidential
         self.name = name or ("grip_edl" if evidential else f"grip_ens{net.members}")
         self._forward = StackedForward(net)  # inference-only pass, weights re-laid out once
+        keep_inference_buffers()  # no fresh mmaps and page faults on every pass
 
     @property
     def members(self) -> int:
