@@ -28,7 +28,10 @@ minute (budget <= 5). The stages exclude the world's start-up and warm-up (``res
 ``sweep``: cells per second of the same cells (levels 0 and 1, 60 s episodes) with 1 and 2
 worker processes, both through the process pool (same start-up cost; the predictor is
 loaded once per worker), and the speed-up (target >= 1.8 on 2 free cores; the seconds per
-cell inside a worker and the load average show whether the cores were free).
+cell inside a worker and the load average show whether the cores were free). The speed-up is
+given end to end (``speedup_2w``, the pool's ~3 s start-up included) and once the workers
+are up (``speedup_2w_workers_up``: first cell started to last cell finished, from the cells'
+wall-clock stamps), which is what a sweep of hundreds of cells sees.
 """
 
 from __future__ import annotations
@@ -187,9 +190,9 @@ def _run(quick: bool) -> dict:
     name = "grip" if isinstance(out.get("grip"), dict) and "policy" in out["grip"] else "kinematic"
     comps = _components(name)
     policy, spec = comps[3], comps[4]
-    # full mode: 8 cells of full 60 s episodes, so that the ~3 s start-up of a worker (spawn,
-    # torch, weights, SUMO) is small against the 4 cells each worker runs
-    levels, seeds = [0.0, 1.0], 2 if quick else 4
+    # full mode: 16 cells of full 60 s episodes (8 per worker at 2 workers), so that the ~3 s
+    # start-up of a worker process (spawn, imports, weights) is small against its cells
+    levels, seeds = [0.0, 1.0], 2 if quick else 8
     over = {"warmup_s": 10.0, "duration_s": 15.0 if quick else 60.0}
     kwargs = dict(
         predictor=spec.predictor,
@@ -199,13 +202,16 @@ def _run(quick: bool) -> dict:
         report=False,
         pool_always=True,
     )
-    rates, cell_s = {}, {}
+    rates, steady, cell_s = {}, {}, {}
     load = os.getloadavg()[0]  # other work on the machine: 2 workers need 2 free cores
     for workers in (1, 2):
         with tempfile.TemporaryDirectory(prefix="bench_sweep_") as tmp:
             tic = time.perf_counter()
             cells = run_sweep(SCENARIO, levels, seeds, [policy], tmp, workers=workers, **kwargs)
             rates[workers] = len(cells) / (time.perf_counter() - tic)
+            # once the workers are up: first cell started to last cell finished (wall clock)
+            span = max(c["finished_at"] for c in cells) - min(c["started_at"] for c in cells)
+            steady[workers] = len(cells) / span
             errors = [c for c in cells if c.get("status") != "ok"]
             inside = [c["timings"]["total"] for c in cells if c.get("status") == "ok"]
             cell_s[workers] = sum(inside) / max(len(inside), 1)
@@ -218,6 +224,8 @@ def _run(quick: bool) -> dict:
         "cells_per_s_1w": round(rates[1], 3),
         "cells_per_s_2w": round(rates[2], 3),
         "speedup_2w": round(rates[2] / rates[1], 2),
+        # the same without the pool's start-up: what a long sweep sees
+        "speedup_2w_workers_up": round(steady[2] / steady[1], 2),
         # seconds per cell inside a worker: equal at 1 and 2 workers when 2 cores are free
         "cell_s_in_worker_1w": round(cell_s[1], 2),
         "cell_s_in_worker_2w": round(cell_s[2], 2),

@@ -21,6 +21,7 @@ import json
 import math
 import os
 import re
+import time
 from collections.abc import Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
@@ -144,6 +145,7 @@ def run_cell(spec: SweepSpec, cell: Cell, policy_name: str) -> dict:
         "policy": cell.policy,
         "resolved_policy": policy_name,
         "pid": os.getpid(),
+        "started_at": time.time(),  # wall clock (s since the epoch): the sweep's timeline
     }
     try:
         scenario = load_cell_scenario(spec, cell.level)
@@ -162,6 +164,7 @@ def run_cell(spec: SweepSpec, cell: Cell, policy_name: str) -> dict:
         raise
     except Exception as exc:
         record.update(status="error", error=f"{type(exc).__name__}: {' '.join(str(exc).split())}")
+    record["finished_at"] = time.time()
     return record
 
 

@@ -42,6 +42,9 @@ def test_sweep_resume_skips_finished_cells_and_records_failures(tmp_path, cal_di
     out = tmp_path / "sw"
     first = sweep(out, cal_dir)
     assert len(first) == 3 and all(r["status"] == "ok" for r in first)
+    # every cell carries its wall-clock span (the sweep's timeline), covering its run time
+    for r in first:
+        assert r["finished_at"] - r["started_at"] >= r["timings"]["total"] > 0
     auto = next(r for r in first if r["policy"] == "random:auto")
     gated = next(r for r in first if r["policy"] == "gated:TE")
     assert auto["resolved_policy"] == f"random:{gated['metrics']['gate_fallback_fraction']:.6f}"
