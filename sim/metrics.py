@@ -29,13 +29,14 @@ ego's command; :meth:`EpisodeMetrics.finish` computes (names as in the returned 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from predictors.base import KINDS
 from sim.route import Route, junction_span
 from sim.ssm import Encounter, Track, encounter
+from sim.ssm_lanes import LaneGraph, LanePath
 from sim.state import GateDecision, RoadMap, Snapshot
 
 ALARM_REASONS = ("alarm", "oracle", "random")
@@ -87,6 +88,8 @@ class _Step:
     accel: np.ndarray
     size: np.ndarray
     ego_row: int
+    lane_of: object = None  # Snapshot.lane_of (id -> (lane, position)), None without lanes
+    maneuver: np.ndarray | None = None
 
 
 class EpisodeMetrics:
@@ -109,6 +112,7 @@ class EpisodeMetrics:
         self.lead_window_s = lead_window_s
         self.stationary_mps = stationary_mps
         self.route = Route(road_map.ego_route) if road_map.ego_route.shape[0] >= 2 else None
+        self.lane_graph = LaneGraph.of(road_map)  # SUMO-style SSM geometry where lanes exist
         self.steps: list[_Step] = []
         self.decisions: list[tuple[float, GateDecision]] = []
         self.ego_id = -1
@@ -131,6 +135,8 @@ class EpisodeMetrics:
                 truth.accel,
                 truth.size,
                 truth.ego,
+                truth.lane_of,
+                truth.route_maneuver,
             )
         )
         if gate is not None:
@@ -158,6 +164,7 @@ class EpisodeMetrics:
         ids = flat["ids"][order]
         starts = np.flatnonzero(np.r_[True, ids[1:] != ids[:-1]])
         ends = np.r_[starts[1:], ids.size]
+        paths = self._lane_paths()
         out = {}
         for a, b in zip(starts, ends, strict=True):
             sel = order[a:b]
@@ -173,6 +180,42 @@ class EpisodeMetrics:
                 float(size[0]),
                 float(size[1]),
             )
+        for agent_id, (pt, path, path_s) in paths.items():
+            tr = out.get(agent_id)
+            if tr is None:
+                continue
+            rows = {t: k for k, t in enumerate(pt)}
+            idx = [rows.get(t) for t in tr.t.tolist()]
+            out[agent_id] = replace(
+                tr,
+                path=tuple(None if k is None else path[k] for k in idx),
+                path_s=np.array([np.nan if k is None else path_s[k] for k in idx]),
+            )
+        return out
+
+    def _lane_paths(self) -> dict[int, tuple[list[float], list, list[float]]]:
+        """Per vehicle with lanes: step times, the lane path it follows and its front's arc
+        length along it (:meth:`LaneGraph.resolve`); empty without a lane graph."""
+        graph = self.lane_graph
+        out: dict[int, tuple[list[float], list, list[float]]] = {}
+        if graph is None:
+            return out
+        prev: dict[int, LanePath | None] = {}
+        for st in self.steps:
+            if not st.lane_of:
+                continue
+            for row, agent_id in enumerate(st.ids.tolist()):
+                got = st.lane_of.get(agent_id)
+                if got is None:
+                    continue
+                lane, pos = got
+                m = int(st.maneuver[row]) if st.maneuver is not None else -1
+                path = graph.resolve(lane, m, prev.get(agent_id))
+                prev[agent_id] = path
+                ts, ps, ss = out.setdefault(agent_id, ([], [], []))
+                ts.append(st.t)
+                ps.append(path)
+                ss.append(np.nan if path is None else graph.offset(path, lane) + pos)
         return out
 
     def finish(self) -> dict[str, float | int | bool | str]:
@@ -221,7 +264,9 @@ class EpisodeMetrics:
 
         # TTC / PET against every foe
         self.encounters = [
-            encounter(ego, self.route, tr) for a, tr in tracks.items() if a != self.ego_id
+            encounter(ego, self.route, tr, graph=self.lane_graph)
+            for a, tr in tracks.items()
+            if a != self.ego_id
         ]
         per_step = np.full(ego.t.size, np.inf)
         for enc in self.encounters:

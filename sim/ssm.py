@@ -54,6 +54,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sim.route import Route, segment_intersections, wrap_angle
+from sim.ssm_lanes import LaneGraph, LanePath
 
 ON_PATH_M = 1.0  # |lateral offset| below which a foe is "on" the ego's path
 ALIGNED_RAD = np.deg2rad(30.0)  # heading difference below which paths are "the same way"
@@ -140,6 +141,9 @@ class Track:
         agent_id, kind: its id and kind index.
         t: ``(T,)`` seconds; xy ``(T, 2)``; heading, speed, accel ``(T,)``.
         length_m, width_m: footprint.
+        path: per row, the lane path the vehicle follows (:mod:`sim.ssm_lanes`; ``None``
+            where unknown), or ``None`` on backends without lanes.
+        path_s: ``(T,)`` front-bumper arc length along ``path`` (NaN where unknown).
     """
 
     agent_id: int
@@ -151,6 +155,8 @@ class Track:
     accel: np.ndarray
     length_m: float
     width_m: float
+    path: tuple[LanePath | None, ...] | None = None
+    path_s: np.ndarray | None = None
 
 
 @dataclass
@@ -197,8 +203,72 @@ def _first_crossing_time(t: np.ndarray, dist: np.ndarray) -> float:
     return float(t[i - 1] + (t[i] - t[i - 1]) * d0 / (d0 - d1))
 
 
-def encounter(ego: Track, ego_route: Route, foe: Track, range_m: float = 50.0) -> Encounter:
-    """TTC over the common times and PET at each crossing of ``ego`` with ``foe``."""
+def _track_conflicts(
+    ego_route: Route,
+    s_e: np.ndarray,
+    foe: Track,
+    jf: np.ndarray,
+    le: float,
+    lf: float,
+    we: float,
+    wf: float,
+) -> list[tuple[str, np.ndarray, np.ndarray]]:
+    """Conflicts from the ego route against the foe's realized track: ``[(kind, ego entry
+    distance (T,), foe entry distance (T,))]`` from the front bumpers, metres."""
+    path = track_path(foe)
+    s_f, _, _ = path.project(foe.xy[jf])
+    out = []
+    (ia, ta), (ib, tb) = (x.T for x in segment_intersections(ego_route.points, path.points))
+    for a_seg, a_t, b_seg, b_t in zip(ia.astype(int), ta, ib.astype(int), tb, strict=True):
+        angle = abs(wrap_angle(ego_route.seg_heading[a_seg] - path.seg_heading[b_seg]))
+        if min(angle, np.pi - angle) < MIN_CROSS_RAD:
+            continue
+        se_p = ego_route.s[a_seg] + a_t * ego_route.seg_len[a_seg]
+        sf_p = path.s[b_seg] + b_t * path.seg_len[b_seg]
+        out.append(
+            ("cross", se_p - 0.5 * wf - (s_e + 0.5 * le), sf_p - 0.5 * we - (s_f + 0.5 * lf))
+        )
+    # merge: where the foe's path comes onto the ego's path going the same way
+    ps, pd, ph = ego_route.project(path.points)
+    seg_of_point = np.minimum(np.arange(path.points.shape[0]), path.seg_len.size - 1)
+    same_way = np.abs(wrap_angle(path.seg_heading[seg_of_point] - ph)) < ALIGNED_RAD
+    on = (np.abs(pd) < ON_PATH_M) & same_way
+    for k in np.flatnonzero(on[1:] & ~on[:-1]) + 1:
+        out.append(("merge", float(ps[k]) - (s_e + 0.5 * le), float(path.s[k]) - (s_f + 0.5 * lf)))
+    return out
+
+
+def _lane_conflicts(
+    graph: LaneGraph, ego: Track, ie: np.ndarray, foe: Track, jf: np.ndarray
+) -> list[tuple[str, np.ndarray, np.ndarray]]:
+    """SUMO-style conflicts from both lane paths, step by step (a lane change switches the
+    path): ``[(kind, ego entry distance (T,), foe entry distance (T,))]``, NaN where the
+    step's paths do not meet."""
+    n = ie.size
+    dist = {k: (np.full(n, np.nan), np.full(n, np.nan)) for k in ("cross", "merge")}
+    for k in range(n):
+        pe, pf = ego.path[ie[k]], foe.path[jf[k]]
+        if pe is None or pf is None:
+            continue
+        c = graph.conflict(pe, pf, ego.width_m, foe.width_m)
+        if c is not None:
+            dist[c.kind][0][k] = c.ego_s - ego.path_s[ie[k]]
+            dist[c.kind][1][k] = c.foe_s - foe.path_s[jf[k]]
+    return [(kind, de, df) for kind, (de, df) in dist.items() if np.isfinite(de).any()]
+
+
+def encounter(
+    ego: Track,
+    ego_route: Route,
+    foe: Track,
+    range_m: float = 50.0,
+    graph: LaneGraph | None = None,
+) -> Encounter:
+    """TTC over the common times and PET at each crossing of ``ego`` with ``foe``.
+
+    With a lane ``graph`` and lane paths on both tracks (SUMO), crossing and merging
+    conflicts come from the lane geometry as SUMO computes it (:mod:`sim.ssm_lanes`);
+    otherwise from the ego route against the foe's realized track."""
     common, ie, jf = np.intersect1d(ego.t, foe.t, return_indices=True)
     ttc = np.full(common.size, np.nan)
     enc = Encounter(foe.agent_id, foe.kind, common, ttc)
@@ -220,43 +290,27 @@ def encounter(ego: Track, ego_route: Route, foe: Track, range_m: float = 50.0) -
     in_range = np.where(ego_ahead, gap_fe, gap_ef) <= range_m
     ttc[following & in_range] = follow_ttc[following & in_range]
 
-    path = track_path(foe)
-    s_f, _, _ = path.project(fxy)
-    cand = []
-    (ia, ta), (ib, tb) = (x.T for x in segment_intersections(ego_route.points, path.points))
-    for a_seg, a_t, b_seg, b_t in zip(ia.astype(int), ta, ib.astype(int), tb, strict=True):
-        angle = abs(wrap_angle(ego_route.seg_heading[a_seg] - path.seg_heading[b_seg]))
-        if min(angle, np.pi - angle) < MIN_CROSS_RAD:
-            continue
-        se_p = ego_route.s[a_seg] + a_t * ego_route.seg_len[a_seg]
-        cand.append(("cross", se_p, path.s[b_seg] + b_t * path.seg_len[b_seg]))
-    # merge: where the foe's path comes onto the ego's path going the same way
-    ps, pd, ph = ego_route.project(path.points)
-    seg_of_point = np.minimum(np.arange(path.points.shape[0]), path.seg_len.size - 1)
-    same_way = np.abs(wrap_angle(path.seg_heading[seg_of_point] - ph)) < ALIGNED_RAD
-    on = (np.abs(pd) < ON_PATH_M) & same_way
-    for k in np.flatnonzero(on[1:] & ~on[:-1]) + 1:
-        cand.append(("merge", float(ps[k]), float(path.s[k])))
-
-    for kind, se_p, sf_p in cand:
-        if kind == "cross":
-            de = se_p - 0.5 * wf - (s_e + 0.5 * le)
-            df = sf_p - 0.5 * we - (s_f + 0.5 * lf)
-            xe, xf = de + wf + le, df + we + lf
-            c_ttc = ttc_crossing(de, xe, v_e, a_e, df, xf, v_f, a_f)
-            te_in, te_out = _first_crossing_time(common, de), _first_crossing_time(common, xe)
-            tf_in, tf_out = _first_crossing_time(common, df), _first_crossing_time(common, xf)
-            if np.isfinite([te_in, te_out, tf_in, tf_out]).all():
-                if te_in >= tf_out:
-                    enc.pets.append((te_in, te_in - tf_out))
-                elif tf_in >= te_out:
-                    enc.pets.append((tf_in, tf_in - te_out))
-                else:
-                    enc.pets.append((max(te_in, tf_in), 0.0))
-        else:
-            de = se_p - (s_e + 0.5 * le)
-            df = sf_p - (s_f + 0.5 * lf)
-            c_ttc = ttc_merging(de, v_e, le, df, v_f, lf)
-        use = ~following & (np.abs(de) <= range_m + 10.0) & np.isfinite(c_ttc)
+    lanes = graph is not None and ego.path is not None and foe.path is not None
+    if lanes:
+        cand = _lane_conflicts(graph, ego, ie, foe, jf)
+    else:
+        cand = _track_conflicts(ego_route, s_e, foe, jf, le, lf, we, wf)
+    for kind, de, df in cand:
+        with np.errstate(invalid="ignore"):
+            if kind == "cross":
+                xe, xf = de + wf + le, df + we + lf
+                c_ttc = ttc_crossing(de, xe, v_e, a_e, df, xf, v_f, a_f)
+                te_in, te_out = _first_crossing_time(common, de), _first_crossing_time(common, xe)
+                tf_in, tf_out = _first_crossing_time(common, df), _first_crossing_time(common, xf)
+                if np.isfinite([te_in, te_out, tf_in, tf_out]).all():
+                    if te_in >= tf_out:
+                        enc.pets.append((te_in, te_in - tf_out))
+                    elif tf_in >= te_out:
+                        enc.pets.append((tf_in, tf_in - te_out))
+                    else:
+                        enc.pets.append((max(te_in, tf_in), 0.0))
+            else:
+                c_ttc = ttc_merging(de, v_e, le, df, v_f, lf)
+            use = ~following & (np.abs(de) <= range_m + 10.0) & np.isfinite(c_ttc)
         ttc[use] = np.fmin(ttc[use], c_ttc[use])
     return enc

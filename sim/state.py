@@ -6,6 +6,7 @@ World frame, metres, radians (heading 0 along +x, counter-clockwise), seconds. K
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -63,6 +64,10 @@ class Snapshot:
             ``y``, ``r``, ``u``, ``o``; ``""`` when there is none).
         signal_xy: ``(M, 2)`` position of each signal head (end of the controlled lane).
         signal_state: ``(M,)`` str state letter of each signal head.
+        lane_of: agent id -> ``(lane id, front-bumper position along that lane in m)`` for
+            the vehicles whose lane the backend knows (SUMO: every vehicle, ground truth; keyed
+            by id so row filtering cannot misalign it); ``None`` when the backend has no lanes.
+            For metrics only (:mod:`sim.ssm`), never for predictors.
     """
 
     t_s: float
@@ -79,6 +84,7 @@ class Snapshot:
     ego_signal: str = ""
     signal_xy: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     signal_state: np.ndarray = field(default_factory=lambda: np.zeros((0,), dtype="<U1"))
+    lane_of: Mapping[int, tuple[str, float]] | None = None
 
     @property
     def num_agents(self) -> int:
@@ -154,6 +160,11 @@ class RoadMap:
         junction_center: ``(2,)`` metres.
         radius_m: radius of interest around the junction, metres.
         speed_limit_mps: speed limit on the ego route, m/s.
+        lane_widths: width of each lane of ``lanes``, metres (empty when unknown).
+        lane_paths: every lane-level way through the junction as lane ids (incoming lane,
+            internal lane(s), outgoing lane), for SUMO-style conflict geometry (empty when the
+            backend has no lane graph).
+        lane_path_maneuvers: maneuver index (into ``MANEUVERS``) of each of ``lane_paths``.
     """
 
     lanes: tuple[np.ndarray, ...]
@@ -166,6 +177,9 @@ class RoadMap:
     junction_center: np.ndarray
     radius_m: float
     speed_limit_mps: float
+    lane_widths: tuple[float, ...] = ()
+    lane_paths: tuple[tuple[str, ...], ...] = ()
+    lane_path_maneuvers: tuple[int, ...] = ()
 
 
 @dataclass(frozen=True)

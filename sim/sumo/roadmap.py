@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from sim.state import ConflictZone, RoadMap
+from sim.state import MANEUVER_INDEX, ConflictZone, RoadMap
 from sim.sumo.topology import JunctionTopology
 
 VEHICLE_CLASSES = ("passenger", "bicycle", "bus", "truck", "motorcycle")
@@ -127,6 +127,7 @@ def build_road_map(
     centre = topo.centre
     lanes: list[np.ndarray] = []
     lane_ids: list[str] = []
+    widths: list[float] = []
     prefix = f":{topo.junction_id}_"
     for edge in net.getEdges(withInternal=True):
         internal = edge.getFunction() == "internal"
@@ -141,6 +142,7 @@ def build_road_map(
             if internal or np.min(np.linalg.norm(shape - centre, axis=1)) <= radius_m:
                 lanes.append(shape)
                 lane_ids.append(lane.getID())
+                widths.append(float(lane.getWidth()))
     stop_lines = []
     for in_edge in topo.incoming_edges():
         for lane in net.getEdge(in_edge).getLanes():
@@ -171,4 +173,7 @@ def build_road_map(
         junction_center=centre,
         radius_m=radius_m,
         speed_limit_mps=float(limit),
+        lane_widths=tuple(widths),
+        lane_paths=tuple(m.lane_ids for m in topo.movements),
+        lane_path_maneuvers=tuple(MANEUVER_INDEX[m.maneuver] for m in topo.movements),
     )

@@ -29,6 +29,8 @@ VEHICLE_VARS = (
     tc.VAR_ACCELERATION,
     tc.VAR_TYPE,
     tc.VAR_ROUTE_ID,
+    tc.VAR_LANE_ID,  # lane and front position on it: SUMO-style SSM geometry (sim/ssm.py)
+    tc.VAR_LANEPOSITION,
 )
 PERSON_VARS = (tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_SPEED, tc.VAR_TYPE)
 EGO_ID = "ego"
@@ -111,8 +113,9 @@ class SnapshotBuilder:
             self._route_maneuver[route_id] = got
         return got
 
-    def arrays(self, results: dict) -> dict[str, np.ndarray]:
-        """Snapshot arrays from merged context-subscription ``results``, rows sorted by id."""
+    def arrays(self, results: dict) -> dict:
+        """Snapshot arrays from merged context-subscription ``results``, rows sorted by id
+        (plus ``lane_of``: vehicle id -> (lane id, front position on the lane, m))."""
         keys = sorted(results)
         n = len(keys)
         ids = np.empty(n, dtype=np.int64)
@@ -124,6 +127,7 @@ class SnapshotBuilder:
         size = np.empty((n, 2))
         maneuver = np.full(n, -1, dtype=np.int64)
         ego = -1
+        lane_of: dict[int, tuple[str, float]] = {}
         seen_persons: dict[str, float] = {}
         for row, sid in enumerate(keys):
             vals = results[sid]
@@ -148,6 +152,9 @@ class SnapshotBuilder:
             else:
                 accel[row] = a
                 maneuver[row] = self.route_maneuver(vals[tc.VAR_ROUTE_ID])
+                lane = vals.get(tc.VAR_LANE_ID)
+                if lane:
+                    lane_of[int(ids[row])] = (lane, float(vals[tc.VAR_LANEPOSITION]))
             if sid == EGO_ID:
                 ego = row
         self._prev_person_speed = seen_persons
@@ -161,6 +168,7 @@ class SnapshotBuilder:
             "size": size,
             "route_maneuver": maneuver,
             "ego": ego,
+            "lane_of": lane_of,
         }
 
     def collisions(self) -> tuple[Collision, ...]:

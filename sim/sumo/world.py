@@ -356,6 +356,7 @@ class SumoWorld:
             ego_signal=ego_signal,
             signal_xy=self._head_xy,
             signal_state=signal_state,
+            lane_of=arr["lane_of"],
         )
 
     @property
