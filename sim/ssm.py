@@ -22,29 +22,42 @@ values agree with SUMO's own output on SUMO runs:
 - **PET** at a crossing: follower's (realized) entry time into its conflict area minus the
   leader's (realized) exit time from its own, times interpolated linearly within a step.
 
-Paths are ground truth known after the fact: the ego's route and each foe's realized track
-(extended straight beyond its last position). SUMO tracks only vehicles (bicycles
-included, pedestrians not); here every road user is measured, and the agreement check
-(``tests/sim/test_loop.py::test_ssm_agrees_with_sumo``) compares only the foes SUMO reports.
+Conflict geometry, on ground truth known after the fact:
 
-**Agreement with SUMO's SSM device** (same run, per foe, minimum over the episode):
+- *SUMO runs* (the road map has a lane graph and snapshots carry ``lane_of``): crossing and
+  merging conflicts come from the two vehicles' lane paths through the junction, as SUMO's
+  SSM device computes them (:mod:`sim.ssm_lanes`: crossing point of the internal lanes minus
+  half SUMO's angle-dependent conflict size, the internal-junction waiting point for second
+  parts of split movements, plus half the lane-minus-vehicle width; merge at the start of the
+  common outgoing lane). A vehicle's path is re-resolved at every step from its current lane
+  and route maneuver (a lane change switches it), its position is its lane position.
+- *other backends* (highway-env): the ego's route against each foe's realized track
+  (extended straight beyond its last position), conflict areas from the other's width.
 
-- *following* (SUMO conflict types 2 and 3, lead/follow): within **0.05 s**. Same formula
-  (gap over closing speed) on the same gap: SUMO's gap is lane-based, ours is along the ego
-  route, the same on an approach lane; the 0.05 s covers the rounding of SUMO's output and
-  the small gap differences where a lane ends and the next begins.
-- *crossing and merging TTC, and PET*: **no numeric agreement is claimed.** The formulas
-  are the same, but the geometry is not: SUMO's conflict point and conflict-area lengths
-  come from its internal junction lanes and their foe-lane crossing table (``MSLink``
-  conflict lanes), ours from the intersection of the ego route with the foe's realized
-  track and the other party's width; SUMO's entry/exit estimates use the lane length to the
-  conflict while ours use the arc length of the realized path, and SUMO samples PET at its
-  step where ours interpolates. Measured on ``sumo_cross`` seeds 0-5 (ego starting 50 m
-  before its stop line, nominal planner, no predictions): following TTC, 16 conflicts,
-  max |difference| 0.004 s; crossing TTC, 3 conflicts, |difference| 2.6 s median and 13.1 s
-  max; PET, 2 conflicts, 1.3 and 1.7 s. The test therefore checks crossing conflicts only
-  for detection (we report every foe SUMO reports, with a finite TTC or PET), and the
-  following TTC numerically. Making the crossing geometry match SUMO's is open work.
+SUMO tracks only vehicles (bicycles included, pedestrians not); here every road user is
+measured, and the agreement check (``tests/sim/test_loop.py::test_ssm_agrees_with_sumo``,
+seeds 3 and 19) compares only the foes SUMO reports.
+
+**Agreement with SUMO's SSM device** (same run, per foe, minimum over the episode), measured
+on ``sumo_cross`` seeds 0-29 (ego starting 50 m before its stop line, nominal planner, no
+predictions); tolerances: SUMO writes 2 decimals (0.005 s), PET entry/exit times are
+interpolated within the step exactly as SUMO's Euler ``passingTime``:
+
+- *PET* (7 conflicts): max |difference| **0.005 s** (before the lane geometry: median 1.06 s,
+  max 2.7 s). Tolerance 0.01 s.
+- *crossing/merging minTTC* (17 conflicts): median |difference| 0.08 s (before: 1.6 s, and
+  one conflict missed). 6 agree within 0.005 s, 8 within 0.05 s (the test's tolerance).
+  Residuals: 2 are SUMO's COLLISION type (111), which reports TTC 0 by type while ours is
+  0.08-0.10 s; the other 7 (0.17-4.9 s, ours always *lower*) have our minimum at steps where
+  SUMO either does not track the foe (its type 0) or orders leader/follower differently
+  while both brake towards a stop before the conflict (both our estimated arrivals are
+  infinite, so the formula gives the follower's distance over speed; e.g. seed 7
+  ``car_W_left.1``, 0.67 s vs 5.59 s). Not every one is diagnosed step by step. The test
+  asserts 0.05 s on seeds 3 and 19 (4 crossing conflicts, 3 with PET) and counts the
+  collision type apart.
+- *following* (SUMO types 2/3, 86 conflicts): median 0.003 s, 81 within 0.05 s; 5 outliers
+  (0.14-22 s, seeds 4, 7, 16, 21) were there before the lane geometry too (the following gap
+  is along the ego route, not SUMO's lanes) and are not diagnosed.
 """
 
 from __future__ import annotations

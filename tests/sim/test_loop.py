@@ -20,6 +20,8 @@ from sim.state import GateDecision
 from tests.sim.conftest import ConstantVelocityPredictor
 
 FOLLOW_TOL_S = 0.05  # SUMO types 2/3 (lead/follow): same formula, same gap
+CROSS_TOL_S = 0.05  # crossing/merging minTTC: same formula on SUMO's lane geometry
+PET_TOL_S = 0.01  # PET: SUMO's output is rounded to 0.01 s; entry/exit interpolated alike
 
 
 def short(level: float = 0.0, duration_s: float = 6.0):
@@ -77,13 +79,12 @@ def test_faults_force_fallback_and_the_run_goes_on():
     assert res.steps >= 59
 
 
-def test_ssm_agrees_with_sumo(tmp_path):
+def _ssm_episode(seed: int, out):
     from sim.sumo.world import SumoWorld
 
     sc = load_scenario("scenarios/presets/sumo_cross.toml", shift_level=0.0)
-    out = tmp_path / "ssm.xml"
     world = SumoWorld(sc, ssm_output=out)
-    snap = world.reset(3)
+    snap = world.reset(seed)
     planner = nominal_planner(PlannerConfig(target_speed_mps=sc.ego.target_speed_mps))
     metrics = EpisodeMetrics(world.road_map, world.dt_s)
     metrics.update(snap)
@@ -93,25 +94,46 @@ def test_ssm_agrees_with_sumo(tmp_path):
     ids = world.sumo_ids
     world.close()
     metrics.finish()
-    ours = {e.foe_id: e for e in metrics.encounters}
-    follow = cross = 0
+    return {e.foe_id: e for e in metrics.encounters}, ids
+
+
+def _value(node) -> float | None:
+    v = None if node is None else node.get("value")
+    return None if v in (None, "NA") else float(v)
+
+
+@pytest.mark.parametrize("seed", [3, 19])
+def test_ssm_agrees_with_sumo(tmp_path, seed):
+    """Per foe SUMO reports, our minimum TTC and PET match SUMO's SSM output (sim/ssm.py
+    gives the tolerances and the measured figures). SUMO's COLLISION type (111) reports
+    TTC 0 by type, not by the formula: checked as "ours below CROSS_TOL_S", counted."""
+    out = tmp_path / "ssm.xml"
+    ours, ids = _ssm_episode(seed, out)
+    counts = {"follow": 0, "cross": 0, "collision": 0, "pet": 0}
     for conflict in ET.parse(out).getroot().findall("conflict"):
-        enc = ours[ids[conflict.get("foe")]]
-        ttc = conflict.find("minTTC")
-        if ttc is not None and ttc.get("value") not in (None, "NA"):
-            kind = int(ttc.get("type"))
+        foe = conflict.get("foe")
+        enc = ours[ids[foe]]
+        ttc_node = conflict.find("minTTC")
+        ttc = _value(ttc_node)
+        if ttc is not None:
+            kind = int(ttc_node.get("type"))
             if kind in (2, 3):  # following: same formula, same gap
-                assert abs(enc.min_ttc - float(ttc.get("value"))) <= FOLLOW_TOL_S, conflict.get(
-                    "foe"
-                )
-                follow += 1
-            else:  # crossing/merging: detected, no numeric agreement claimed (sim/ssm.py)
-                assert np.isfinite(enc.min_ttc) or np.isfinite(enc.min_pet), conflict.get("foe")
-                cross += 1
-        pet = conflict.find("PET")
-        if pet is not None and pet.get("value") not in (None, "NA"):
-            assert np.isfinite(enc.min_pet), conflict.get("foe")
-    assert follow >= 2 and cross >= 1
+                assert abs(enc.min_ttc - ttc) <= FOLLOW_TOL_S, foe
+                counts["follow"] += 1
+            elif kind == 111:  # SUMO: both inside the conflict area -> 0 by definition
+                assert enc.min_ttc <= CROSS_TOL_S, foe
+                counts["collision"] += 1
+            else:  # crossing / merging: SUMO's lane geometry (sim/ssm_lanes.py)
+                assert abs(enc.min_ttc - ttc) <= CROSS_TOL_S, (foe, enc.min_ttc, ttc)
+                counts["cross"] += 1
+        pet = _value(conflict.find("PET"))
+        if pet is not None:
+            assert abs(enc.min_pet - pet) <= PET_TOL_S, (foe, enc.min_pet, pet)
+            counts["pet"] += 1
+    # seed 3: following and crossing conflicts; seed 19: three crossing ones, two with PET
+    assert counts["follow"] + counts["cross"] >= 3 and counts["cross"] >= 1, counts
+    assert counts["pet"] >= 1, counts
+    assert counts["collision"] == 0, counts  # these seeds have none: nothing excluded
 
 
 def test_cli_run_json_and_bad_policy(capsys):
