@@ -111,11 +111,19 @@ def ttc_crossing(
     te_in, te_out = arrival_time(ego_entry, ego_v, ego_a), arrival_time(ego_exit, ego_v, ego_a)
     tf_in, tf_out = arrival_time(foe_entry, foe_v, foe_a), arrival_time(foe_exit, foe_v, foe_a)
     not_left = (np.asarray(ego_exit) >= 0) & (np.asarray(foe_exit) >= 0)
-    active = not_left & ((te_in > 0) | (tf_in > 0))
+    # both stop short of the conflict: SUMO classifies no conflict (no TTC)
+    reaches = np.isfinite(te_in) | np.isfinite(tf_in)
+    active = not_left & ((te_in > 0) | (tf_in > 0)) & reaches
     ego_leads = te_in < tf_in
-    foe_ttc = np.where(tf_in <= te_out, ttc_following(foe_entry, foe_v, 0.0), np.nan)
-    ego_ttc = np.where(te_in <= tf_out, ttc_following(ego_entry, ego_v, 0.0), np.nan)
-    return np.where(active, np.where(ego_leads, foe_ttc, ego_ttc), np.nan)
+    # a collision is predicted only if the follower does arrive before the leader is out
+    # (a leader stopping inside its area never leaves: inf)
+    foe_hits = np.isfinite(tf_in) & (tf_in <= te_out)
+    ego_hits = np.isfinite(te_in) & (te_in <= tf_out)
+    foe_ttc = np.where(foe_hits, ttc_following(foe_entry, foe_v, 0.0), np.nan)
+    ego_ttc = np.where(ego_hits, ttc_following(ego_entry, ego_v, 0.0), np.nan)
+    ttc = np.where(active, np.where(ego_leads, foe_ttc, ego_ttc), np.nan)
+    # both inside their conflict areas, neither out: SUMO's COLLISION type, TTC 0
+    return np.where(not_left & (te_in == 0) & (tf_in == 0), 0.0, ttc)
 
 
 def ttc_merging(
@@ -125,10 +133,15 @@ def ttc_merging(
     foe_entry: np.ndarray,
     foe_v: np.ndarray,
     foe_len: float,
+    ego_a: np.ndarray | float = 0.0,
+    foe_a: np.ndarray | float = 0.0,
 ) -> np.ndarray:
-    """TTC of a merging encounter (distances to the merge point); NaN where undefined."""
+    """TTC of a merging encounter (distances to the merge point); NaN where undefined,
+    including where both would stop short of the merge point braking as now (``ego_a``,
+    ``foe_a``: SUMO then classifies no conflict; the TTC itself uses constant speeds)."""
     de, df = np.asarray(ego_entry, float), np.asarray(foe_entry, float)
     ve, vf = np.asarray(ego_v, float), np.asarray(foe_v, float)
+    reaches = np.isfinite(arrival_time(de, ve, ego_a)) | np.isfinite(arrival_time(df, vf, foe_a))
     with np.errstate(divide="ignore", invalid="ignore"):
         te = np.where(ve > 0, de / ve, np.inf)
         tf = np.where(vf > 0, df / vf, np.inf)
@@ -142,8 +155,28 @@ def ttc_merging(
     with np.errstate(invalid="ignore"):
         after = ttc_following(fol_d - lead_x * fol_v, fol_v, lead_v) + lead_x
     ttc = np.where(lead_x >= fol_t, at_merge, after)
-    ok = (de > 0) & (df > 0) & np.isfinite(te) & np.isfinite(tf)
+    ok = (de > 0) & (df > 0) & np.isfinite(te) & np.isfinite(tf) & reaches
     return np.where(ok, ttc, np.nan)
+
+
+def merged_following_ttc(
+    ego_entry: np.ndarray,
+    ego_v: np.ndarray,
+    ego_len: float,
+    foe_entry: np.ndarray,
+    foe_v: np.ndarray,
+    foe_len: float,
+) -> np.ndarray:
+    """Following TTC once the leader (the one further past the merge point) is on the common
+    lane: gap = follower's distance to the merge point + leader's back position past it
+    (SUMO's FOLLOWING_LEADER/FOLLOWER across a junction); NaN where it is not closing."""
+    de, df = np.asarray(ego_entry, float), np.asarray(foe_entry, float)
+    ego_leads = de < df
+    gap = np.where(ego_leads, df - de - ego_len, de - df - foe_len)
+    with np.errstate(invalid="ignore"):
+        return np.where(
+            ego_leads, ttc_following(gap, foe_v, ego_v), ttc_following(gap, ego_v, foe_v)
+        )
 
 
 @dataclass(frozen=True)
@@ -270,6 +303,24 @@ def _lane_conflicts(
     return [(kind, de, df) for kind, (de, df) in dist.items() if np.isfinite(de).any()]
 
 
+def _onto_leaders_lane(
+    graph: LaneGraph, ego: Track, ie: np.ndarray, foe: Track, jf: np.ndarray, ego_ahead: np.ndarray
+) -> np.ndarray:
+    """``(T,)`` True where the follower's lane path holds the leader's current lane (or either
+    path is unknown): a foe diverging at the junction is no longer followed (SUMO)."""
+    ok = np.ones(ie.size, dtype=bool)
+    for k in range(ie.size):
+        pe, pf = ego.path[ie[k]], foe.path[jf[k]]
+        if pe is None or pf is None:
+            continue
+        if ego_ahead[k]:
+            lead, lead_s, follower = pe, ego.path_s[ie[k]], pf
+        else:
+            lead, lead_s, follower = pf, foe.path_s[jf[k]], pe
+        ok[k] = graph.lane_at(lead, lead_s) in follower
+    return ok
+
+
 def encounter(
     ego: Track,
     ego_route: Route,
@@ -295,6 +346,9 @@ def encounter(
     aligned = np.abs(wrap_angle(foe.heading[jf] - h_route)) < ALIGNED_RAD
     following = (np.abs(d_fe) < ON_PATH_M) & aligned
     ego_ahead = s_e > s_fe
+    lanes = graph is not None and ego.path is not None and foe.path is not None
+    if lanes:  # SUMO: the follower's lanes must lead onto the leader's lane
+        following &= _onto_leaders_lane(graph, ego, ie, foe, jf, ego_ahead)
     gap_ef = (s_fe - 0.5 * lf) - (s_e + 0.5 * le)  # ego follows foe
     gap_fe = (s_e - 0.5 * le) - (s_fe + 0.5 * lf)  # foe follows ego
     follow_ttc = np.where(
@@ -303,7 +357,6 @@ def encounter(
     in_range = np.where(ego_ahead, gap_fe, gap_ef) <= range_m
     ttc[following & in_range] = follow_ttc[following & in_range]
 
-    lanes = graph is not None and ego.path is not None and foe.path is not None
     if lanes:
         cand = _lane_conflicts(graph, ego, ie, foe, jf)
     else:
@@ -323,7 +376,12 @@ def encounter(
                     else:
                         enc.pets.append((max(te_in, tf_in), 0.0))
             else:
-                c_ttc = ttc_merging(de, v_e, le, df, v_f, lf)
+                c_ttc = ttc_merging(de, v_e, le, df, v_f, lf, a_e, a_f)
+                if lanes:  # one already on the common lane: following along the lanes
+                    past = (de <= 0) | (df <= 0)
+                    after = merged_following_ttc(de, v_e, le, df, v_f, lf)
+                    ttc[past] = after[past]
+                    c_ttc = np.where(past, np.nan, c_ttc)
             use = ~following & (np.abs(de) <= range_m + 10.0) & np.isfinite(c_ttc)
         ttc[use] = np.fmin(ttc[use], c_ttc[use])
     return enc

@@ -96,6 +96,14 @@ class LaneGraph:
         i = path.index(lane)
         return float(sum(self.length(x) for x in path[:i]))
 
+    def lane_at(self, path: LanePath, s: float) -> str:
+        """The lane of ``path`` at arc length ``s`` (the last one beyond its end)."""
+        for lane in path[:-1]:
+            s -= self.length(lane)
+            if s < 0:
+                return lane
+        return path[-1]
+
     def resolve(self, lane: str, maneuver: int, previous: LanePath | None) -> LanePath | None:
         """The path a vehicle on ``lane`` follows: ``previous`` while it still contains the
         lane, else the path through the lane (from an incoming lane: the one making the
@@ -150,14 +158,15 @@ class LaneGraph:
         self, ego: LanePath, foe: LanePath, ego_width_m: float, foe_width_m: float
     ) -> LaneConflict | None:
         """The conflict of the two paths (see the module docstring); ``None`` when they do not
-        meet inside the junction (same movement, diverging, or disjoint)."""
+        meet inside the junction (same movement, diverging from one incoming lane, or
+        disjoint)."""
         key = (ego, foe, ego_width_m, foe_width_m)
         if key in self._cache:
             return self._cache[key]
         out = None
         if ego[1] != foe[1] and ego[-1] == foe[-1]:
             out = LaneConflict("merge", self.offset(ego, ego[-1]), self.offset(foe, foe[-1]))
-        elif ego[1] != foe[1]:
+        elif ego[1] != foe[1] and ego[0] != foe[0]:  # from one lane: diverging, no foe links
             de = self._entry_after_junction_entry(ego, foe, foe_width_m)
             df = self._entry_after_junction_entry(foe, ego, ego_width_m)
             if de is not None and df is not None:
