@@ -19,9 +19,10 @@ from sim.planning import PlannerConfig, nominal_planner
 from sim.state import GateDecision
 from tests.sim.conftest import ConstantVelocityPredictor
 
-FOLLOW_TOL_S = 0.05  # SUMO types 2/3 (lead/follow): same formula, same gap
-CROSS_TOL_S = 0.05  # crossing/merging minTTC: same formula on SUMO's lane geometry
+TTC_TOL_S = 0.05  # minTTC, every SUMO type: same formulas, same lane geometry (sim/ssm.py)
 PET_TOL_S = 0.01  # PET: SUMO's output is rounded to 0.01 s; entry/exit interpolated alike
+SSM_SEEDS = tuple(range(8))  # seed 1: a COLLISION-type conflict; 4: foes beyond the radius
+MAX_OUTSIDE_RADIUS = 2  # seeds 0-7: seed 4's two followers, first seen > 70 m from the centre
 
 
 def short(level: float = 0.0, duration_s: float = 6.0):
@@ -94,7 +95,7 @@ def _ssm_episode(seed: int, out):
     ids = world.sumo_ids
     world.close()
     metrics.finish()
-    return {e.foe_id: e for e in metrics.encounters}, ids
+    return {e.foe_id: e for e in metrics.encounters}, ids, world.dt_s
 
 
 def _value(node) -> float | None:
@@ -102,38 +103,42 @@ def _value(node) -> float | None:
     return None if v in (None, "NA") else float(v)
 
 
-@pytest.mark.parametrize("seed", [3, 19])
-def test_ssm_agrees_with_sumo(tmp_path, seed):
-    """Per foe SUMO reports, our minimum TTC and PET match SUMO's SSM output (sim/ssm.py
-    gives the tolerances and the measured figures). SUMO's COLLISION type (111) reports
-    TTC 0 by type, not by the formula: checked as "ours below CROSS_TOL_S", counted."""
-    out = tmp_path / "ssm.xml"
-    ours, ids = _ssm_episode(seed, out)
-    counts = {"follow": 0, "cross": 0, "collision": 0, "pet": 0}
-    for conflict in ET.parse(out).getroot().findall("conflict"):
-        foe = conflict.get("foe")
-        enc = ours[ids[foe]]
-        ttc_node = conflict.find("minTTC")
-        ttc = _value(ttc_node)
-        if ttc is not None:
-            kind = int(ttc_node.get("type"))
-            if kind in (2, 3):  # following: same formula, same gap
-                assert abs(enc.min_ttc - ttc) <= FOLLOW_TOL_S, foe
-                counts["follow"] += 1
-            elif kind == 111:  # SUMO: both inside the conflict area -> 0 by definition
-                assert enc.min_ttc <= CROSS_TOL_S, foe
-                counts["collision"] += 1
-            else:  # crossing / merging: SUMO's lane geometry (sim/ssm_lanes.py)
-                assert abs(enc.min_ttc - ttc) <= CROSS_TOL_S, (foe, enc.min_ttc, ttc)
-                counts["cross"] += 1
-        pet = _value(conflict.find("PET"))
-        if pet is not None:
-            assert abs(enc.min_pet - pet) <= PET_TOL_S, (foe, enc.min_pet, pet)
-            counts["pet"] += 1
-    # seed 3: following and crossing conflicts; seed 19: three crossing ones, two with PET
-    assert counts["follow"] + counts["cross"] >= 3 and counts["cross"] >= 1, counts
-    assert counts["pet"] >= 1, counts
-    assert counts["collision"] == 0, counts  # these seeds have none: nothing excluded
+def test_ssm_agrees_with_sumo(tmp_path):
+    """Every conflict SUMO's SSM device reports on seeds SSM_SEEDS: our minimum TTC (all
+    types: following, crossing, merging, collision) within TTC_TOL_S and PET within PET_TOL_S
+    (sim/ssm.py: definitions, tolerances, measured figures). The one exclusion: a foe SUMO
+    tracks while it is beyond the ground-truth radius (70 m from the centre), where we have
+    no row at SUMO's minimum; there our minimum (over fewer steps) must not be below SUMO's.
+    Exclusions are counted and bounded, never skipped silently."""
+    counts = {"follow": 0, "cross": 0, "collision": 0, "pet": 0, "outside": 0}
+    for seed in SSM_SEEDS:
+        out = tmp_path / f"ssm_{seed}.xml"
+        ours, ids, dt = _ssm_episode(seed, out)
+        for conflict in ET.parse(out).getroot().findall("conflict"):
+            foe = conflict.get("foe")
+            enc = ours[ids[foe]]
+            where = (seed, foe)
+            ttc_node = conflict.find("minTTC")
+            ttc = _value(ttc_node)
+            if ttc is not None:
+                kind = int(ttc_node.get("type"))
+                # our snapshot at t + dt holds the state SUMO's device saw at t
+                seen = np.isclose(enc.t, float(ttc_node.get("time")) + dt).any()
+                if not seen:
+                    assert enc.min_ttc >= ttc - TTC_TOL_S, (*where, enc.min_ttc, ttc)
+                    counts["outside"] += 1
+                    continue
+                assert abs(enc.min_ttc - ttc) <= TTC_TOL_S, (*where, kind, enc.min_ttc, ttc)
+                key = {2: "follow", 3: "follow", 111: "collision"}.get(kind, "cross")
+                counts[key] += 1
+            pet = _value(conflict.find("PET"))
+            if pet is not None:
+                assert abs(enc.min_pet - pet) <= PET_TOL_S, (*where, enc.min_pet, pet)
+                counts["pet"] += 1
+    # measured on these seeds: 21 following (+2 outside), 5 crossing/merging, 1 collision, 2 PET
+    assert counts["follow"] >= 10 and counts["cross"] >= 3, counts
+    assert counts["collision"] >= 1 and counts["pet"] >= 1, counts
+    assert counts["outside"] <= MAX_OUTSIDE_RADIUS, counts
 
 
 def test_cli_run_json_and_bad_policy(capsys):
