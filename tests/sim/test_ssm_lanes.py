@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 
+from sim.ssm import merged_following_ttc, ttc_crossing, ttc_merging
 from sim.ssm_lanes import LaneGraph
 from sim.state import RoadMap
 
@@ -15,7 +16,8 @@ W = 3.2  # lane width, m
 def graph() -> LaneGraph:
     """A 20 m junction: ``a`` goes north through x=0, ``b`` east through y=0 (perpendicular
     internal lanes ``:a``/``:b``), ``c`` turns in two parts (``:c1`` then ``:c2``, split by
-    an internal junction) and crosses ``b``; ``d`` merges into ``a``'s exit lane."""
+    an internal junction) and crosses ``b``; ``d`` merges into ``a``'s exit lane; ``:e``
+    leaves ``a_in`` for ``b_out`` (diverging from ``:a`` at their common start)."""
     lanes = {
         "a_in": [[0, -30], [0, -10]],
         ":a": [[0, -10], [0, 10]],
@@ -28,6 +30,7 @@ def graph() -> LaneGraph:
         ":c2": [[5, -4], [5, 10]],
         "d_in": [[-30, 5], [-10, 5]],
         ":d": [[-10, 5], [0, 10]],
+        ":e": [[0, -10], [10, 0]],
     }
     road = RoadMap(
         lanes=tuple(np.asarray(v, float) for v in lanes.values()),
@@ -46,8 +49,9 @@ def graph() -> LaneGraph:
             ("b_in", ":b", "b_out"),
             ("c_in", ":c1", ":c2", "a_out"),
             ("d_in", ":d", "a_out"),
+            ("a_in", ":e", "b_out"),
         ),
-        lane_path_maneuvers=(0, 0, 1, 2),
+        lane_path_maneuvers=(0, 0, 1, 2, 3),
     )
     g = LaneGraph.of(road)
     assert g is not None
@@ -81,3 +85,30 @@ def test_merge_at_the_common_exit_lane_and_path_resolution():
     assert g.resolve("c_in", 0, None) is None  # no straight movement from c_in
     assert g.resolve("a_out", 0, ("c_in", ":c1", ":c2", "a_out"))[0] == "c_in"  # kept
     assert math.isclose(g.offset(("c_in", ":c1", ":c2", "a_out"), ":c2"), 26.0)
+
+
+def test_movements_from_one_incoming_lane_diverge_and_lane_at():
+    g = graph()
+    a, e = ("a_in", ":a", "a_out"), ("a_in", ":e", "b_out")
+    assert g.conflict(a, e, 1.8, 1.8) is None  # touching at the start is no crossing
+    assert g.lane_at(a, 19.9) == "a_in" and g.lane_at(a, 20.1) == ":a"
+    assert g.lane_at(a, 45.0) == "a_out" and g.lane_at(a, 1e3) == "a_out"
+
+
+def test_sumo_rules_for_crossing_and_merging_ttc():
+    def cross(de, ve, ae, df, vf, af):
+        x = 1.8 + 4.5
+        return float(ttc_crossing(de, de + x, ve, ae, df, df + x, vf, af))
+
+    assert cross(10.0, 10.0, 0.0, 12.0, 10.0, 0.0) == 1.2  # foe follows: its d / v
+    assert math.isnan(cross(10.0, 5.0, -2.0, 12.0, 5.0, -2.0))  # both stop short (6.25 m)
+    # the ego stops short (entry inf: it follows), the foe stops inside its area (exit inf):
+    # the follower never arrives, so no collision course
+    assert math.isnan(cross(10.0, 5.0, -2.0, 12.0, 10.0, -3.9))
+    assert cross(-1.0, 2.0, 0.0, -0.5, 2.0, 0.0) == 0.0  # both inside: SUMO's COLLISION
+    # merging: constant speeds give a TTC, unless both brake to a stop before the merge
+    assert math.isfinite(float(ttc_merging(10.0, 5.0, 4.5, 11.0, 5.0, 4.5)))
+    assert math.isnan(float(ttc_merging(10.0, 5.0, 4.5, 11.0, 5.0, 4.5, -2.0, -2.0)))
+    # past the merge point: following along the lanes; the ego's front 3 m past it, the foe's
+    # 10 m before: gap 10 + 3 - 4.5 = 8.5 m, closing at 2 m/s
+    assert float(merged_following_ttc(-3.0, 1.0, 4.5, 10.0, 3.0, 4.5)) == 4.25
