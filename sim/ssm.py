@@ -34,51 +34,15 @@ Conflict geometry, on ground truth known after the fact:
 - *other backends* (highway-env): the ego's route against each foe's realized track
   (extended straight beyond its last position), conflict areas from the other's width.
 
-Rules taken over from ``MSDevice_SSM`` (each fixed a measured disagreement, seeds 0-29):
-
-- crossing: a TTC only where the follower's estimated entry is finite and not after the
-  leader's estimated exit (``inf`` when the leader stops inside); both stopping short of the
-  conflict is no conflict (seed 7 ``car_W_left.1``: ours 0.67 s, SUMO 5.59 s; seed 14
-  ``car_N_straight.5``: the ego stops short, the foe would not get out: ours 2.55 s at a
-  step where SUMO has none);
-- both fronts inside their conflict areas, neither out: TTC 0 (SUMO's COLLISION type 111;
-  ours was 0.08-0.10 s, seeds 1 and 25);
-- merging: no TTC when both would stop short of the merge point braking as now; once one
-  front is past the merge point the pair is a following one along the lanes (gap = the
-  follower's distance to the merge point + the leader's back position past it; seed 7
-  ``car_E_straight.5``: ours 23.9 s, SUMO 1.91 s);
-- following (on SUMO runs): only while the follower's lane path holds the leader's current
-  lane; a foe diverging at the junction is no longer followed (seed 21
-  ``car_S_straight.4``: ours 2.08 s, SUMO none);
-- no crossing between two movements from one incoming lane (they diverge; SUMO has no foe
-  link between them; seed 23 ``car_S_straight.4``: ours 1.53 s).
-
 SUMO tracks only vehicles (bicycles included, pedestrians not); here every road user is
 measured, and the agreement check (``tests/sim/test_loop.py::test_ssm_agrees_with_sumo``,
 seeds 0-7, about 15 s) compares only the foes SUMO reports.
 
-**Agreement with SUMO's SSM device** (same run, per foe, minimum over the episode), measured
-on ``sumo_cross`` seeds 0-29 (ego starting 50 m before its stop line, nominal planner, no
-predictions; SUMO writes 2 decimals, PET entry/exit times are interpolated within the step
-as SUMO's Euler ``passingTime``); before these rules in brackets:
-
-- *PET* (7 conflicts): max |difference| 0.005 s. Tolerance 0.01 s.
-- *crossing/merging minTTC* (15 conflicts): all within 0.05 s, median 0.002 s, max 0.047 s
-  (before: 8 within 0.05 s, max 4.9 s).
-- *COLLISION type* (2): both 0 (before: 0.08-0.10 s).
-- *following* (SUMO types 2/3, 86 conflicts): 83 within 0.05 s, median 0.003 s (before: 81,
-  max 22 s). The 3 left are not definition differences:
-
-  - seed 4 ``car_S_left.1`` / ``car_S_left.2`` (SUMO 1.93 / 2.93 s, ours 2.07 / 3.32 s):
-    SUMO's minimum is while the foe is more than 70 m from the junction centre, outside the
-    ground-truth snapshot (``episode.radius_m``), so we have no row there; ours is the
-    minimum over the steps we see. The test counts these (``MAX_OUTSIDE_RADIUS``) and
-    checks ours is not below SUMO's.
-  - seed 16 ``car_S_left.0`` (SUMO 1.56 s, ours 1.375 s, 0.2 s earlier): the ego on the
-    first internal lane of the split left turn follows the foe stopped on its second part;
-    SUMO's classification compares the two parts' entry links, finds different internal
-    edges and no foe link, and reports no conflict (type 18) at those steps. Ours keeps the
-    real following TTC there; at SUMO's step we agree (1.556 s). Not in the test's seeds.
+**Agreement with SUMO's SSM device** on ``sumo_cross`` seeds 0-29 (per foe, minimum over the
+episode): PET max |difference| 0.005 s (tolerance 0.01 s); crossing/merging minTTC all 15
+within 0.05 s; SUMO's COLLISION type both 0; following 83 of 86 within 0.05 s, the 3 left
+explained. The rules taken over from ``MSDevice_SSM`` (each with the case it fixed) and the
+remaining cases are in ``docs/ssm_agreement.md``.
 """
 
 from __future__ import annotations
