@@ -38,7 +38,9 @@ def test_sumo_cross_is_the_in_distribution_intersection() -> None:
     assert s.demand.mix.pedestrian > 0 and s.demand.mix.bicycle > 0
     assert s.behavior.jm_drive_after_red_time_s == -1.0 and s.behavior.jm_ignore_foe_prob == 0.0
     assert (s.ego.approach.value, s.ego.turn.value) == ("south", "left")
-    assert s.episode.duration_s == 60.0 and s.episode.radius_m == 70.0
+    # 120 s: long enough for the ego to cross at every shift level (the level-0 data sets were
+    # collected at 60 s; no other level-0 value changed)
+    assert s.episode.duration_s == 120.0 and s.episode.radius_m == 70.0
 
 
 def test_sumo_cross_shift_targets() -> None:
@@ -46,15 +48,20 @@ def test_sumo_cross_shift_targets() -> None:
     top = load_scenario(preset_path("sumo_cross"), shift_level=1.0)
     assert top.behavior.jm_drive_after_red_time_s == 4.0
     assert top.behavior.jm_ignore_foe_prob == 0.3
-    assert top.behavior.jm_ignore_junction_foe_prob == 0.3
+    assert top.behavior.jm_ignore_junction_foe_prob == 0.1
     assert top.behavior.speed_factor_dev == 0.3
     assert top.behavior.impatience > base.behavior.impatience
     assert top.behavior.sigma > base.behavior.sigma
     for kind in ("bicycle", "pedestrian", "truck"):
         assert getattr(top.demand.mix, kind) > getattr(base.demand.mix, kind)
-    assert top.demand.flow_vph > base.demand.flow_vph
+    # denser traffic on the cross arms (the ego's own arm would saturate), more left turns
+    assert top.demand.flow_scale["east"] > 1.0 and top.demand.flow_scale["west"] > 1.0
+    assert top.demand.turns.left > base.demand.turns.left
     assert top.sensing.latency_steps > 0 and top.sensing.dropout_prob > base.sensing.dropout_prob
     assert top.network.signals.cycle_s < base.network.signals.cycle_s
+    assert top.network.signals.yellow_s < base.network.signals.yellow_s
+    # the ego's axis keeps its green share (at 0.35 its permissive left found no gap)
+    assert top.network.signals.green_split == base.network.signals.green_split
     # geometry is untouched: only the signal program may change the network
     assert top.network.model_dump(exclude={"signals"}) == base.network.model_dump(
         exclude={"signals"}

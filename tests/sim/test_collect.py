@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import libsumo
@@ -40,9 +41,9 @@ def faulty_world(scenario):
 def short_scenario_file(tmp_path: Path) -> Path:
     """The sumo_cross preset with a short warm-up and duration."""
     text = preset_path("sumo_cross").read_text()
-    text = text.replace("warmup_s = 60.0", "warmup_s = 20.0").replace(
-        "duration_s = 60.0", "duration_s = 12.0"
-    )
+    text, n_warmup = re.subn(r"(?m)^warmup_s = [0-9.]+", "warmup_s = 20.0", text)
+    text, n_duration = re.subn(r"(?m)^duration_s = [0-9.]+", "duration_s = 12.0", text)
+    assert n_warmup == n_duration == 1  # the preset's own values, whatever they are
     path = tmp_path / "short.toml"
     path.write_text(text)
     return path
