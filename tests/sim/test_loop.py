@@ -84,6 +84,8 @@ def _ssm_episode(seed: int, out):
     from sim.sumo.world import SumoWorld
 
     sc = load_scenario("scenarios/presets/sumo_cross.toml", shift_level=0.0)
+    # the 60 s episodes the agreement was measured on (the preset now runs 120 s)
+    sc = sc.model_copy(update={"episode": sc.episode.model_copy(update={"duration_s": 60.0})})
     world = SumoWorld(sc, ssm_output=out)
     snap = world.reset(seed)
     planner = nominal_planner(PlannerConfig(target_speed_mps=sc.ego.target_speed_mps))
