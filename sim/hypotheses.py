@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from predictors.base import FRAME_DT_S, TF, Prediction
+from predictors.base import FRAME_DT_S, KINDS, TF, Prediction
 from sim.route import Route, wrap_angle
 from sim.state import Snapshot
 
@@ -128,6 +128,8 @@ def in_ego_lane(
 
 TRAILING_LATERAL_M = 5.0
 """Lateral reach of :func:`trailing`: the ego's lane and the next one, metres."""
+VEHICLE_KINDS = np.array([KINDS.index(k) for k in ("car", "truck", "bus", "motorcycle")])
+"""Kinds that wait for a committed ego (pedestrians and bicycles keep their prediction)."""
 
 
 def trailing(observed: Snapshot, route: Route, front_s: float, rows: np.ndarray) -> np.ndarray:
@@ -152,6 +154,7 @@ def build_hypotheses(
     config: PlannerConfig,
     route: Route,
     ego_s: float,
+    committed: bool = False,
 ) -> Hypotheses:
     """Hypotheses of every agent near the ego (not the ego, not its followers).
 
@@ -163,6 +166,13 @@ def build_hypotheses(
     Agents without a prediction: constant velocity (conservative: with ``invalid_margin_m``
     when the prediction is missing altogether or invalid / non-finite for the agent, not
     when the loop simply did not predict it, e.g. beyond its prediction radius).
+
+    ``committed`` (the ego is inside the junction): vehicles standing (slower than
+    ``config.waiting_speed_mps``) outside the ego's lane are held where they are instead of
+    their predicted start. They wait for the vehicle already in the junction (SUMO's junction
+    model, and the law); with their predicted start the ego waited for them in turn, and
+    both stood still (measured at shift 1: the ego crept 25-70 s inside the junction beside
+    cross traffic stopped 2-4 m away). Once one moves faster, its prediction counts again.
     """
     c = config
     e = observed.ego
@@ -204,7 +214,11 @@ def build_hypotheses(
         doubtful = bad
         pred_row = np.where(bad, -1, pred_row)
 
-    has = pred_row >= 0
+    waiting = np.zeros(rows.size, bool)
+    if committed and rows.size:
+        waiting = (observed.speed[rows] < c.waiting_speed_mps) & ~lane_of[rows]
+        waiting &= np.isin(observed.kind[rows], VEHICLE_KINDS)
+    has = (pred_row >= 0) & ~waiting
     if np.any(has):
         r_obs, r_pred = rows[has], pred_row[has]
         now = observed.xy[r_obs]  # (A, 2)
@@ -236,9 +250,8 @@ def build_hypotheses(
             primaries.append(np.zeros(a_i.size, bool))
     cv_rows = rows[~has]
     if cv_rows.size:
-        cv = constant_velocity(
-            observed.xy[cv_rows], observed.heading[cv_rows], observed.speed[cv_rows]
-        )
+        speed = np.where(waiting[~has], 0.0, observed.speed[cv_rows])  # waiting: held
+        cv = constant_velocity(observed.xy[cv_rows], observed.heading[cv_rows], speed)
         xys.append(cv)
         extra = np.where(doubtful[~has], c.invalid_margin_m if conservative else 0.0, 0.0)
         margins.append(np.repeat(extra[:, None], TF + 1, axis=1))

@@ -42,7 +42,7 @@ import numpy as np
 
 from predictors.base import Prediction
 from sim.hypotheses import Hypotheses, build_hypotheses, on_route
-from sim.route import Route, junction_span
+from sim.route import Route, RouteCache, junction_span
 from sim.state import GateDecision, RoadMap, Snapshot
 from sim.yielding import zone_claims, zone_ok
 
@@ -81,6 +81,7 @@ class PlannerConfig:
     yield_margin_m: float = 0.5  # along-route clearance an agent keeps from a zone
     zone_buffer_s: float = 1.0  # time kept between an agent's claim of a zone and the ego's
     junction_radius_m: float = 20.0  # junction extent along the route when no zones exist
+    waiting_speed_mps: float = 0.5  # in the junction, vehicles slower than this wait for the ego
 
 
 @dataclass(frozen=True)
@@ -126,20 +127,6 @@ class Planner(Protocol):
     ) -> PlanResult: ...
 
 
-class _RouteCache:
-    """One :class:`Route` per road map (the road is static within an episode)."""
-
-    def __init__(self) -> None:
-        self._key: int | None = None
-        self._route: Route | None = None
-
-    def get(self, road_map: RoadMap) -> Route:
-        if self._key != id(road_map.ego_route) or self._route is None:
-            self._route = Route(road_map.ego_route)
-            self._key = id(road_map.ego_route)
-        return self._route
-
-
 class SpeedPlanner:
     """The shared machinery; ``conservative`` selects the fallback behaviour."""
 
@@ -150,7 +137,7 @@ class SpeedPlanner:
         c = self.config
         self.times = np.arange(round(c.horizon_s / c.dt_s) + 1) * c.dt_s  # (T,)
         self.accels = np.array([*c.candidate_accels_mps2, -c.emergency_decel_mps2])  # (C,)
-        self._routes = _RouteCache()
+        self._routes = RouteCache()
         self._last_accel = 0.0
 
     def reset(self) -> None:
@@ -336,8 +323,19 @@ class SpeedPlanner:
         # only the stretch the ego can reach matters: project onto that window (cheaper)
         reach = max(c.target_speed_mps, v0) * c.horizon_s + 30.0
         win = route.window(s0 - 15.0, s0 + reach)
+        # in the junction (front past the stop line, centre not yet out) the ego has the
+        # right of way over vehicles standing and waiting for it (sim.hypotheses)
+        committed = front0 > float(road_map.ego_stop_s_m) and (
+            s0 < junction_span(route, road_map, c.junction_radius_m)[1]
+        )
         hyp = build_hypotheses(
-            observed, prediction, conservative=self.conservative, config=c, route=win, ego_s=s0
+            observed,
+            prediction,
+            conservative=self.conservative,
+            config=c,
+            route=win,
+            ego_s=s0,
+            committed=committed,
         )
         feasible = np.ones(self.accels.size, dtype=bool)
         limits: list[tuple[str, np.ndarray]] = []

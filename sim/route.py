@@ -186,3 +186,17 @@ def junction_span(route: Route, road_map: RoadMap, radius_m: float) -> tuple[flo
     d = np.hypot(*(route.points - road_map.junction_center).T)
     inside = route.s[d <= radius_m]
     return (float(inside.min()), float(inside.max())) if inside.size else (np.inf, np.inf)
+
+
+class RouteCache:
+    """One :class:`Route` per road map (the road is static within an episode)."""
+
+    def __init__(self) -> None:
+        self._key: int | None = None
+        self._route: Route | None = None
+
+    def get(self, road_map: RoadMap) -> Route:
+        if self._key != id(road_map.ego_route) or self._route is None:
+            self._route = Route(road_map.ego_route)
+            self._key = id(road_map.ego_route)
+        return self._route

@@ -185,3 +185,34 @@ def test_profiles_equal_the_step_by_step_rule_bit_for_bit():
         )
         np.testing.assert_array_equal(got[0], want[0])
         np.testing.assert_array_equal(got[1], want[1])
+
+
+def _starting_crosser(ego_x: float, crosser_speed: float, kind: int = 0, stop_s: float = 100.0):
+    """The ego at ``ego_x`` (3 m/s, stop line at ``stop_s``, junction around 110 m) and a
+    road user at (112, -4) facing the route, predicted to cross it at 3 m/s starting now."""
+    snap = scene(0.0, ego_x, 3.0, [(112.0, -4.0, np.pi / 2, crosser_speed)], signal="g")
+    snap.kind[1] = kind
+    pred = cv_prediction(snap)
+    t = np.arange(1, pred.traj.shape[3] + 1) * 0.5
+    pred.traj[..., 1] = -4.0 + 3.0 * t  # (K, 1, Z, TF): across the route at t = 1.3 s
+    return snap, straight_map(stop_s=stop_s), pred
+
+
+def _first_accel(planner, snap, road, pred) -> float:
+    planner.reset()
+    return planner.plan(snap, road, pred, NOMINAL).accel_mps2
+
+
+def test_committed_ego_clears_the_junction_past_a_waiting_vehicle():
+    # In the junction (front past the stop line) a vehicle standing beside the route waits
+    # for the ego: its predicted start does not stop the ego (else both wait for the other).
+    inside = _first_accel(nominal_planner(), *_starting_crosser(103.0, crosser_speed=0.0))
+    assert inside >= 0.0
+    # the same vehicle already moving, a waiting pedestrian, or the ego (same place) still
+    # before its stop line: the predicted crossing counts, and the ego brakes
+    moving = _first_accel(nominal_planner(), *_starting_crosser(103.0, crosser_speed=1.0))
+    walker = _first_accel(nominal_planner(), *_starting_crosser(103.0, 0.0, kind=5))
+    before = _first_accel(nominal_planner(), *_starting_crosser(103.0, 0.0, stop_s=106.0))
+    assert moving < 0.0 and walker < 0.0 and before < 0.0
+    # the fallback planner shares the rule
+    assert _first_accel(fallback_planner(), *_starting_crosser(103.0, 0.0)) >= 0.0
