@@ -269,6 +269,23 @@ def _track_conflicts(
     return out
 
 
+def traced_after_entry(
+    t: np.ndarray, de: np.ndarray, df: np.ndarray, v_e: np.ndarray, v_f: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Entry distances ``(T,)`` as SUMO carries them once either front is in its conflict
+    area (``updatePassedEncounter``): the last classified distances minus the distance
+    covered since (speed x step, Euler), not re-resolved from lanes (a lane change then
+    no longer moves the conflict)."""
+    entered = np.flatnonzero((de <= 0) | (df <= 0))
+    if entered.size == 0:
+        return de, df
+    de, df, k0 = de.copy(), df.copy(), int(entered[0])
+    step = np.diff(t[k0:])
+    de[k0 + 1 :] = de[k0] - np.cumsum(v_e[k0 + 1 :] * step)
+    df[k0 + 1 :] = df[k0] - np.cumsum(v_f[k0 + 1 :] * step)
+    return de, df
+
+
 def _lane_conflicts(
     graph: LaneGraph, ego: Track, ie: np.ndarray, foe: Track, jf: np.ndarray
 ) -> list[tuple[str, np.ndarray, np.ndarray]]:
@@ -349,6 +366,8 @@ def encounter(
     for kind, de, df in cand:
         with np.errstate(invalid="ignore"):
             if kind == "cross":
+                if lanes:
+                    de, df = traced_after_entry(common, de, df, v_e, v_f)
                 xe, xf = de + wf + le, df + we + lf
                 c_ttc = ttc_crossing(de, xe, v_e, a_e, df, xf, v_f, a_f)
                 te_in, te_out = _first_crossing_time(common, de), _first_crossing_time(common, xe)

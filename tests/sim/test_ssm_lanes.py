@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from sim.ssm import merged_following_ttc, ttc_crossing, ttc_merging
+from sim.ssm import merged_following_ttc, traced_after_entry, ttc_crossing, ttc_merging
 from sim.ssm_lanes import LaneGraph
 from sim.state import RoadMap
 
@@ -112,3 +112,18 @@ def test_sumo_rules_for_crossing_and_merging_ttc():
     # past the merge point: following along the lanes; the ego's front 3 m past it, the foe's
     # 10 m before: gap 10 + 3 - 4.5 = 8.5 m, closing at 2 m/s
     assert float(merged_following_ttc(-3.0, 1.0, 4.5, 10.0, 3.0, 4.5)) == 4.25
+
+
+def test_distances_are_traced_by_covered_distance_once_one_has_entered():
+    """SUMO's updatePassedEncounter: after the first step with a front in its area, the
+    entry distances only shrink by speed x step; a jump of the re-resolved distance (the
+    foe changing lanes) no longer moves the conflict. Before that, they stay as given."""
+    t = np.arange(5) * 0.1
+    de = np.array([1.0, 0.5, -0.1, -0.6, -1.1])
+    df = np.array([9.0, 8.0, 7.0, 9.5, 9.0])  # the foe changes lanes at step 3
+    v_e, v_f = np.full(5, 5.0), np.full(5, 10.0)
+    te, tf = traced_after_entry(t, de, df, v_e, v_f)
+    assert np.allclose(te, de) and np.allclose(tf[:3], df[:3])
+    assert np.allclose(tf[3:], [6.0, 5.0])
+    same = traced_after_entry(t, de + 5.0, df, v_e, v_f)  # nobody in: unchanged
+    assert np.allclose(same[0], de + 5.0) and np.allclose(same[1], df)
