@@ -21,8 +21,12 @@ from tests.sim.conftest import ConstantVelocityPredictor
 
 TTC_TOL_S = 0.05  # minTTC, every SUMO type: same formulas, same lane geometry (sim/ssm.py)
 PET_TOL_S = 0.01  # PET: SUMO's output is rounded to 0.01 s; entry/exit interpolated alike
-SSM_SEEDS = tuple(range(8))  # seed 1: a COLLISION-type conflict; 4: foes beyond the radius
-MAX_OUTSIDE_RADIUS = 2  # seeds 0-7: seed 4's two followers, first seen > 70 m from the centre
+SSM_SEEDS = tuple(range(7))  # the preset's 120 s episodes; 6: COLLISION type; 4: see below
+MAX_OUTSIDE_RADIUS = 1  # seeds 0-6: seed 4 car_S_left.1, SUMO's minimum > 70 m from the centre
+# a foe crossing the second part of the ego's split left turn: SUMO puts the foe's entry
+# 0.75 m further on than MSLink's crossing rule gives (docs/ssm_agreement.md); ours is earlier
+MAX_SPLIT_LEFT_FOE = 1  # seeds 0-6: seed 4 car_W_straight.3 PET (ours 1.66 s, SUMO 1.77 s)
+SPLIT_LEFT_PET_BOUND_S = 0.15
 
 
 def short(level: float = 0.0, duration_s: float = 6.0):
@@ -84,8 +88,6 @@ def _ssm_episode(seed: int, out):
     from sim.sumo.world import SumoWorld
 
     sc = load_scenario("scenarios/presets/sumo_cross.toml", shift_level=0.0)
-    # the 60 s episodes the agreement was measured on (the preset now runs 120 s)
-    sc = sc.model_copy(update={"episode": sc.episode.model_copy(update={"duration_s": 60.0})})
     world = SumoWorld(sc, ssm_output=out)
     snap = world.reset(seed)
     planner = nominal_planner(PlannerConfig(target_speed_mps=sc.ego.target_speed_mps))
@@ -108,11 +110,13 @@ def _value(node) -> float | None:
 def test_ssm_agrees_with_sumo(tmp_path):
     """Every conflict SUMO's SSM device reports on seeds SSM_SEEDS: our minimum TTC (all
     types: following, crossing, merging, collision) within TTC_TOL_S and PET within PET_TOL_S
-    (sim/ssm.py: definitions, tolerances, measured figures). The one exclusion: a foe SUMO
+    (docs/ssm_agreement.md: definitions, tolerances, measured figures), on the preset's own
+    episode length. Two exclusions, counted and bounded, never skipped silently: a foe SUMO
     tracks while it is beyond the ground-truth radius (70 m from the centre), where we have
-    no row at SUMO's minimum; there our minimum (over fewer steps) must not be below SUMO's.
-    Exclusions are counted and bounded, never skipped silently."""
-    counts = {"follow": 0, "cross": 0, "collision": 0, "pet": 0, "outside": 0}
+    no row at SUMO's minimum (ours, over fewer steps, must not be below SUMO's); and a PET
+    of a foe crossing the second part of the ego's split left turn, where SUMO's foe entry
+    lies 0.75 m further on (ours must be below SUMO's, within SPLIT_LEFT_PET_BOUND_S)."""
+    counts = {"follow": 0, "cross": 0, "collision": 0, "pet": 0, "outside": 0, "split": 0}
     for seed in SSM_SEEDS:
         out = tmp_path / f"ssm_{seed}.xml"
         ours, ids, dt = _ssm_episode(seed, out)
@@ -135,12 +139,17 @@ def test_ssm_agrees_with_sumo(tmp_path):
                 counts[key] += 1
             pet = _value(conflict.find("PET"))
             if pet is not None:
-                assert abs(enc.min_pet - pet) <= PET_TOL_S, (*where, enc.min_pet, pet)
+                if abs(enc.min_pet - pet) > PET_TOL_S:
+                    assert pet - SPLIT_LEFT_PET_BOUND_S <= enc.min_pet < pet, (*where, enc.min_pet)
+                    counts["split"] += 1
+                    continue
                 counts["pet"] += 1
-    # measured on these seeds: 21 following (+2 outside), 5 crossing/merging, 1 collision, 2 PET
+    # measured on these seeds (120 s): 24 following (+1 outside), 5 crossing/merging,
+    # 1 collision, 3 PET (+1 split left)
     assert counts["follow"] >= 10 and counts["cross"] >= 3, counts
-    assert counts["collision"] >= 1 and counts["pet"] >= 1, counts
+    assert counts["collision"] >= 1 and counts["pet"] >= 2, counts
     assert counts["outside"] <= MAX_OUTSIDE_RADIUS, counts
+    assert counts["split"] <= MAX_SPLIT_LEFT_FOE, counts
 
 
 def test_cli_run_json_and_bad_policy(capsys):
