@@ -36,13 +36,10 @@ Conflict geometry, on ground truth known after the fact:
 
 SUMO tracks only vehicles (bicycles included, pedestrians not); here every road user is
 measured, and the agreement check (``tests/sim/test_loop.py::test_ssm_agrees_with_sumo``,
-seeds 0-7, about 15 s) compares only the foes SUMO reports.
-
-**Agreement with SUMO's SSM device** on ``sumo_cross`` seeds 0-29 (per foe, minimum over the
-episode): PET max |difference| 0.005 s (tolerance 0.01 s); crossing/merging minTTC all 15
-within 0.05 s; SUMO's COLLISION type both 0; following 83 of 86 within 0.05 s, the 3 left
-explained. The rules taken over from ``MSDevice_SSM`` (each with the case it fixed) and the
-remaining cases are in ``docs/ssm_agreement.md``.
+seeds 0-6 of the preset's 120 s episodes) compares only the foes SUMO reports. Figures
+(seeds 0-29, 120 s), the rules taken over from ``MSDevice_SSM`` with the case each fixed,
+and the cases left (foes beyond the radius, a foe crossing the second part of the ego's
+split left turn) are in ``docs/ssm_agreement.md``.
 """
 
 from __future__ import annotations
