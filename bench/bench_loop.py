@@ -25,7 +25,7 @@ recorder minus without, over the loop time with it; issue 6 budget <= 15 %), the
 record stage's share (recorder + metrics bookkeeping) and the file's MB per simulated
 minute (budget <= 5). The stages exclude the world's start-up and warm-up (``reset``).
 
-``sweep``: cells per second of the same cells (levels 0 and 1, 60 s episodes) with 1 and 2
+``sweep``: cells per second of the same cells (levels 0 and 1, the preset's episodes) with 1 and 2
 worker processes, both through the process pool (same start-up cost; the predictor is
 loaded once per worker), and the speed-up (target >= 1.8 on 2 free cores; the seconds per
 cell inside a worker and the load average show whether the cores were free). The speed-up is
@@ -85,6 +85,12 @@ def _best_episode(repeats: int, *args, **kwargs):
     from sim.loop import run_episode
 
     return min((run_episode(*args, **kwargs) for _ in range(repeats)), key=_loop_seconds)
+
+
+def _scenario_episode_s() -> float:
+    from scenarios.loader import load_scenario
+
+    return load_scenario(SCENARIO, shift_level=0.0).episode.duration_s
 
 
 def _bare_world(sc, seed: int, steps: int) -> float:
@@ -190,10 +196,10 @@ def _run(quick: bool) -> dict:
     name = "grip" if isinstance(out.get("grip"), dict) and "policy" in out["grip"] else "kinematic"
     comps = _components(name)
     policy, spec = comps[3], comps[4]
-    # full mode: 16 cells of full 60 s episodes (8 per worker at 2 workers), so that the ~3 s
-    # start-up of a worker process (spawn, imports, weights) is small against its cells
-    levels, seeds = [0.0, 1.0], 2 if quick else 8
-    over = {"warmup_s": 10.0, "duration_s": 15.0 if quick else 60.0}
+    # full mode: 12 cells of the preset's own episodes (60 s warm-up, up to 120 s; 6-20 s of
+    # work each), as a real sweep runs them; quick mode: 4 short ones
+    levels, seeds = [0.0, 1.0], 2 if quick else 6
+    over = {"warmup_s": 10.0, "duration_s": 15.0} if quick else {}
     kwargs = dict(
         predictor=spec.predictor,
         calibration=spec.calibration,
@@ -219,7 +225,7 @@ def _run(quick: bool) -> dict:
         "predictor": name,
         "policy": policy,
         "cells": len(cells),
-        "episode_s": over["duration_s"],
+        "episode_s": over.get("duration_s", _scenario_episode_s()),
         "errors": len(errors),
         "cells_per_s_1w": round(rates[1], 3),
         "cells_per_s_2w": round(rates[2], 3),
