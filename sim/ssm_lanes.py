@@ -88,8 +88,12 @@ class LaneGraph:
         return cls(shapes, widths, tuple(p for p, _ in keep), tuple(m for _, m in keep))
 
     def length(self, lane: str) -> float:
-        shape = self.shapes[lane]
-        return float(np.sum(np.linalg.norm(np.diff(shape, axis=0), axis=1)))
+        """Length of ``lane``'s shape, metres (cached: called for every vehicle and step)."""
+        key = ("length", lane)
+        if key not in self._cache:
+            shape = self.shapes[lane]
+            self._cache[key] = float(np.sum(np.linalg.norm(np.diff(shape, axis=0), axis=1)))
+        return self._cache[key]
 
     def offset(self, path: LanePath, lane: str) -> float:
         """Arc length of the start of ``lane`` along ``path``."""
