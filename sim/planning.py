@@ -42,7 +42,7 @@ import numpy as np
 
 from predictors.base import Prediction
 from sim.hypotheses import Hypotheses, build_hypotheses, on_route
-from sim.route import Route, RouteCache, junction_span
+from sim.route import Route, RouteCache
 from sim.state import GateDecision, RoadMap, Snapshot
 from sim.yielding import zone_claims, zone_ok
 
@@ -287,7 +287,7 @@ class SpeedPlanner:
         entry_s = (
             stop_s
             if np.isfinite(stop_s)
-            else junction_span(self._routes.get(road_map), road_map, c.junction_radius_m)[0]
+            else self._routes.junction_span(road_map, c.junction_radius_m)[0]
         )
         if front0 > entry_s:
             return None  # in the junction: committed, clear it (the agent check still guards)
@@ -316,7 +316,7 @@ class SpeedPlanner:
 
         caps = [(-np.inf, np.inf, float(road_map.speed_limit_mps))]
         if self.conservative:
-            lo, hi = junction_span(route, road_map, c.junction_radius_m)
+            lo, hi = self._routes.junction_span(road_map, c.junction_radius_m)
             caps.append((lo, hi, c.junction_speed_mps))
         v, s = self.profiles(s0, v0, caps, half_len)
 
@@ -326,7 +326,7 @@ class SpeedPlanner:
         # in the junction (front past the stop line, centre not yet out) the ego has the
         # right of way over vehicles standing and waiting for it (sim.hypotheses)
         committed = front0 > float(road_map.ego_stop_s_m) and (
-            s0 < junction_span(route, road_map, c.junction_radius_m)[1]
+            s0 < self._routes.junction_span(road_map, c.junction_radius_m)[1]
         )
         hyp = build_hypotheses(
             observed,

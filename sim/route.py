@@ -189,14 +189,25 @@ def junction_span(route: Route, road_map: RoadMap, radius_m: float) -> tuple[flo
 
 
 class RouteCache:
-    """One :class:`Route` per road map (the road is static within an episode)."""
+    """One :class:`Route` per road map, and its junction span (the road is static within an
+    episode, and the planner asks for both every step)."""
 
     def __init__(self) -> None:
         self._key: int | None = None
         self._route: Route | None = None
+        self._spans: dict[tuple[int, float], tuple[float, float]] = {}
 
     def get(self, road_map: RoadMap) -> Route:
         if self._key != id(road_map.ego_route) or self._route is None:
             self._route = Route(road_map.ego_route)
             self._key = id(road_map.ego_route)
+            self._spans = {}
         return self._route
+
+    def junction_span(self, road_map: RoadMap, radius_m: float) -> tuple[float, float]:
+        """:func:`junction_span` of the road map's ego route, computed once per route."""
+        route = self.get(road_map)
+        key = (id(road_map), radius_m)  # the span also depends on the map's zones and centre
+        if key not in self._spans:
+            self._spans[key] = junction_span(route, road_map, radius_m)
+        return self._spans[key]
