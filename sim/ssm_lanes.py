@@ -69,7 +69,8 @@ class LaneGraph:
     widths: dict[str, float]
     paths: tuple[LanePath, ...]
     maneuvers: tuple[int, ...]
-    _cache: dict = field(default_factory=dict)
+    _cache: dict = field(default_factory=dict)  # conflict of each pair of paths
+    _lengths: dict[str, float] = field(default_factory=dict)
 
     @classmethod
     def of(cls, road_map: RoadMap) -> LaneGraph | None:
@@ -88,12 +89,14 @@ class LaneGraph:
         return cls(shapes, widths, tuple(p for p, _ in keep), tuple(m for _, m in keep))
 
     def length(self, lane: str) -> float:
-        """Length of ``lane``'s shape, metres (cached: called for every vehicle and step)."""
-        key = ("length", lane)
-        if key not in self._cache:
-            shape = self.shapes[lane]
-            self._cache[key] = float(np.sum(np.linalg.norm(np.diff(shape, axis=0), axis=1)))
-        return self._cache[key]
+        """Length of ``lane``'s shape, metres (computed once per lane: asked for every
+        vehicle and step)."""
+        if not self._lengths:
+            self._lengths = {
+                name: float(np.sum(np.linalg.norm(np.diff(shape, axis=0), axis=1)))
+                for name, shape in self.shapes.items()
+            }
+        return self._lengths[lane]
 
     def offset(self, path: LanePath, lane: str) -> float:
         """Arc length of the start of ``lane`` along ``path``."""
