@@ -26,6 +26,7 @@ import numpy as np
 from detectors.base import Scores
 from detectors.detector import FailureDetector
 from detectors.evaluation import auroc, summarize_cutoff
+from detectors.samples import stack_predictions
 from predictors.base import FRAME_DT_S, TF, Prediction
 from sim.maneuvers import label_maneuvers
 from sim.ssm import Track
@@ -46,20 +47,6 @@ def _guess_and_mean(pred: Prediction) -> tuple[np.ndarray, np.ndarray]:
     ensemble-mean trajectory."""
     guess = np.argmax(pred.probs.mean(axis=0), axis=-1)
     return guess, pred.traj.mean(axis=0)[np.arange(pred.num_agents), guess]
-
-
-def _concat(preds: list[Prediction]) -> Prediction:
-    """The predictions side by side on the agent axis (same K and dtypes)."""
-    alpha = None
-    if all(p.alpha is not None for p in preds):
-        alpha = np.concatenate([p.alpha for p in preds], axis=1)
-    return Prediction(
-        probs=np.concatenate([p.probs for p in preds], axis=1),
-        traj=np.concatenate([p.traj for p in preds], axis=1),
-        valid=np.concatenate([p.valid for p in preds]),
-        ids=np.concatenate([p.ids for p in preds]),
-        alpha=alpha,
-    )
 
 
 class OnlineDetection:
@@ -112,7 +99,7 @@ class OnlineDetection:
         """Score every pending prediction now, in one batched pass."""
         if not self._pending:
             return
-        both = _concat([p for _, p, _ in self._pending])
+        both = stack_predictions([p for _, p, _ in self._pending])
         scores = self.detector.score(both)
         guess, traj = _guess_and_mean(both)
         start = 0
