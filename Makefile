@@ -5,12 +5,26 @@ BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
 TORCH   := torch==2.13.0
 WORKERS ?= 2
+# Shared libraries the SUMO wheels (libsumo, netconvert) load from the system, and the Debian
+# packages that hold them; installed only where one is missing (a bare Debian/Ubuntu image).
+SYS_LIBS := libGL.so.1 libX11.so.6 libXext.so.6 libXrender.so.1 libatomic.so.1 libexpat.so.1
+SYS_PKGS := libgl1 libx11-6 libxext6 libxrender1 libatomic1 libexpat1
+SUDO    := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
-.PHONY: venv demo test bench lint clean
+.PHONY: venv sysdeps demo test bench lint clean
 
 venv: $(STAMP)
 
-$(STAMP): pyproject.toml
+sysdeps:
+	@missing=""; for lib in $(SYS_LIBS); do \
+	  ldconfig -p | grep -q "$$lib" || missing="$$missing $$lib"; done; \
+	if [ -n "$$missing" ]; then \
+	  echo "installing system libraries SUMO needs:$$missing"; \
+	  $(SUDO) apt-get update -qq && \
+	  $(SUDO) apt-get install -y -qq --no-install-recommends $(SYS_PKGS); \
+	fi
+
+$(STAMP): pyproject.toml | sysdeps
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet $(TORCH)
