@@ -88,26 +88,45 @@ def on_route(hyp: Hypotheses, route: Route, times: np.ndarray) -> RouteFootprint
     length, width = hyp.size[:, None, 0], hyp.size[:, None, 1]
     ext = 0.5 * (length * cos + width * sin)
     lat = 0.5 * (length * sin + width * cos)
-    t_h = np.arange(hyp.xy.shape[1]) * FRAME_DT_S
-    idx = np.clip(np.searchsorted(t_h, times, side="right") - 1, 0, t_h.size - 2)
-    w = (times - t_h[idx]) / FRAME_DT_S
+    idx, w, w_lo = _grid_weights(hyp.xy.shape[1], times)
+    # the five quantities interpolated in one pass (the same operations per element)
+    x = np.stack([hs, hd, ext, lat, np.asarray(hyp.margin, dtype=np.float64)])  # (5, H, F)
+    g = x[:, :, idx] * w_lo + x[:, :, idx + 1] * w  # (5, H, T)
+    return RouteFootprints(g[0], g[1], g[2], g[3], g[4])
 
-    def grid(x: np.ndarray) -> np.ndarray:
-        return x[:, idx] * (1.0 - w) + x[:, idx + 1] * w  # (H, T)
 
-    return RouteFootprints(grid(hs), grid(hd), grid(ext), grid(lat), grid(hyp.margin))
+_GRID_WEIGHTS: dict[tuple[int, bytes], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+
+
+def _grid_weights(n_frames: int, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(T,)`` left frame index, its right weight ``w`` and ``1 - w`` of linear
+    interpolation from the 2 Hz frames ``0, 0.5, ... s`` to ``times (T,)`` (the plan grid is
+    the same every step: computed once per grid)."""
+    key = (n_frames, np.asarray(times, dtype=np.float64).tobytes())
+    if key not in _GRID_WEIGHTS:
+        t_h = np.arange(n_frames) * FRAME_DT_S
+        idx = np.clip(np.searchsorted(t_h, times, side="right") - 1, 0, t_h.size - 2)
+        w = (times - t_h[idx]) / FRAME_DT_S
+        _GRID_WEIGHTS[key] = (idx, w, 1.0 - w)
+    return _GRID_WEIGHTS[key]
 
 
 def _headings(xy: np.ndarray, heading0: np.ndarray) -> np.ndarray:
-    """``(H, F)`` heading along each trajectory, the current heading where it barely moves."""
+    """``(H, F)`` heading along each trajectory, the current heading where it barely moves.
+
+    Frame ``i`` takes the direction of the last step before it that moved more than 0.2 m,
+    else ``heading0``: a forward fill, done as an index selection (no arithmetic)."""
     step = np.diff(xy, axis=1)  # (H, F-1, 2)
     moving = np.hypot(step[..., 0], step[..., 1]) > 0.2
     ang = np.arctan2(step[..., 1], step[..., 0])
-    out = np.empty(xy.shape[:2])
-    out[:, 0] = heading0
-    for i in range(1, xy.shape[1]):
-        out[:, i] = np.where(moving[:, i - 1], ang[:, i - 1], out[:, i - 1])
-    return out
+    n_h, n_f = xy.shape[:2]
+    vals = np.empty((n_h, n_f))
+    vals[:, 0] = heading0
+    vals[:, 1:] = ang
+    src = np.zeros((n_h, n_f), dtype=np.intp)
+    src[:, 1:] = np.where(moving, np.arange(1, n_f), 0)  # column of vals each step offers
+    np.maximum.accumulate(src, axis=1, out=src)  # the last moving step so far
+    return np.take_along_axis(vals, src, axis=1)
 
 
 def constant_velocity(xy: np.ndarray, heading: np.ndarray, speed: np.ndarray) -> np.ndarray:
@@ -203,7 +222,8 @@ def build_hypotheses(
     doubtful = np.full(rows.size, prediction is None)
     if prediction is not None and prediction.num_agents and rows.size:
         order = np.argsort(prediction.ids)
-        pos = np.clip(np.searchsorted(prediction.ids[order], observed.ids[rows]), 0, order.size - 1)
+        # searchsorted is >= 0: only the upper end needs clipping
+        pos = np.minimum(np.searchsorted(prediction.ids[order], observed.ids[rows]), order.size - 1)
         hit = prediction.ids[order][pos] == observed.ids[rows]
         pred_row = np.where(hit, order[pos], -1)
         finite = np.all(np.isfinite(prediction.traj), axis=(0, 2, 3, 4)) & np.all(
@@ -217,7 +237,7 @@ def build_hypotheses(
     waiting = np.zeros(rows.size, bool)
     if committed and rows.size:
         waiting = (observed.speed[rows] < c.waiting_speed_mps) & ~lane_of[rows]
-        waiting &= np.isin(observed.kind[rows], VEHICLE_KINDS)
+        waiting &= (observed.kind[rows][:, None] == VEHICLE_KINDS[None, :]).any(axis=1)
     has = (pred_row >= 0) & ~waiting
     if np.any(has):
         r_obs, r_pred = rows[has], pred_row[has]

@@ -34,7 +34,6 @@ Values (metres, seconds, m/s, m/s^2, m/s^3) are in :class:`PlannerConfig`.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
@@ -42,6 +41,7 @@ import numpy as np
 
 from predictors.base import Prediction
 from sim.hypotheses import Hypotheses, build_hypotheses, on_route
+from sim.profiles import speed_profiles
 from sim.route import Route, RouteCache
 from sim.state import GateDecision, RoadMap, Snapshot
 from sim.yielding import zone_claims, zone_ok
@@ -147,74 +147,15 @@ class SpeedPlanner:
     def profiles(
         self, s0: float, v0: float, caps: list[tuple[float, float, float]], half_len: float
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Speed and centre arc length ``(C, T)`` of every candidate.
+        """Speed and centre arc length ``(C, T)`` of every candidate
+        (:func:`sim.profiles.speed_profiles`).
 
         ``caps``: ``(s_start, s_end, cap_mps)`` speed caps on stretches of the route
         (front bumper inside the stretch), on top of the cruise cap.
         """
-        c = self.config
-        dt, cd = c.dt_s, c.comfort_decel_mps2
-        n_c, n_t = self.accels.size, self.times.size
-        # caps over the whole route are constants; only stretches depend on the position
-        cruise = c.target_speed_mps
-        stretches = []
-        for s_start, s_end, cap_z in caps:
-            if s_start == -np.inf and s_end == np.inf:
-                cruise = min(cruise, cap_z)
-            else:
-                stretches.append((s_start, s_end, cap_z * cap_z))
-        # Stretches that act the same on every step are settled here (exact): one the front
-        # bumper is past, or so far ahead that its reach speed stays above the cruise cap,
-        # never binds; one the front bumper is inside over the whole horizon is a constant
-        # cap. The speed stays in [0, max(v0, cruise)], so the front bumper stays in
-        # [front0, front_max].
-        front0 = s0 + half_len
-        front_max = front0 + (n_t + 1) * dt * max(v0, cruise) + 1.0
-        ahead = []
-        for lo, hi, cap2 in stretches:
-            if front0 >= hi or lo - front_max >= (cruise * cruise - cap2) / (2.0 * cd) + 1.0:
-                continue
-            if front0 >= lo and front_max < hi:  # gap 0 all along: reach = sqrt(cap2)
-                cruise = min(cruise, math.sqrt(cap2 + 2.0 * cd * 0.0))
-                continue
-            ahead.append((lo, hi, cap2))
-        stretches = ahead
-        # jerk-limited ramp from the last command to each target, in closed form (C, T-1)
-        steps = np.arange(1, n_t) * (c.jerk_max_mps3 * dt)
-        a0 = self._last_accel
-        acc = a0 + np.clip((self.accels - a0)[:, None], -steps[None], steps[None])
-        acc[-1] = self.accels[-1]  # emergency braking is not jerk limited
-        # time-major (T, C) rows, so that each step works on one contiguous row
-        dv = np.ascontiguousarray((acc * dt).T)  # (T-1, C)
-        v = np.empty((n_t, n_c))
-        s = np.empty((n_t, n_c))
-        v[0], s[0] = v0, s0
-        half_dt, cd_dt = 0.5 * dt, cd * dt
-        for i in range(1, n_t):
-            v_prev = v[i - 1]
-            cap: float | np.ndarray = cruise
-            for s_start, s_end, cap2 in stretches:
-                front = s[i - 1] + (half_len + dt * v_prev)  # where this step ends
-                gap = np.maximum(0.0, s_start - front)
-                reach = np.sqrt(cap2 + 2.0 * cd * gap)
-                cap = np.where(front < s_end, np.minimum(cap, reach), cap)
-            upper = np.maximum(cap, v_prev - cd_dt)
-            np.minimum(np.maximum(v_prev + dv[i - 1], 0.0), upper, out=v[i])
-            if stretches:  # the caps ahead need the position of every step
-                s[i] = s[i - 1] + half_dt * (v[i] + v_prev)
-        # emergency braking has no cap: v_i = max(0, v_(i-1) + dv_i); with dv <= 0 that is
-        # the running sum clipped at 0 (the same additions, in the same order)
-        if self.accels[-1] <= 0.0:
-            np.maximum(np.cumsum(np.concatenate(([v0], dv[:, -1]))), 0.0, out=v[:, -1])
-        else:
-            for i in range(1, n_t):
-                v[i, -1] = max(0.0, v[i - 1, -1] + dv[i - 1, -1])
-        # s_i = s_(i-1) + dt (v_i + v_(i-1)) / 2 is a running sum (the same additions in the
-        # same order): of every row without stretches, else of the emergency row's own speeds
-        rows = slice(None) if not stretches else slice(n_c - 1, None)
-        s[1:, rows] = half_dt * (v[1:, rows] + v[:-1, rows])
-        s[:, rows] = np.cumsum(s[:, rows], axis=0)
-        return np.ascontiguousarray(v.T), np.ascontiguousarray(s.T)
+        return speed_profiles(
+            self.config, self.accels, self.times.size, self._last_accel, s0, v0, caps, half_len
+        )
 
     # -- constraints ----------------------------------------------------------------
     def _wall_ok(

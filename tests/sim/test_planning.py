@@ -216,3 +216,18 @@ def test_committed_ego_clears_the_junction_past_a_waiting_vehicle():
     assert moving < 0.0 and walker < 0.0 and before < 0.0
     # the fallback planner shares the rule
     assert _first_accel(fallback_planner(), *_starting_crosser(103.0, 0.0)) >= 0.0
+
+
+def test_profiles_keep_the_sign_of_zero_speeds():
+    """The float and running-sum paths choose between equal operands as numpy does: every
+    speed equals the step-by-step rule bit for bit, +0.0 included (no -0.0 appears)."""
+    rng = np.random.default_rng(8)
+    planner = nominal_planner()
+    for _ in range(200):
+        planner._last_accel = float(rng.choice([0.0, -3.0, 2.0, rng.uniform(-6.0, 2.5)]))
+        v0 = float(rng.choice([0.0, 0.05, rng.uniform(0.0, 16.0)]))
+        caps = [(-np.inf, np.inf, float(rng.choice([v0, rng.uniform(5.0, 16.0)])))]
+        got = planner.profiles(100.0, v0, caps, 2.3)
+        want = _reference_profiles(planner, 100.0, v0, caps, 2.3)
+        assert got[0].tobytes() == want[0].tobytes()
+        assert got[1].tobytes() == want[1].tobytes()
