@@ -69,18 +69,27 @@ def relevant_agents(
     v = float(observed.speed[e])
     ahead = max(c.min_ahead_m, v * c.reach_s) + v * v / (2.0 * 3.0)
     win = route.window(ego_s - c.behind_m, ego_s + ahead)
-    pts = np.nan_to_num(prediction.traj, nan=1e6, posinf=1e6, neginf=-1e6)  # (K, N, Z, TF, 2)
-    pts = np.moveaxis(pts, 1, 0).reshape(n, -1, 2)  # (N, K*Z*TF, 2)
-    cand = win.near(pts, c.distance_m)  # (N, K*Z*TF) cheap box test first
+    traj = prediction.traj  # (K, N, Z, TF, 2)
+    # a finite sum means every coordinate is finite: nothing for nan_to_num to replace
+    if not np.isfinite(traj.sum()):
+        traj = np.nan_to_num(traj, nan=1e6, posinf=1e6, neginf=-1e6)
+    pts = np.moveaxis(traj, 1, 0)  # (N, K, Z, TF, 2)
+    cand = win.near(pts, c.distance_m)  # (N, K, Z, TF) cheap box test first
     out = np.zeros(n, dtype=bool)
-    if cand.any():
-        s, d, _ = win.project(pts[cand])
-        hit = (np.abs(d) <= c.distance_m) & (s >= ego_s - c.behind_m) & (s <= ego_s + ahead)
-        agent = np.nonzero(cand)[0]
-        out[agent[hit]] = True
+    lo, hi = ego_s - c.behind_m, ego_s + ahead
+    # An agent is relevant when any of its points hits: project the first member's points
+    # first, then the other members' points of the agents not settled yet (each point's
+    # projection is its own, so the same agents as projecting every point at once).
+    for members in (slice(0, 1), slice(1, None)):
+        sel = cand[:, members] & ~out[:, None, None, None]
+        if not sel.any():
+            continue
+        s, d, _ = win.project(pts[:, members][sel])
+        hit = (np.abs(d) <= c.distance_m) & (s >= lo) & (s <= hi)
+        out[np.nonzero(sel)[0][hit]] = True
     out &= prediction.ids != observed.ego_id
     order = np.argsort(observed.ids)
-    pos = np.clip(np.searchsorted(observed.ids[order], prediction.ids), 0, order.size - 1)
+    pos = np.minimum(np.searchsorted(observed.ids[order], prediction.ids), order.size - 1)
     rows = np.where(observed.ids[order][pos] == prediction.ids, order[pos], -1)
     present = rows >= 0
     if present.any():

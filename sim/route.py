@@ -7,6 +7,7 @@ Everything is vectorised numpy; metres and radians.
 
 from __future__ import annotations
 
+import bisect
 import math
 
 import numpy as np
@@ -41,6 +42,7 @@ class Route:
         self.s = s_offset + np.concatenate([[0.0], np.cumsum(self.seg_len)])  # (P,)
         self.lo, self.hi = self.points.min(axis=0), self.points.max(axis=0)  # bounding box
         self._segments: list[tuple[float, float, float, float, float]] | None = None
+        self._s_floats: list[float] | None = None  # ``s`` as Python floats (lazily)
 
     def window(self, s_lo: float, s_hi: float) -> Route:
         """The stretch ``[s_lo, s_hi]`` as a route with the same arc lengths (cheaper to
@@ -48,9 +50,28 @@ class Route:
         s_lo, s_hi = max(s_lo, float(self.s[0])), min(s_hi, float(self.s[-1]))
         if s_hi - s_lo < 1e-3:
             s_hi = s_lo + 1e-3
-        inner = self.points[(self.s > s_lo) & (self.s < s_hi)]
-        ends, _ = self.point_at(np.array([s_lo, s_hi]))  # (2, 2)
-        return Route(np.vstack([ends[:1], inner, ends[1:]]), s_offset=s_lo)
+        # ``s`` increases: the points strictly inside (s_lo, s_hi) are one contiguous run
+        s_list = self._s_list()
+        first, stop = bisect.bisect_right(s_list, s_lo), bisect.bisect_left(s_list, s_hi)
+        inner = self.points[first : max(first, stop)]
+        pts = np.empty((inner.shape[0] + 2, 2))
+        pts[0] = self._point_at_float(s_lo)
+        pts[1:-1] = inner
+        pts[-1] = self._point_at_float(s_hi)
+        return Route(pts, s_offset=s_lo)
+
+    def _s_list(self) -> list[float]:
+        if self._s_floats is None:
+            self._s_floats = self.s.tolist()
+        return self._s_floats
+
+    def _point_at_float(self, s: float) -> tuple[float, float]:
+        """:meth:`point_at` of one arc length, in Python floats (the same IEEE operations:
+        ``bisect_right`` is ``searchsorted(side="right")``)."""
+        seg = min(max(bisect.bisect_right(self._s_list(), s) - 1, 0), self.seg_len.size - 1)
+        px, py, ux, uy, _ = self._segment_floats()[seg]
+        off = s - self._s_list()[seg]
+        return px + off * ux, py + off * uy
 
     def near(self, xy: np.ndarray, margin_m: float) -> np.ndarray:
         """``(...)`` bool: points inside the route's bounding box grown by ``margin_m``."""
@@ -103,9 +124,8 @@ class Route:
         d = ux[best] * ry[rows, best] - uy[best] * rx[rows, best]
         return s.reshape(shape), d.reshape(shape), self.seg_heading[best].reshape(shape)
 
-    def _project_point(self, x: float, y: float) -> tuple[float, float, float]:
-        """:meth:`project` of one point, in Python floats: the same IEEE operations in the
-        same order (no numpy call overhead per segment), so the same result bit for bit."""
+    def _segment_floats(self) -> list[tuple[float, float, float, float, float]]:
+        """Per segment ``(start x, start y, unit x, unit y, length)`` as Python floats."""
         if self._segments is None:
             self._segments = list(
                 zip(
@@ -117,8 +137,14 @@ class Route:
                     strict=True,
                 )
             )
+        return self._segments
+
+    def _project_point(self, x: float, y: float) -> tuple[float, float, float]:
+        """:meth:`project` of one point, in Python floats: the same IEEE operations in the
+        same order (no numpy call overhead per segment), so the same result bit for bit."""
+        segments = self._segment_floats()
         best, best_d2, best_along, best_rx, best_ry = 0, math.inf, 0.0, 0.0, 0.0
-        for i, (px, py, ux, uy, length) in enumerate(self._segments):
+        for i, (px, py, ux, uy, length) in enumerate(segments):
             rx, ry = x - px, y - py
             along = rx * ux + ry * uy
             t = min(max(along, 0.0), length)
@@ -126,8 +152,8 @@ class Route:
             d2 = fx * fx + fy * fy
             if d2 < best_d2:  # the first minimum, as argmin
                 best, best_d2, best_along, best_rx, best_ry = i, d2, along, rx, ry
-        last = len(self._segments) - 1
-        _, _, ux, uy, length = self._segments[best]
+        last = len(segments) - 1
+        _, _, ux, uy, length = segments[best]
         lo = -math.inf if best == 0 else 0.0
         hi = math.inf if best == last else length
         a = min(max(best_along, lo), hi)

@@ -47,3 +47,23 @@ def test_window_keeps_arc_lengths():
     assert float(win.project(np.array([10.0, 2.0]))[0]) == float(
         route.project(np.array([10.0, 2.0]))[0]
     )
+
+
+def test_window_equals_the_straightforward_construction_bit_for_bit():
+    """Window ends by floats and bisect = point_at of the ends and a mask of the inner points."""
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        pts = np.cumsum(rng.normal(scale=10.0, size=(int(rng.integers(2, 10)), 2)), axis=0)
+        route = Route(pts)
+        s_lo = float(rng.uniform(route.s[0] - 5.0, route.s[-1]))
+        s_hi = s_lo + float(rng.choice([1e-4, rng.uniform(0.0, 60.0)]))
+        if rng.random() < 0.2:  # an end exactly on a vertex
+            s_lo = float(route.s[int(rng.integers(0, route.s.size))])
+        win = route.window(s_lo, s_hi)
+        lo, hi = max(s_lo, float(route.s[0])), min(s_hi, float(route.s[-1]))
+        hi = lo + 1e-3 if hi - lo < 1e-3 else hi
+        ends, _ = route.point_at(np.array([lo, hi]))
+        inner = route.points[(route.s > lo) & (route.s < hi)]
+        want = Route(np.vstack([ends[:1], inner, ends[1:]]), s_offset=lo)
+        assert win.points.tobytes() == want.points.tobytes()
+        assert win.s.tobytes() == want.s.tobytes()
