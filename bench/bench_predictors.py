@@ -19,7 +19,11 @@ median and p95 are reported.
 - ``gflops``: analytic FLOPs of the forward (``grip.count_flops``) over its median time, and
   ``ratio_to_matmul``: a 1024^3 float32 matmul's GFLOP/s (timed inside the same loop) over it
   (target <= 3);
-- ``train_samples_per_s``: member-samples per second of the two-stage trainer (2 threads).
+- ``train_samples_per_s``: member-samples per second of the two-stage trainer (2 threads);
+- ``size_tradeoff``: at N = 50, the shipped architecture against the same network at half
+  the widths (untrained; speed does not depend on the weights), in one interleaved loop:
+  latency, member-loop speed-up and matmul ratio of each, showing that a smaller model buys
+  latency with FLOP efficiency.
 """
 
 from __future__ import annotations
@@ -90,6 +94,40 @@ def _train_rate(quick: bool) -> dict:
     return {"train_samples_per_s": samples / dt, "train_step_ms": dt / steps * 1e3}
 
 
+HALF_WIDTH = GripConfig(hidden=16, graph_feature=32, decoder_hidden=16, maneuver_hidden=16)
+
+
+def _size_tradeoff(reps: int, mm: tuple[torch.Tensor, torch.Tensor]) -> dict:
+    """The shipped widths vs half widths at N = 50 (see the module docstring)."""
+    n = 50
+    inp = make_windows(episodes=1, scenes_per_episode=1, agents=(n, n), seed=n).scene(0)
+    batch = build_batch(inp.hist[None], inp.valid[None], inp.kind[None])
+    fns, cfgs = {}, {"shipped": GripConfig(), "half_width": HALF_WIDTH}
+    for name, cfg in cfgs.items():
+        net = GripNet(cfg, 5, seeds=[0, 1, 2, 3, 4])
+        pred = GripPredictor(net)
+        fns[f"{name}.forward"] = lambda p=pred: p._forward(batch)
+        fns[f"{name}.latency"] = lambda p=pred: p.predict(inp)
+        fns[f"{name}.loop"] = lambda m=net: member_loop_forward(m, batch)
+    fns["matmul"] = lambda: mm[0] @ mm[1]
+    with torch.inference_mode():
+        ms = _interleaved(fns, reps, every={"matmul": 5})
+    med = {k: float(np.median(v)) for k, v in ms.items()}
+    mm_gflops = 2 * MATMUL_N**3 / (med["matmul"] * 1e-3) / 1e9
+    out: dict = {"agents": n}
+    for name, cfg in cfgs.items():
+        flops = count_flops(cfg, 5, n)
+        gflops = flops / (med[f"{name}.forward"] * 1e-3) / 1e9
+        out[name] = {
+            "mflop": flops / 1e6,
+            "latency_ms": med[f"{name}.latency"],
+            "forward_ms": med[f"{name}.forward"],
+            "speedup_vs_reference_loop": med[f"{name}.loop"] / med[f"{name}.forward"],
+            "ratio_to_matmul": mm_gflops / gflops,
+        }
+    return out
+
+
 def run(quick: bool = False) -> dict:
     old = torch.get_num_threads()
     try:
@@ -138,6 +176,7 @@ def run(quick: bool = False) -> dict:
             }
         all_mm = np.concatenate(matmul_ms)
         out["matmul_gflops"] = 2 * MATMUL_N**3 / (np.median(all_mm) * 1e-3) / 1e9
+        out["size_tradeoff"] = _size_tradeoff(10 if quick else 100, (a, b))
         out.update(_train_rate(quick))
         return out
     finally:
