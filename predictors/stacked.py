@@ -152,15 +152,17 @@ class StackedForward:
         qa = torch.ones(k, TF + 1, rows, hd + 1)
         q_of, qa_of = qa[..., :hd].unbind(1), qa.unbind(1)
         torch.sigmoid(pre[:, :, None, m + 3 * hd :] + w["z.h0"], out=q_of[0].view(k, agents, Z, hd))
-        gh = torch.empty(TF, k, rows, 3 * hd)  # hidden products [r | u | n] of every step
-        gh_of, ru_of, r_of = gh.unbind(0), gh[..., : 2 * hd].unbind(0), gh[..., :hd].unbind(0)
-        u_of, n_of = gh[..., hd : 2 * hd].unbind(0), gh[..., 2 * hd :].unbind(0)
+        # Hidden products [r | u | n] of one step, reused by the next: a small working set
+        # (one buffer per step would be TF times the cache footprint, for nothing).
+        gh = torch.empty(k, rows, 3 * hd)
+        ru, r, u, n_h = gh[..., : 2 * hd], gh[..., :hd], gh[..., hd : 2 * hd], gh[..., 2 * hd :]
+        s = torch.empty(k, rows, hd)
         w_hid = w["gru.w"]  # (K, H + 1, 3H)
         for step in range(TF):
-            torch.bmm(qa_of[step], w_hid, out=gh_of[step])
-            ru_of[step].add_(gi_ru).sigmoid_()
-            s = torch.addcmul(gi_n, r_of[step], n_of[step]).sigmoid_()
-            torch.lerp(s, q_of[step], u_of[step], out=q_of[step + 1])  # s + u (q - s)
+            torch.bmm(qa_of[step], w_hid, out=gh)
+            ru.add_(gi_ru).sigmoid_()
+            torch.addcmul(gi_n, r, n_h, out=s).sigmoid_()
+            torch.lerp(s, q_of[step], u, out=q_of[step + 1])  # s + u (q - s)
         # Displacements emitted by q_1 .. q_TF in one product, computed transposed (a 2-column
         # output is a slow BLAS shape): (K, 2, TF, B, N, Z), then summed over the steps.
         q_all = qa[:, 1:].reshape(k, TF * rows, hd + 1).transpose(1, 2)
