@@ -168,29 +168,32 @@ def build_batch(
     node[..., 8:] = kind_np[:, None, :, None] == np.arange(NUM_KINDS)  # one-hot kind
     node *= fvf[..., None]
 
-    # Pair geometry, channel-first: j's offset and relative velocity in i's current frame
-    # (torch: large arrays, and no fresh temporaries per call as with numpy).
-    xv_t = torch.from_numpy(xv_c)
-    diff = xv_t[..., None, :] - xv_t[..., :, None]  # (4, B, TH, i, j) = x_j - x_i
-    dist = (diff[0].square() + diff[1].square()).sqrt() * POS_SCALE_M
+    # Pair geometry, channel-first: j's offset and relative velocity in i's current frame.
+    # numpy is about twice as fast as torch on these (B, TH, N, N) arrays at the loop's
+    # N ~ 30; the square root stays torch's (its vectorised sqrt rounds differently), so
+    # the values are bit-identical to the torch version the shipped weights were trained on.
+    diff = xv_c[..., None, :] - xv_c[..., :, None]  # (4, B, TH, i, j) = x_j - x_i
+    dist_t = torch.from_numpy(np.square(diff[0]) + np.square(diff[1])).sqrt_()
+    dist = dist_t.numpy()
+    dist *= np.float32(POS_SCALE_M)
     pair_np = fv_np[..., :, None] & fv_np[..., None, :] & ~np.eye(n, dtype=bool)
-    pair_valid = torch.from_numpy(pair_np)
-    ci = torch.from_numpy(c[..., None])  # (B, 1, i, 1)
-    si = torch.from_numpy(s[..., None])
-    edge = torch.empty(C_EDGE, bsz, TH, n, n)
+    ci, si = c[..., None], s[..., None]  # (B, 1, i, 1)
+    edge = np.empty((C_EDGE, bsz, TH, n, n), np.float32)
     for p in (0, 2):  # offset, then relative velocity: (c dx + s dy, c dy - s dx)
-        torch.mul(diff[p], ci, out=edge[p]).add_(diff[p + 1] * si)
-        torch.mul(diff[p + 1], ci, out=edge[p + 1]).sub_(diff[p] * si)
-    torch.div(dist, POS_SCALE_M, out=edge[4])
-    edge *= pair_valid
+        np.multiply(diff[p], ci, out=edge[p])
+        edge[p] += diff[p + 1] * si
+        np.multiply(diff[p + 1], ci, out=edge[p + 1])
+        edge[p + 1] -= diff[p] * si
+    np.divide(dist, np.float32(POS_SCALE_M), out=edge[4])
+    edge *= pair_np
     return SceneBatch(
         node=torch.from_numpy(node),
         frame_valid=torch.from_numpy(fv_np),
         xv=torch.from_numpy(np.ascontiguousarray(xv_c.transpose(1, 2, 3, 0))),
         rot=torch.from_numpy(np.ascontiguousarray(np.stack((c[:, 0], s[:, 0]), -1))),
-        edge=edge,
-        dist_m=dist,
-        pair_valid=pair_valid,
+        edge=torch.from_numpy(edge),
+        dist_m=dist_t,
+        pair_valid=torch.from_numpy(pair_np),
         speed=torch.from_numpy(np.ascontiguousarray(speed[:, -1])),
         origin=torch.from_numpy(origin),
         heading=yaw[:, -1].contiguous(),

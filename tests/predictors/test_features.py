@@ -15,6 +15,20 @@ def test_features_are_invariant_to_rotation_and_translation():
     torch.testing.assert_close(a.dist_m, b.dist_m, atol=2e-4, rtol=0)
 
 
+def test_distances_are_torch_float32_square_roots_of_the_scaled_offsets():
+    """The graph is thresholded on these distances, so their rounding is part of the model:
+    torch's vectorised sqrt (the one training used), which differs from numpy's in the last
+    bit for a good share of inputs."""
+    from predictors.features import POS_SCALE_M
+
+    inp = scene_input(9)
+    b = build_batch(inp.hist[None], inp.valid[None], inp.kind[None])
+    xy = b.xv[..., :2]  # (B, TH, N, 2) scaled world positions
+    d = xy[:, :, None, :, :] - xy[:, :, :, None, :]  # (B, TH, i, j, 2) = x_j - x_i
+    want = torch.sqrt(d[..., 0].square() + d[..., 1].square()) * POS_SCALE_M
+    assert torch.equal(b.dist_m, want)
+
+
 def test_invalid_frames_are_zero_and_excluded_from_pairs():
     inp = scene_input(5)
     valid = inp.valid.copy()
