@@ -174,7 +174,7 @@ def build_batch(
     # the values are bit-identical to the torch version the shipped weights were trained on.
     diff = xv_c[..., None, :] - xv_c[..., :, None]  # (4, B, TH, i, j) = x_j - x_i
     dist_t = torch.from_numpy(np.square(diff[0]) + np.square(diff[1])).sqrt_()
-    dist = dist_t.numpy()
+    dist = dist_t.numpy()  # the same memory: scaling it in place puts dist_t in metres
     dist *= np.float32(POS_SCALE_M)
     pair_np = fv_np[..., :, None] & fv_np[..., None, :] & ~np.eye(n, dtype=bool)
     ci, si = c[..., None], s[..., None]  # (B, 1, i, 1)

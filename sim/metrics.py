@@ -119,9 +119,11 @@ class EpisodeMetrics:
         self.collision: tuple[float, str] | None = None
         self.collision_ego_speed = math.nan
         self.encounters: list[Encounter] = []
+        self._tracks: dict[int, Track] | None = None  # built once per set of steps
 
     def update(self, truth: Snapshot, gate: GateDecision | None = None) -> None:
         """Add one ground-truth step (and the gate's decision that step, if any)."""
+        self._tracks = None
         if truth.has_ego and self.ego_id < 0:
             self.ego_id = truth.ego_id
         self.steps.append(
@@ -152,7 +154,13 @@ class EpisodeMetrics:
 
     # -- tracks -----------------------------------------------------------------------
     def tracks(self) -> dict[int, Track]:
-        """Every road user's ground-truth track (the ego's included)."""
+        """Every road user's ground-truth track (the ego's included); built once and shared
+        by :meth:`finish` and the online detection (tracks are frozen)."""
+        if self._tracks is None:
+            self._tracks = self._build_tracks()
+        return self._tracks
+
+    def _build_tracks(self) -> dict[int, Track]:
         if not self.steps:
             return {}
         flat = {

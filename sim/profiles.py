@@ -68,7 +68,7 @@ def speed_profiles(
         if front0 >= hi or lo - front_max >= (cruise * cruise - cap2) / (2.0 * cd) + 1.0:
             continue
         if front0 >= lo and front_max < hi:  # gap 0 all along: reach = sqrt(cap2)
-            cruise = min(cruise, math.sqrt(cap2 + 2.0 * cd * 0.0))
+            cruise = min(cruise, math.sqrt(cap2))  # cap2 >= 0: cap2 + 0.0 is cap2
             continue
         ahead.append((lo, hi, cap2))
     stretches = ahead
