@@ -9,6 +9,8 @@ WORKERS ?= 2
 # packages that hold them; installed only where one is missing (a bare Debian/Ubuntu image).
 SYS_LIBS := libGL.so.1 libX11.so.6 libXext.so.6 libXrender.so.1 libatomic.so.1 libexpat.so.1
 SYS_PKGS := libgl1 libx11-6 libxext6 libxrender1 libatomic1 libexpat1
+# A C compiler builds the ensemble's native decoder kernel (predictors/native.py).
+CC_PKGS  := gcc libc6-dev
 SUDO    := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
 .PHONY: venv sysdeps demo test bench lint clean
@@ -18,10 +20,12 @@ venv: $(STAMP)
 sysdeps:
 	@missing=""; for lib in $(SYS_LIBS); do \
 	  ldconfig -p | grep -q "$$lib" || missing="$$missing $$lib"; done; \
+	pkgs=""; [ -n "$$missing" ] && pkgs="$(SYS_PKGS)"; \
+	command -v cc >/dev/null || command -v gcc >/dev/null || { missing="$$missing cc"; pkgs="$$pkgs $(CC_PKGS)"; }; \
 	if [ -n "$$missing" ]; then \
-	  echo "installing system libraries SUMO needs:$$missing"; \
+	  echo "installing system packages for:$$missing"; \
 	  $(SUDO) apt-get update -qq && \
-	  $(SUDO) apt-get install -y -qq --no-install-recommends $(SYS_PKGS); \
+	  $(SUDO) apt-get install -y -qq --no-install-recommends $$pkgs; \
 	fi
 
 $(STAMP): pyproject.toml | sysdeps

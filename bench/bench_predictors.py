@@ -8,7 +8,10 @@ median and p95 are reported.
 - ``latency_ms[N]``: end-to-end ``GripPredictor.predict`` (features, stacked inference pass
   ``predictors.stacked.StackedForward``, probabilities, world frame, numpy) for one scene of
   ``N`` agents;
-- ``forward_ms[N]``: the stacked inference pass alone on prebuilt features;
+- ``forward_ms[N]``: the stacked inference pass alone on prebuilt features (its decoder on
+  the C kernel of ``predictors.native`` where it builds: ``native_decoder``);
+  ``forward_torch_decoder_ms[N]``: the same pass with the decoder on torch ops, and
+  ``native_decoder_speedup`` the ratio of the two;
   ``train_pass_ms[N]``: the differentiable stacked pass of training (``GripNet.forward``);
 - ``loop_reference_ms[N]``: the same K members evaluated one after another with stock torch
   ops (``F.linear``, ``F.conv1d``, ``torch.gru_cell``; ``ensemble.reference_forward``),
@@ -34,9 +37,12 @@ import time
 import numpy as np
 import torch
 
+from predictors import native
+from predictors.base import TF
 from predictors.ensemble import GripPredictor, member_loop_forward
 from predictors.features import build_batch
 from predictors.grip import GripConfig, GripNet, count_flops
+from predictors.stacked import StackedForward
 from predictors.synthetic import make_windows
 from predictors.train import TrainConfig, _Data, _losses
 
@@ -136,9 +142,11 @@ def run(quick: bool = False) -> dict:
         cfg = GripConfig()
         net = GripNet(cfg, 5, seeds=[0, 1, 2, 3, 4])
         pred = GripPredictor(net)
+        torch_decoder = StackedForward(net, use_native=False)
         singles = [GripPredictor(net.member(k)) for k in range(5)]
         a, b = torch.randn(MATMUL_N, MATMUL_N), torch.randn(MATMUL_N, MATMUL_N)
         out: dict = {"members": 5, "threads": 1, "load_avg_1min": os.getloadavg()[0]}
+        out["native_decoder"] = native.decoder(cfg.decoder_hidden, TF) is not None
         out["by_agents"] = {}
         matmul_ms: list[np.ndarray] = []
         for n in (10, 50, 100):
@@ -148,6 +156,7 @@ def run(quick: bool = False) -> dict:
                 ms = _interleaved(
                     {
                         "forward": lambda b=batch: pred._forward(b),
+                        "forward_torch_decoder": lambda b=batch: torch_decoder(b),
                         "train_pass": lambda b=batch: net(b),
                         "loop_reference": lambda b=batch: member_loop_forward(net, b),
                         "latency": lambda i=inp: pred.predict(i),
@@ -165,6 +174,9 @@ def run(quick: bool = False) -> dict:
                 **{f"{k}_ms": _stats(v) for k, v in ms.items() if k != "matmul"},
                 "speedup_vs_reference_loop": float(
                     np.median(ms["loop_reference"]) / np.median(ms["forward"])
+                ),
+                "native_decoder_speedup": float(
+                    np.median(ms["forward_torch_decoder"]) / np.median(ms["forward"])
                 ),
                 "speedup_vs_member_predictors": float(
                     np.median(ms["loop_members"]) / np.median(ms["latency"])

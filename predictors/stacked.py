@@ -20,7 +20,10 @@ hundred ATen calls, nearly all of them batched matrix products over the member a
   ``sigmoid(.)`` and the update ``q <- s + u (q - s)``; factors of 2 (tanh pre-scaling, the
   output scale) are folded into the weights, which is exact in floating point;
 - rotations (neighbour geometry into the agent frame, trajectories into the world frame) are
-  one complex multiplication each.
+  one complex multiplication each;
+- the decoder's recurrence (six ATen calls per step) is one call of the C kernel of
+  :mod:`predictors.native` where it can be built (:meth:`StackedForward._decode_torch` is the
+  same recurrence on torch ops, used otherwise).
 
 The result equals ``GripNet.forward`` followed by :func:`~predictors.features.to_world` and
 :func:`predictors.ensemble.reference_forward` member by member to float32 rounding (tested
@@ -31,6 +34,7 @@ from __future__ import annotations
 
 import torch
 
+from predictors import native
 from predictors.base import FRAME_DT_S, TF, TH, Z
 from predictors.features import C_EDGE, C_IN, SceneBatch
 from predictors.grip import GEO, OUT_SCALE_M, GripNet
@@ -43,10 +47,13 @@ class StackedForward:
         net: the stacked network; its weights are re-laid out on first use and again after
             any parameter changes (checked by tensor version counters, so loading new weights
             into ``net`` is picked up).
+        use_native: run the decoder with the C kernel of :mod:`predictors.native` when it
+            can be built here (and ``PREDGUARD_NATIVE`` is not ``0``); False: torch ops.
     """
 
-    def __init__(self, net: GripNet) -> None:
+    def __init__(self, net: GripNet, use_native: bool = True) -> None:
         self.net = net
+        self.use_native = use_native
         self._key: tuple | None = None
         self._w: dict[str, torch.Tensor] = {}
 
@@ -143,6 +150,39 @@ class StackedForward:
         agents = bsz * n
         pre = torch.baddbmm(w["head.b"], g, w["head.w"])  # (K, BN, M | 3H | H)
         logits = torch.baddbmm(w["man2.b"], pre[..., :m].relu(), w["man2.w"])
+        decode = native.decoder(hd, TF) if self.use_native else None
+        if decode is None:
+            delta = self._decode_torch(pre, w)
+        else:  # the same recurrence in one C call (predictors/native.py)
+            delta = torch.empty(k, 2, TF, agents * Z)
+            at = pre.data_ptr()
+            status = decode(
+                k, agents, Z, pre.shape[-1], at + 4 * m, at + 4 * (m + 3 * hd),
+                w["z.gi"].data_ptr(), w["z.h0"].data_ptr(), w["gru.w"].data_ptr(),
+                w["out.wt"].data_ptr(), delta.data_ptr(),
+            )  # fmt: skip
+            if status != 0:
+                raise RuntimeError(f"native GRU decoder failed with status {status}")
+        delta = delta.view(k, 2, TF, bsz, n, Z)
+        ahead = torch.arange(1, TF + 1, dtype=torch.float32).view(TF, 1, 1, 1) * FRAME_DT_S
+        lx = delta[:, 0] + batch.speed[:, :, None] * ahead  # constant-velocity prior on x
+        ly = delta[:, 1]
+        # To the world frame: rotate by the agent heading, add its position.
+        world = torch.empty(k, bsz, n, Z, TF, 2)
+        wx, wy = world.permute(5, 0, 4, 1, 2, 3)  # each (K, TF, B, N, Z)
+        cos, sin = batch.rot[..., 0, None], batch.rot[..., 1, None]  # (B, N, 1)
+        torch.mul(lx, cos, out=wx).sub_(ly * sin).add_(batch.origin[..., 0, None])
+        torch.mul(lx, sin, out=wy).add_(ly * cos).add_(batch.origin[..., 1, None])
+        return logits.view(k, bsz, n, Z), world
+
+    def _decode_torch(self, pre: torch.Tensor, w: dict[str, torch.Tensor]) -> torch.Tensor:
+        """Displacements ``(K, 2, TF, B * N * Z)`` summed over the steps, on torch ops.
+
+        ``pre (K, B * N, M + 4H)`` is the shared product on ``G`` (see :meth:`_heads`).
+        """
+        cfg, k = self.net.cfg, self.net.members
+        m, hd = cfg.maneuver_hidden, cfg.decoder_hidden
+        agents = pre.shape[1]
         gi = pre[:, :, None, m : m + 3 * hd]
         rows = agents * Z
         # Per-row input gate terms: r/u parts are added to the product, n part kept aside.
@@ -164,19 +204,9 @@ class StackedForward:
             torch.addcmul(gi_n, r, n_h, out=s).sigmoid_()
             torch.lerp(s, q_of[step], u, out=q_of[step + 1])  # s + u (q - s)
         # Displacements emitted by q_1 .. q_TF in one product, computed transposed (a 2-column
-        # output is a slow BLAS shape): (K, 2, TF, B, N, Z), then summed over the steps.
+        # output is a slow BLAS shape), then summed over the steps.
         q_all = qa[:, 1:].reshape(k, TF * rows, hd + 1).transpose(1, 2)
-        delta = torch.bmm(w["out.wt"], q_all).view(k, 2, TF, bsz, n, Z).cumsum_(2)
-        ahead = torch.arange(1, TF + 1, dtype=torch.float32).view(TF, 1, 1, 1) * FRAME_DT_S
-        lx = delta[:, 0] + batch.speed[:, :, None] * ahead  # constant-velocity prior on x
-        ly = delta[:, 1]
-        # To the world frame: rotate by the agent heading, add its position.
-        world = torch.empty(k, bsz, n, Z, TF, 2)
-        wx, wy = world.permute(5, 0, 4, 1, 2, 3)  # each (K, TF, B, N, Z)
-        cos, sin = batch.rot[..., 0, None], batch.rot[..., 1, None]  # (B, N, 1)
-        torch.mul(lx, cos, out=wx).sub_(ly * sin).add_(batch.origin[..., 0, None])
-        torch.mul(lx, sin, out=wy).add_(ly * cos).add_(batch.origin[..., 1, None])
-        return logits.view(k, bsz, n, Z), world
+        return torch.bmm(w["out.wt"], q_all).view(k, 2, TF, rows).cumsum_(2)
 
 
 def _masked(x: torch.Tensor, fv: torch.Tensor | None) -> torch.Tensor:
@@ -232,6 +262,7 @@ def prepare_weights(net: GripNet) -> dict[str, torch.Tensor]:
         w_all = torch.cat((2.0 * w_ext, b_ext[:, None]), 1)  # bias row for the 1 column
         w["gru.w"], w["out.wt"] = w_all[..., : 3 * hd], w_all[..., 3 * hd :].transpose(1, 2)
         gi_z = torch.matmul(emb, w_ih[:, d:]) * n2  # (K, Z, 3H)
+        w["z.gi"] = gi_z  # (K, Z, 3H), for the native decoder
         w["z.ru"] = gi_z[:, None, :, : 2 * hd]  # (K, 1, Z, 2H)
         w["z.n"] = gi_z[:, None, :, 2 * hd :]  # (K, 1, Z, H)
         w["z.h0"] = 2.0 * torch.matmul(emb, w0[:, d:])[:, None]  # (K, 1, Z, H)

@@ -1,0 +1,121 @@
+"""The native GRU decoder: equal to the torch decoder, built per size, and optional."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from predictors import native
+from predictors.base import TF
+from predictors.features import build_batch
+from predictors.grip import GripConfig, GripNet
+from predictors.stacked import StackedForward
+from predictors.synthetic import make_windows
+
+
+def _batch(agents: tuple[int, int], seed: int, nan_agent: bool = False):
+    w = make_windows(episodes=1, scenes_per_episode=2, agents=agents, seed=seed)
+    hist, valid = w.hist.copy(), w.valid.copy()
+    valid[:, :2, :3] = False  # partial histories
+    if nan_agent:
+        hist[0, 1, -1, 0] = np.nan  # a non-finite input: that agent is invalid
+    return build_batch(hist, valid, w.kind, w.agent_mask)
+
+
+def _both_paths(net: GripNet, batch):
+    return StackedForward(net)(batch), StackedForward(net, use_native=False)(batch)
+
+
+def test_the_kernel_builds_on_this_machine():
+    # the Makefile installs a C compiler: the fast path is what the tests and benchmarks run
+    assert native.decoder(GripConfig().decoder_hidden, TF) is not None
+
+
+@pytest.mark.parametrize("hidden", [32, 16, 12, 6])  # vector widths 16/8, 16/8, 4, 2
+def test_native_decoder_equals_torch_decoder(hidden):
+    cfg = GripConfig(hidden=16, graph_feature=24, decoder_hidden=hidden, maneuver_hidden=16)
+    net = GripNet(cfg, members=3, seeds=[1, 2, 3])
+    batch = _batch((3, 23), seed=hidden, nan_agent=True)
+    (logits, traj), (ref_logits, ref_traj) = _both_paths(net, batch)
+    ok = batch.agent_ok
+    assert not bool(ok.all())  # the NaN agent is in the batch
+    torch.testing.assert_close(logits, ref_logits, atol=0, rtol=0)  # decoder not involved
+    torch.testing.assert_close(traj[:, ok], ref_traj[:, ok], atol=1e-5, rtol=1e-6)
+    assert not torch.equal(traj[:, ok], ref_traj[:, ok])  # two different computations
+
+
+def test_native_decoder_on_the_shipped_architecture_and_large_scenes():
+    net = GripNet(GripConfig(), members=5, seeds=[4, 5, 6, 7, 8])
+    for agents in ((1, 1), (60, 60)):
+        batch = _batch(agents, seed=agents[0])
+        (_, traj), (_, ref_traj) = _both_paths(net, batch)
+        ok = batch.agent_ok
+        torch.testing.assert_close(traj[:, ok], ref_traj[:, ok], atol=1e-5, rtol=1e-6)
+
+
+def test_saturated_gates_stay_finite_and_match():
+    # huge weights drive every sigmoid into exp's clamped range
+    net = GripNet(GripConfig(decoder_hidden=16), members=2, seeds=[9, 10])
+    with torch.no_grad():
+        for name, p in net.named_parameters():
+            if name.startswith("gru"):
+                p.mul_(300.0)
+    batch = _batch((4, 9), seed=3)
+    (_, traj), (_, ref_traj) = _both_paths(net, batch)
+    ok = batch.agent_ok
+    assert bool(torch.isfinite(traj[:, ok]).all())
+    torch.testing.assert_close(traj[:, ok], ref_traj[:, ok], atol=1e-4, rtol=1e-5)
+
+
+def test_predguard_native_0_selects_the_torch_decoder(monkeypatch):
+    net = GripNet(GripConfig(decoder_hidden=16), members=2, seeds=[1, 2])
+    batch = _batch((3, 6), seed=5)
+    torch_traj = StackedForward(net, use_native=False)(batch)[1]
+    monkeypatch.setenv("PREDGUARD_NATIVE", "0")
+    assert native.decoder(16, TF) is None
+    assert torch.equal(StackedForward(net)(batch)[1], torch_traj)
+
+
+def test_vector_width_divides_the_hidden_size():
+    avx512 = "fpu sse avx2 avx512f fma"
+    assert native.vector_width(32, avx512) == 16
+    assert native.vector_width(32, "fpu sse avx2 fma") == 8
+    assert native.vector_width(12, avx512) == 4
+    assert native.vector_width(7, avx512) == 1
+    for hidden in range(1, 65):
+        assert hidden % native.vector_width(hidden, avx512) == 0
+
+
+def test_without_a_compiler_the_torch_decoder_runs_and_says_so(monkeypatch, tmp_path, capsys):
+    monkeypatch.setenv("PREDGUARD_CACHE", str(tmp_path))  # no library built yet
+    monkeypatch.setenv("CC", "/nonexistent/cc")
+    monkeypatch.setattr(native, "_loaded", {})
+    assert native.decoder(32, TF) is None
+    assert "native decoder unavailable" in capsys.readouterr().err
+    net = GripNet(GripConfig(), members=2, seeds=[1, 2])
+    logits, traj = StackedForward(net)(_batch((2, 5), seed=1))  # still predicts
+    assert math.isfinite(float(traj[:, 0].sum()))
+    assert list(tmp_path.iterdir()) == []  # nothing half-built left behind
+
+
+def test_a_failed_build_is_reported_in_one_line(monkeypatch, tmp_path, capsys):
+    monkeypatch.setenv("PREDGUARD_CACHE", str(tmp_path))
+    monkeypatch.setenv("CC", "false")  # a "compiler" that fails
+    monkeypatch.setattr(native, "_loaded", {})
+    assert native.decoder(32, TF) is None
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "failed" in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_libraries_are_cached_per_size(monkeypatch, tmp_path):
+    monkeypatch.setenv("PREDGUARD_CACHE", str(tmp_path))
+    monkeypatch.setattr(native, "_loaded", {})
+    assert native.decoder(32, TF) is not None
+    assert native.decoder(16, TF) is not None
+    assert len(list(tmp_path.glob("gru_decoder_*.so"))) == 2
+    monkeypatch.setattr(native, "_loaded", {})
+    stamp = {p: p.stat().st_mtime_ns for p in tmp_path.iterdir()}
+    assert native.decoder(32, TF) is not None  # loaded, not rebuilt
+    assert {p: p.stat().st_mtime_ns for p in tmp_path.iterdir()} == stamp
