@@ -8,10 +8,10 @@ median and p95 are reported.
 - ``latency_ms[N]``: end-to-end ``GripPredictor.predict`` (features, stacked inference pass
   ``predictors.stacked.StackedForward``, probabilities, world frame, numpy) for one scene of
   ``N`` agents;
-- ``forward_ms[N]``: the stacked inference pass alone on prebuilt features (its decoder on
-  the C kernel of ``predictors.native`` where it builds: ``native_decoder``);
-  ``forward_torch_decoder_ms[N]``: the same pass with the decoder on torch ops, and
-  ``native_decoder_speedup`` the ratio of the two;
+- ``forward_ms[N]``: the stacked inference pass alone on prebuilt features (its decoder and
+  temporal-convolution update on the C kernels of ``predictors.native`` where they build:
+  ``native_kernels``); ``forward_torch_ops_ms[N]``: the same pass on torch ops only, and
+  ``native_speedup`` the ratio of the two;
   ``train_pass_ms[N]``: the differentiable stacked pass of training (``GripNet.forward``);
 - ``loop_reference_ms[N]``: the same K members evaluated one after another with stock torch
   ops (``F.linear``, ``F.conv1d``, ``torch.gru_cell``; ``ensemble.reference_forward``),
@@ -142,11 +142,11 @@ def run(quick: bool = False) -> dict:
         cfg = GripConfig()
         net = GripNet(cfg, 5, seeds=[0, 1, 2, 3, 4])
         pred = GripPredictor(net)
-        torch_decoder = StackedForward(net, use_native=False)
+        torch_ops = StackedForward(net, use_native=False)
         singles = [GripPredictor(net.member(k)) for k in range(5)]
         a, b = torch.randn(MATMUL_N, MATMUL_N), torch.randn(MATMUL_N, MATMUL_N)
         out: dict = {"members": 5, "threads": 1, "load_avg_1min": os.getloadavg()[0]}
-        out["native_decoder"] = native.decoder(cfg.decoder_hidden, TF) is not None
+        out["native_kernels"] = native.kernels(cfg.decoder_hidden, TF) is not None
         out["by_agents"] = {}
         matmul_ms: list[np.ndarray] = []
         for n in (10, 50, 100):
@@ -156,7 +156,7 @@ def run(quick: bool = False) -> dict:
                 ms = _interleaved(
                     {
                         "forward": lambda b=batch: pred._forward(b),
-                        "forward_torch_decoder": lambda b=batch: torch_decoder(b),
+                        "forward_torch_ops": lambda b=batch: torch_ops(b),
                         "train_pass": lambda b=batch: net(b),
                         "loop_reference": lambda b=batch: member_loop_forward(net, b),
                         "latency": lambda i=inp: pred.predict(i),
@@ -175,8 +175,8 @@ def run(quick: bool = False) -> dict:
                 "speedup_vs_reference_loop": float(
                     np.median(ms["loop_reference"]) / np.median(ms["forward"])
                 ),
-                "native_decoder_speedup": float(
-                    np.median(ms["forward_torch_decoder"]) / np.median(ms["forward"])
+                "native_speedup": float(
+                    np.median(ms["forward_torch_ops"]) / np.median(ms["forward"])
                 ),
                 "speedup_vs_member_predictors": float(
                     np.median(ms["loop_members"]) / np.median(ms["latency"])

@@ -1,11 +1,12 @@
-"""The native GRU decoder kernel (``predictors/csrc/gru_decoder.c``): built once, loaded by ctypes.
+"""Native kernels of the inference pass (``predictors/csrc/gru_decoder.c``), loaded by ctypes.
 
 The decoder is the recurrent part of the ensemble's inference pass: ``TF`` steps of a small
 product and three sigmoids over every member, agent and maneuver. Run as torch ops it is six
 ATen calls per step over tensors in memory; the C kernel keeps each row's state in registers
-for all steps (one pass of fused multiply-adds), and makes the whole inference pass 12-18 %
-faster (measured by ``make bench``, ``native_decoder_speedup``). Its result equals the torch
-path to float32 rounding (``tests/predictors/test_native.py``).
+for all steps (one pass of fused multiply-adds). The encoder's temporal-convolution residual
+update (five ATen calls per block) is one pass too. Together they make the inference pass
+faster (``make bench``: ``native_speedup``), with results equal to the torch path to float32
+rounding (``tests/predictors/test_native.py``).
 
 Building needs nothing but a C compiler (``$CC``, else ``cc`` or ``gcc``): the kernel is plain
 C with GCC vector extensions, compiled for this machine (``-march=native``) with the hidden
@@ -14,7 +15,7 @@ size as a constant, into the cache directory ``$PREDGUARD_CACHE`` (default
 CPU, so a changed source or another machine never picks up a stale library. The build writes
 to a temporary file and renames it, so parallel workers can build at the same time.
 
-Without a compiler, when the build fails, or with ``PREDGUARD_NATIVE=0``, the decoder runs on
+Without a compiler, when the build fails, or with ``PREDGUARD_NATIVE=0``, the pass runs on
 torch ops: same results to float32 rounding, slower; a failed build says why once on stderr.
 """
 
@@ -29,13 +30,29 @@ import subprocess
 import sys
 import tempfile
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 SOURCE = Path(__file__).parent / "csrc" / "gru_decoder.c"
 FLAGS = ("-O3", "-march=native", "-std=gnu11", "-shared", "-fPIC")
 
-_ptr = ctypes.c_void_p
-_loaded: dict[tuple[int, int], Callable | None] = {}
+_ptr, _int = ctypes.c_void_p, ctypes.c_int
+# (argument types) of every kernel of the library: see the C source for their meaning
+SIGNATURES = {
+    "grip_gru_decode": [_int] * 4 + [_ptr] * 7,
+    "grip_tconv_residual": [_int] * 6 + [_ptr] * 4,
+}
+
+
+@dataclass(frozen=True)
+class Kernels:
+    """The library's functions (ctypes; arguments as in ``csrc/gru_decoder.c``)."""
+
+    gru_decode: Callable
+    tconv_residual: Callable
+
+
+_loaded: dict[tuple[int, int], Kernels | None] = {}
 
 
 def enabled() -> bool:
@@ -43,12 +60,12 @@ def enabled() -> bool:
     return os.environ.get("PREDGUARD_NATIVE", "1") != "0"
 
 
-def decoder(hidden: int, steps: int) -> Callable | None:
-    """The kernel ``grip_gru_decode`` for decoder size ``hidden`` and ``steps`` future steps.
+def kernels(hidden: int, steps: int) -> Kernels | None:
+    """The kernels built for decoder size ``hidden`` and ``steps`` future steps.
 
     Returns:
-        the ctypes function (see the C source for its arguments), or ``None`` when native code
-        is disabled or cannot be built here (the caller then uses torch ops).
+        the library's functions, or ``None`` when native code is disabled or cannot be built
+        here (the caller then uses torch ops).
     """
     if not enabled():
         return None
@@ -64,7 +81,7 @@ def vector_width(hidden: int, cpu_flags: str) -> int:
     return next(w for w in widths if hidden % w == 0)
 
 
-def _load(hidden: int, steps: int) -> Callable | None:
+def _load(hidden: int, steps: int) -> Kernels | None:
     cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
     if not cc:
         _say("no C compiler (cc, gcc or $CC) found")
@@ -76,13 +93,17 @@ def _load(hidden: int, steps: int) -> Callable | None:
     if not path.exists() and not _build(cc, args, path):
         return None
     try:
-        fn = ctypes.CDLL(str(path)).grip_gru_decode
+        lib = ctypes.CDLL(str(path))
+        fns = [getattr(lib, name) for name in SIGNATURES]
     except (OSError, AttributeError) as exc:
         _say(f"cannot load {path}: {exc}")
         return None
-    fn.argtypes = [ctypes.c_int] * 4 + [_ptr] * 7
-    fn.restype = ctypes.c_int
-    return fn
+    for fn, argtypes in zip(fns, SIGNATURES.values(), strict=True):
+        fn.argtypes = argtypes
+    fns[0].restype = ctypes.c_int
+    for fn in fns[1:]:
+        fn.restype = None
+    return Kernels(*fns)
 
 
 def _build(cc: str, args: tuple[str, ...], path: Path) -> bool:
@@ -139,4 +160,4 @@ def _cache_dir() -> Path:
 
 
 def _say(msg: str) -> None:
-    print(f"predguard: native decoder unavailable ({msg}); using torch ops", file=sys.stderr)
+    print(f"predguard: native kernels unavailable ({msg}); using torch ops", file=sys.stderr)

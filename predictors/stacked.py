@@ -57,6 +57,10 @@ class StackedForward:
         self._key: tuple | None = None
         self._w: dict[str, torch.Tensor] = {}
 
+    def _kernels(self) -> native.Kernels | None:
+        """The native kernels for this network, or None (torch ops)."""
+        return native.kernels(self.net.cfg.decoder_hidden, TF) if self.use_native else None
+
     def weights(self) -> dict[str, torch.Tensor]:
         """The re-laid-out weights (rebuilt if a parameter of ``net`` changed)."""
         key = tuple((p.data_ptr(), p._version) for p in self.net.parameters())
@@ -118,6 +122,7 @@ class StackedForward:
         turn = torch.view_as_complex(batch.rot.contiguous()).conj().view(bsz, 1, n, 1)
 
         const = torch.empty(0)
+        lib = self._kernels()
         for b in range(nb):
             hc[..., : k * c].view(bt, n, k, c).copy_(h.view(k, bt, n, c).permute(1, 2, 0, 3))
             agg_f = torch.bmm(a_fix, hc)  # (BT, N, K * C + 4)
@@ -133,6 +138,13 @@ class StackedForward:
             u.baddbmm_(agg_t[..., :c].view(k, rows, c), w[f"blk{b}.w_t"])
             _masked(u.baddbmm_(geo_t, w[f"blk{b}.w_gt"]).relu_(), fv)
             y = torch.bmm(u, w[f"blk{b}.tconv.w"]).view(k, bsz, TH, n, 3 * c)  # taps t-1, t, t+1
+            if lib is not None:  # the residual update below in one C call
+                lib.tconv_residual(
+                    k, bsz, TH, n, c, h.stride(1), y.data_ptr(),
+                    w[f"blk{b}.tconv.b"].data_ptr(), h.data_ptr(),
+                    fv.data_ptr() if fv is not None else None,
+                )  # fmt: skip
+                continue
             t = y[..., c : 2 * c] + w[f"blk{b}.tconv.b"]
             t[:, :, 1:] += y[:, :, :-1, :, :c]  # zero padding at the first frame
             t[:, :, :-1] += y[:, :, 1:, :, 2 * c :]
@@ -150,13 +162,13 @@ class StackedForward:
         agents = bsz * n
         pre = torch.baddbmm(w["head.b"], g, w["head.w"])  # (K, BN, M | 3H | H)
         logits = torch.baddbmm(w["man2.b"], pre[..., :m].relu(), w["man2.w"])
-        decode = native.decoder(hd, TF) if self.use_native else None
-        if decode is None:
+        lib = self._kernels()
+        if lib is None:
             delta = self._decode_torch(pre, w)
         else:  # the same recurrence in one C call (predictors/native.py)
             delta = torch.empty(k, 2, TF, agents * Z)
             at = pre.data_ptr()
-            status = decode(
+            status = lib.gru_decode(
                 k, agents, Z, pre.shape[-1], at + 4 * m, at + 4 * (m + 3 * hd),
                 w["z.gi"].data_ptr(), w["z.h0"].data_ptr(), w["gru.w"].data_ptr(),
                 w["out.wt"].data_ptr(), delta.data_ptr(),

@@ -1,4 +1,4 @@
-"""The native GRU decoder: equal to the torch decoder, built per size, and optional."""
+"""The native kernels: equal to the torch ops they replace, built per size, and optional."""
 
 import math
 
@@ -29,26 +29,28 @@ def _both_paths(net: GripNet, batch):
 
 def test_the_kernel_builds_on_this_machine():
     # the Makefile installs a C compiler: the fast path is what the tests and benchmarks run
-    assert native.decoder(GripConfig().decoder_hidden, TF) is not None
+    assert native.kernels(GripConfig().decoder_hidden, TF) is not None
 
 
 @pytest.mark.parametrize("hidden", [32, 16, 12, 6])  # vector widths 16/8, 16/8, 4, 2
-def test_native_decoder_equals_torch_decoder(hidden):
+def test_native_pass_equals_torch_pass(hidden):
     cfg = GripConfig(hidden=16, graph_feature=24, decoder_hidden=hidden, maneuver_hidden=16)
     net = GripNet(cfg, members=3, seeds=[1, 2, 3])
     batch = _batch((3, 23), seed=hidden, nan_agent=True)
     (logits, traj), (ref_logits, ref_traj) = _both_paths(net, batch)
     ok = batch.agent_ok
     assert not bool(ok.all())  # the NaN agent is in the batch
-    torch.testing.assert_close(logits, ref_logits, atol=0, rtol=0)  # decoder not involved
+    torch.testing.assert_close(logits[:, ok], ref_logits[:, ok], atol=1e-5, rtol=0)
     torch.testing.assert_close(traj[:, ok], ref_traj[:, ok], atol=1e-5, rtol=1e-6)
     assert not torch.equal(traj[:, ok], ref_traj[:, ok])  # two different computations
 
 
-def test_native_decoder_on_the_shipped_architecture_and_large_scenes():
+def test_native_pass_on_the_shipped_architecture_and_large_scenes():
     net = GripNet(GripConfig(), members=5, seeds=[4, 5, 6, 7, 8])
-    for agents in ((1, 1), (60, 60)):
-        batch = _batch(agents, seed=agents[0])
+    full = make_windows(episodes=1, scenes_per_episode=1, agents=(20, 20), seed=2).scene(0)
+    whole = build_batch(full.hist[None], full.valid[None], full.kind[None])
+    assert bool(whole.frame_valid.all())  # the pass without a frame mask
+    for batch in (_batch((1, 1), seed=1), _batch((60, 60), seed=60), whole):
         (_, traj), (_, ref_traj) = _both_paths(net, batch)
         ok = batch.agent_ok
         torch.testing.assert_close(traj[:, ok], ref_traj[:, ok], atol=1e-5, rtol=1e-6)
@@ -68,12 +70,12 @@ def test_saturated_gates_stay_finite_and_match():
     torch.testing.assert_close(traj[:, ok], ref_traj[:, ok], atol=1e-4, rtol=1e-5)
 
 
-def test_predguard_native_0_selects_the_torch_decoder(monkeypatch):
+def test_predguard_native_0_selects_torch_ops(monkeypatch):
     net = GripNet(GripConfig(decoder_hidden=16), members=2, seeds=[1, 2])
     batch = _batch((3, 6), seed=5)
     torch_traj = StackedForward(net, use_native=False)(batch)[1]
     monkeypatch.setenv("PREDGUARD_NATIVE", "0")
-    assert native.decoder(16, TF) is None
+    assert native.kernels(16, TF) is None
     assert torch.equal(StackedForward(net)(batch)[1], torch_traj)
 
 
@@ -87,12 +89,12 @@ def test_vector_width_divides_the_hidden_size():
         assert hidden % native.vector_width(hidden, avx512) == 0
 
 
-def test_without_a_compiler_the_torch_decoder_runs_and_says_so(monkeypatch, tmp_path, capsys):
+def test_without_a_compiler_torch_ops_run_and_say_so(monkeypatch, tmp_path, capsys):
     monkeypatch.setenv("PREDGUARD_CACHE", str(tmp_path))  # no library built yet
     monkeypatch.setenv("CC", "/nonexistent/cc")
     monkeypatch.setattr(native, "_loaded", {})
-    assert native.decoder(32, TF) is None
-    assert "native decoder unavailable" in capsys.readouterr().err
+    assert native.kernels(32, TF) is None
+    assert "native kernels unavailable" in capsys.readouterr().err
     net = GripNet(GripConfig(), members=2, seeds=[1, 2])
     logits, traj = StackedForward(net)(_batch((2, 5), seed=1))  # still predicts
     assert math.isfinite(float(traj[:, 0].sum()))
@@ -103,7 +105,7 @@ def test_a_failed_build_is_reported_in_one_line(monkeypatch, tmp_path, capsys):
     monkeypatch.setenv("PREDGUARD_CACHE", str(tmp_path))
     monkeypatch.setenv("CC", "false")  # a "compiler" that fails
     monkeypatch.setattr(native, "_loaded", {})
-    assert native.decoder(32, TF) is None
+    assert native.kernels(32, TF) is None
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "failed" in err
     assert list(tmp_path.iterdir()) == []
@@ -112,10 +114,10 @@ def test_a_failed_build_is_reported_in_one_line(monkeypatch, tmp_path, capsys):
 def test_libraries_are_cached_per_size(monkeypatch, tmp_path):
     monkeypatch.setenv("PREDGUARD_CACHE", str(tmp_path))
     monkeypatch.setattr(native, "_loaded", {})
-    assert native.decoder(32, TF) is not None
-    assert native.decoder(16, TF) is not None
+    assert native.kernels(32, TF) is not None
+    assert native.kernels(16, TF) is not None
     assert len(list(tmp_path.glob("gru_decoder_*.so"))) == 2
     monkeypatch.setattr(native, "_loaded", {})
     stamp = {p: p.stat().st_mtime_ns for p in tmp_path.iterdir()}
-    assert native.decoder(32, TF) is not None  # loaded, not rebuilt
+    assert native.kernels(32, TF) is not None  # loaded, not rebuilt
     assert {p: p.stat().st_mtime_ns for p in tmp_path.iterdir()} == stamp
