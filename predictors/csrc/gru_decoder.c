@@ -22,6 +22,9 @@
  */
 #include <stdint.h>
 #include <string.h>
+#if defined(__AVX__)
+#include <immintrin.h>
+#endif
 
 #if !defined(HID) || !defined(TFS) || !defined(VW)
 #error "compile with -DHID=<hidden> -DTFS=<future steps> -DVW=<floats per vector>"
@@ -47,16 +50,26 @@ typedef int32_t vi __attribute__((vector_size(VW * 4)));
 static inline vf ld(const float *p) { vf v; memcpy(&v, p, sizeof v); return v; }
 static inline void st(float *p, vf v) { memcpy(p, &v, sizeof v); }
 static inline vf splat(float x) { return (vf){0} + x; }
-/* mask ? a : b, lane by lane (C has no vector ?:); mask lanes are all ones or zeros */
+/* min and max that keep a NaN in x: one instruction each where the ISA has it */
+#if VW == 16 && defined(__AVX512F__)
+static inline vf vmin(vf bound, vf x) { return (vf)_mm512_min_ps((__m512)bound, (__m512)x); }
+static inline vf vmax(vf bound, vf x) { return (vf)_mm512_max_ps((__m512)bound, (__m512)x); }
+#elif VW == 8 && defined(__AVX__)
+static inline vf vmin(vf bound, vf x) { return (vf)_mm256_min_ps((__m256)bound, (__m256)x); }
+static inline vf vmax(vf bound, vf x) { return (vf)_mm256_max_ps((__m256)bound, (__m256)x); }
+#else /* lane by lane: mask ? a : b (C has no vector ?:) */
 static inline vf pick(vi mask, vf a, vf b) { return (vf)(((vi)a & mask) | ((vi)b & ~mask)); }
+static inline vf vmin(vf bound, vf x) { return pick(x > bound, bound, x); }
+static inline vf vmax(vf bound, vf x) { return pick(x < bound, bound, x); }
+#endif
 
 /* exp(x) to about 2 ulp (Cephes expf: x = n ln2 + r, |r| <= ln2 / 2, degree-5 polynomial);
  * arguments are clamped to [-87.3, 88.3] (no overflow, no denormals); NaN stays NaN. */
 static inline vf vexp(vf x)
 {
     const vf hi = splat(88.3762626647949f), lo = splat(-87.3365447504019f);
-    x = pick(x > hi, hi, x);
-    x = pick(x < lo, lo, x);
+    x = vmin(hi, x);
+    x = vmax(lo, x);
     const vf magic = splat(12582912.0f); /* 1.5 * 2^23: adding it rounds to an integer */
     vf t = x * splat(1.44269504088896341f) + magic;
     vf n = t - magic;
