@@ -1,4 +1,4 @@
-"""Native kernels of the inference pass (``predictors/csrc/gru_decoder.c``), loaded by ctypes.
+"""Native kernels of the inference pass (``predictors/csrc/*.c``), loaded by ctypes.
 
 The decoder is the recurrent part of the ensemble's inference pass: ``TF`` steps of a small
 product and three sigmoids over every member, agent and maneuver. Run as torch ops it is six
@@ -33,8 +33,10 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-SOURCE = Path(__file__).parent / "csrc" / "gru_decoder.c"
-FLAGS = ("-O3", "-march=native", "-std=gnu11", "-shared", "-fPIC")
+CSRC = Path(__file__).parent / "csrc"
+SOURCES = (CSRC / "decoder.c", CSRC / "tconv.c")  # compiled into one library
+HEADERS = (CSRC / "vec.h", CSRC / "kernels.h")
+FLAGS = ("-O3", "-march=native", "-std=gnu11", "-shared", "-fPIC", f"-I{CSRC}")
 
 _ptr, _int = ctypes.c_void_p, ctypes.c_int
 # (argument types) of every kernel of the library: see the C source for their meaning
@@ -46,7 +48,7 @@ SIGNATURES = {
 
 @dataclass(frozen=True)
 class Kernels:
-    """The library's functions (ctypes; arguments as in ``csrc/gru_decoder.c``)."""
+    """The library's functions (ctypes; arguments as in ``csrc/kernels.h``)."""
 
     gru_decode: Callable
     tconv_residual: Callable
@@ -89,7 +91,7 @@ def _load(hidden: int, steps: int) -> Kernels | None:
     cpu = _cpu_flags()
     defines = (f"-DHID={hidden}", f"-DTFS={steps}", f"-DVW={vector_width(hidden, cpu)}")
     args = (*FLAGS, *defines)
-    path = _cache_dir() / f"gru_decoder_{_digest(cc, args, cpu)}.so"
+    path = _cache_dir() / f"grip_kernels_{_digest(cc, args, cpu)}.so"
     if not path.exists() and not _build(cc, args, path):
         return None
     try:
@@ -116,16 +118,16 @@ def _build(cc: str, args: tuple[str, ...], path: Path) -> bool:
         return False
     try:
         proc = subprocess.run(
-            [cc, *args, str(SOURCE), "-o", tmp], capture_output=True, text=True, timeout=120
+            [cc, *args, *map(str, SOURCES), "-o", tmp], capture_output=True, text=True, timeout=120
         )
         if proc.returncode != 0:
             first = (proc.stderr.strip().splitlines() or ["no message"])[0]
-            _say(f"building {SOURCE.name} failed: {first}")
+            _say(f"building the kernels failed: {first}")
             return False
         os.replace(tmp, path)  # atomic: a parallel build of the same file is harmless
         return True
     except (OSError, subprocess.SubprocessError) as exc:
-        _say(f"building {SOURCE.name} failed: {exc}")
+        _say(f"building the kernels failed: {exc}")
         return False
     finally:
         if os.path.exists(tmp):
@@ -137,8 +139,11 @@ def _digest(cc: str, args: tuple[str, ...], cpu: str) -> str:
         version = subprocess.run([cc, "--version"], capture_output=True, text=True).stdout
     except OSError:
         version = cc
-    h = hashlib.sha256(SOURCE.read_bytes())
-    for part in (version, " ".join(args), platform.machine(), cpu):
+    h = hashlib.sha256()
+    for path in (*SOURCES, *HEADERS):
+        h.update(path.read_bytes())
+    flags = " ".join(a for a in args if not a.startswith("-I"))  # not the checkout's path
+    for part in (version, flags, platform.machine(), cpu):
         h.update(part.encode())
     return h.hexdigest()[:16]
 

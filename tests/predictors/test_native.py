@@ -116,7 +116,7 @@ def test_libraries_are_cached_per_size(monkeypatch, tmp_path):
     monkeypatch.setattr(native, "_loaded", {})
     assert native.kernels(32, TF) is not None
     assert native.kernels(16, TF) is not None
-    assert len(list(tmp_path.glob("gru_decoder_*.so"))) == 2
+    assert len(list(tmp_path.glob("grip_kernels_*.so"))) == 2
     monkeypatch.setattr(native, "_loaded", {})
     stamp = {p: p.stat().st_mtime_ns for p in tmp_path.iterdir()}
     assert native.kernels(32, TF) is not None  # loaded, not rebuilt

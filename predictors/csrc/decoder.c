@@ -18,13 +18,10 @@
  *
  * Sizes known at compile time (predictors/native.py builds one library per size):
  *   HID  decoder hidden size H;  TFS  future steps TF;  VW  floats per vector (divides H).
- * Build: cc -O3 -march=native -std=gnu11 (gnu: contracts a * b + c into FMA) -shared -fPIC.
+ * Build: see vec.h and predictors/native.py.
  */
-#include <stdint.h>
-#include <string.h>
-#if defined(__AVX__)
-#include <immintrin.h>
-#endif
+#include "kernels.h"
+#include "vec.h"
 
 #if !defined(HID) || !defined(TFS) || !defined(VW)
 #error "compile with -DHID=<hidden> -DTFS=<future steps> -DVW=<floats per vector>"
@@ -43,53 +40,6 @@
 #else
 #define RB 1
 #endif
-
-typedef float vf __attribute__((vector_size(VW * 4)));
-typedef int32_t vi __attribute__((vector_size(VW * 4)));
-
-static inline vf ld(const float *p) { vf v; memcpy(&v, p, sizeof v); return v; }
-static inline void st(float *p, vf v) { memcpy(p, &v, sizeof v); }
-static inline vf splat(float x) { return (vf){0} + x; }
-/* min and max that keep a NaN in x: one instruction each where the ISA has it */
-#if VW == 16 && defined(__AVX512F__)
-static inline vf vmin(vf bound, vf x) { return (vf)_mm512_min_ps((__m512)bound, (__m512)x); }
-static inline vf vmax(vf bound, vf x) { return (vf)_mm512_max_ps((__m512)bound, (__m512)x); }
-#elif VW == 8 && defined(__AVX__)
-static inline vf vmin(vf bound, vf x) { return (vf)_mm256_min_ps((__m256)bound, (__m256)x); }
-static inline vf vmax(vf bound, vf x) { return (vf)_mm256_max_ps((__m256)bound, (__m256)x); }
-#else /* lane by lane: mask ? a : b (C has no vector ?:) */
-static inline vf pick(vi mask, vf a, vf b) { return (vf)(((vi)a & mask) | ((vi)b & ~mask)); }
-static inline vf vmin(vf bound, vf x) { return pick(x > bound, bound, x); }
-static inline vf vmax(vf bound, vf x) { return pick(x < bound, bound, x); }
-#endif
-
-/* exp(x) to about 2 ulp (Cephes expf: x = n ln2 + r, |r| <= ln2 / 2, degree-5 polynomial);
- * arguments are clamped to [-87.3, 88.3] (no overflow, no denormals); NaN stays NaN. */
-static inline vf vexp(vf x)
-{
-    const vf hi = splat(88.3762626647949f), lo = splat(-87.3365447504019f);
-    x = vmin(hi, x);
-    x = vmax(lo, x);
-    const vf magic = splat(12582912.0f); /* 1.5 * 2^23: adding it rounds to an integer */
-    vf t = x * splat(1.44269504088896341f) + magic;
-    vf n = t - magic;
-    vi ni = (vi)t - (vi)magic; /* the integer n, from the low mantissa bits */
-    vf r = x - n * splat(0.693359375f);
-    r = r - n * splat(-2.12194440e-4f);
-    vf p = splat(1.9875691500e-4f);
-    p = p * r + splat(1.3981999507e-3f);
-    p = p * r + splat(8.3334519073e-3f);
-    p = p * r + splat(4.1665795894e-2f);
-    p = p * r + splat(1.6666665459e-1f);
-    p = p * r + splat(5.0000001201e-1f);
-    p = p * (r * r) + r + splat(1.0f);
-    vi e = (ni + 127) << 23; /* 2^n, n in [-126, 127] after the clamp */
-    vf scale;
-    memcpy(&scale, &e, sizeof scale);
-    return p * scale;
-}
-
-static inline vf vsigmoid(vf x) { return splat(1.0f) / (splat(1.0f) + vexp(-x)); }
 
 /* One block of RB rows over all TF steps. q[RB][H] in: the initial states; gi[RB][G]. */
 static void decode_block(const float *w, const float *wo, float q[RB][H], const float gi[RB][G],
@@ -180,36 +130,5 @@ int grip_gru_decode(int K, int A, int Z, int row_stride, const float *pre_gi, co
     return 0;
 }
 
-/* ------------------------------------------------------------------------------------------
- * An encoder step of the same pass (predictors/stacked.py, StackedForward._encode), a chain of
- * five ATen calls there; sizes are run-time arguments. (The trainable graphs' weights were
- * tried here too and were slower than torch's addmm + sigmoid: left to torch.)
- */
-
-/* The temporal convolution's residual update of one block, in place:
- *   h[k, b, t, i] = (h + relu(y_t[C:2C] + bias[k] + y_{t-1}[:C] + y_{t+1}[2C:])) * fv[b, t, i]
- * (taps outside the window are zero). y (K, B, T, N, 3C): the products of u with the taps;
- * h (K, B, T, N, C) with h_stride floats from one agent's row to the next; bias (K, C); fv
- * (B, T, N) frame mask, or NULL when every frame is seen. */
-void grip_tconv_residual(int K, int B, int T, int n, int C, int h_stride, const float *y,
-                         const float *bias, float *h, const float *fv)
-{
-    for (int k = 0; k < K; ++k)
-        for (int b = 0; b < B; ++b)
-            for (int t = 0; t < T; ++t)
-                for (int i = 0; i < n; ++i) {
-                    const int64_t row = ((int64_t)b * T + t) * n + i, at = (int64_t)k * B * T * n;
-                    const float *ym = y + (at + row) * 3 * C + C;
-                    const float *yp = t > 0 ? y + (at + row - n) * 3 * C : NULL;
-                    const float *yn = t < T - 1 ? y + (at + row + n) * 3 * C + 2 * C : NULL;
-                    const float *bk = bias + (int64_t)k * C;
-                    const float f = fv ? fv[row] : 1.0f;
-                    float *hr = h + (at + row) * h_stride;
-                    for (int c = 0; c < C; ++c) {
-                        float v = ym[c] + bk[c];
-                        if (yp) v += yp[c];
-                        if (yn) v += yn[c];
-                        hr[c] = (hr[c] + (v > 0.0f ? v : 0.0f)) * f;
-                    }
-                }
-}
+/* Floats per vector this library was built with (the encoder needs its widths divisible). */
+int grip_vector_width(void) { return VW; }

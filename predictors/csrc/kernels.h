@@ -1,0 +1,16 @@
+/* The functions of predguard's native library (predictors/native.py loads them by ctypes and
+ * names their argument types in SIGNATURES). Arrays are float32, C-contiguous unless a stride
+ * is given; sizes in the comments of each definition. */
+#ifndef PREDGUARD_KERNELS_H
+#define PREDGUARD_KERNELS_H
+
+#include <stdint.h>
+
+int grip_vector_width(void);
+int grip_gru_decode(int K, int A, int Z, int row_stride, const float *pre_gi, const float *pre_h0,
+                    const float *z_gi, const float *z_h0, const float *w, const float *wo,
+                    float *delta);
+void grip_tconv_residual(int K, int B, int T, int n, int C, int h_stride, const float *y,
+                         const float *bias, float *h, const float *fv);
+
+#endif
