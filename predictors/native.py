@@ -1,16 +1,22 @@
 """Native kernels of the inference pass (``predictors/csrc/*.c``), loaded by ctypes.
 
-The decoder is the recurrent part of the ensemble's inference pass: ``TF`` steps of a small
-product and three sigmoids over every member, agent and maneuver. Run as torch ops it is six
-ATen calls per step over tensors in memory; the C kernel keeps each row's state in registers
-for all steps (one pass of fused multiply-adds). The encoder's temporal-convolution residual
-update (five ATen calls per block) is one pass too. Together they make the inference pass
-faster (``make bench``: ``native_speedup``), with results equal to the torch path to float32
-rounding (``tests/predictors/test_native.py``).
+Two kernels carry the whole inference pass but its first and last few torch ops:
 
-Building needs nothing but a C compiler (``$CC``, else ``cc`` or ``gcc``): the kernel is plain
-C with GCC vector extensions, compiled for this machine (``-march=native``) with the hidden
-size as a constant, into the cache directory ``$PREDGUARD_CACHE`` (default
+- ``encoder.c``: the graph-temporal encoder of every member (input layer, fixed and
+  trainable graph aggregation, graph convolution, temporal convolution, graph feature G) on a
+  small register-blocked matrix product (``gemm.h``); torch computes only the trainable
+  graphs' sigmoid weights, where its ``addmm`` + ``sigmoid`` was faster than a C loop;
+- ``decoder.c``: the maneuver-conditioned GRU decoder, each row's state in registers for
+  all ``TF`` steps (six ATen calls per step over tensors in memory on torch).
+
+Run as torch ops the pass is about a hundred ATen calls, each a dispatch and a pass over
+memory; in C it is a few loops, 1.2-2x faster depending on the scene size (``make bench``:
+``native_speedup``), with results equal to the torch path to float32 rounding
+(``tests/predictors/test_native.py``).
+
+Building needs nothing but a C compiler (``$CC``, else ``cc`` or ``gcc``): the kernels are
+plain C with GCC vector extensions, compiled for this machine (``-march=native``) with the
+decoder's sizes as constants, into the cache directory ``$PREDGUARD_CACHE`` (default
 ``~/.cache/predguard``) under a name that hashes the source, the flags, the compiler and the
 CPU, so a changed source or another machine never picks up a stale library. The build writes
 to a temporary file and renames it, so parallel workers can build at the same time.
@@ -34,14 +40,16 @@ from dataclasses import dataclass
 from pathlib import Path
 
 CSRC = Path(__file__).parent / "csrc"
-SOURCES = (CSRC / "decoder.c", CSRC / "tconv.c")  # compiled into one library
-HEADERS = (CSRC / "vec.h", CSRC / "kernels.h")
+SOURCES = (CSRC / "decoder.c", CSRC / "encoder.c", CSRC / "tconv.c")  # one library
+HEADERS = (CSRC / "vec.h", CSRC / "gemm.h", CSRC / "kernels.h")
 FLAGS = ("-O3", "-march=native", "-std=gnu11", "-shared", "-fPIC", f"-I{CSRC}")
 
 _ptr, _int = ctypes.c_void_p, ctypes.c_int
 # (argument types) of every kernel of the library: see the C source for their meaning
 SIGNATURES = {
+    "grip_vector_width": [],
     "grip_gru_decode": [_int] * 4 + [_ptr] * 7,
+    "grip_encode": [_int] * 8 + [_ptr] * 11 + [ctypes.POINTER(_ptr)] + [_ptr] * 3,
     "grip_tconv_residual": [_int] * 6 + [_ptr] * 4,
 }
 
@@ -50,7 +58,9 @@ SIGNATURES = {
 class Kernels:
     """The library's functions (ctypes; arguments as in ``csrc/kernels.h``)."""
 
+    vector_width: int  # floats per vector the library was built with
     gru_decode: Callable
+    encode: Callable
     tconv_residual: Callable
 
 
@@ -102,10 +112,10 @@ def _load(hidden: int, steps: int) -> Kernels | None:
         return None
     for fn, argtypes in zip(fns, SIGNATURES.values(), strict=True):
         fn.argtypes = argtypes
-    fns[0].restype = ctypes.c_int
-    for fn in fns[1:]:
-        fn.restype = None
-    return Kernels(*fns)
+        fn.restype = ctypes.c_int
+    width, decode, encode, tconv = fns
+    tconv.restype = None
+    return Kernels(width(), decode, encode, tconv)
 
 
 def _build(cc: str, args: tuple[str, ...], path: Path) -> bool:

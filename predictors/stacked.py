@@ -21,9 +21,9 @@ hundred ATen calls, nearly all of them batched matrix products over the member a
   output scale) are folded into the weights, which is exact in floating point;
 - rotations (neighbour geometry into the agent frame, trajectories into the world frame) are
   one complex multiplication each;
-- the decoder's recurrence (six ATen calls per step) is one call of the C kernel of
-  :mod:`predictors.native` where it can be built (:meth:`StackedForward._decode_torch` is the
-  same recurrence on torch ops, used otherwise).
+- where :mod:`predictors.native` can build its C kernels, the encoder and the decoder's
+  recurrence each run as one C call (:meth:`StackedForward._encode_native`); the torch code
+  here is the same function, used otherwise and as the kernels' test reference.
 
 The result equals ``GripNet.forward`` followed by :func:`~predictors.features.to_world` and
 :func:`predictors.ensemble.reference_forward` member by member to float32 rounding (tested
@@ -31,6 +31,8 @@ to 1e-5).
 """
 
 from __future__ import annotations
+
+import ctypes
 
 import torch
 
@@ -85,6 +87,12 @@ class StackedForward:
                 k = self.net.members
                 return torch.zeros(k, bsz, n, Z), torch.zeros(k, bsz, n, Z, TF, 2)
             w = self.weights()  # once per call: the version check walks every parameter
+            lib = self._kernels()
+            cfg = self.net.cfg
+            if lib is not None and cfg.hidden % lib.vector_width == 0 == cfg.graph_feature % (
+                lib.vector_width
+            ):
+                return self._heads(self._encode_native(batch, w, lib), batch, w)
             return self._heads(self._encode(batch, w), batch, w)
 
     # ------------------------------------------------------------------------- encoder
@@ -151,6 +159,36 @@ class StackedForward:
             _masked(h.add_(t.relu_().view(k, rows, c)), fv)
         flat = h.view(k, bsz, TH, n, c).permute(0, 1, 3, 2, 4).reshape(k, bsz * n, TH * c)
         return torch.baddbmm(w["g.b"], flat, w["g.w"]).relu_()
+
+    def _encode_native(
+        self, batch: SceneBatch, w: dict[str, torch.Tensor], lib: native.Kernels
+    ) -> torch.Tensor:
+        """:meth:`_encode` in one C call (``csrc/encoder.c``); the graph weights from torch."""
+        cfg, k = self.net.cfg, self.net.members
+        nb, c, d = cfg.blocks, cfg.hidden, cfg.graph_feature
+        bsz, _, n, _ = batch.node.shape
+        bt = bsz * TH
+        near = (batch.pair_valid & (batch.dist_m < cfg.radius_m)).to(torch.float32)
+        # the trainable graphs stay on torch: its addmm + sigmoid beat a C loop (tried)
+        w_tr = torch.addmm(w["edge.b"], w["edge.w"], batch.edge.reshape(C_EDGE, -1))
+        w_tr = w_tr.sigmoid_().view(nb * k, bt, n, n).mul_(near.view(bt, n, n))
+        inv_deg_tr = w_tr.sum(-1).clamp_min_(1e-6).reciprocal_()
+        fv = None if bool(batch.frame_valid.all()) else batch.frame_valid.to(torch.float32)
+        names = ("w_h", "w_f", "w_t", "w_gt", "tconv.w", "tconv.b")
+        blocks = [w[f"blk{b}.{name}"].data_ptr() for b in range(nb) for name in names]
+        node, xv, rot = batch.node.contiguous(), batch.xv.contiguous(), batch.rot.contiguous()
+        g = torch.empty(k, bsz * n, d)
+        status = lib.encode(
+            k, bsz, TH, n, c, d, nb, C_IN, node.data_ptr(), xv.data_ptr(),
+            None if fv is None else fv.data_ptr(), near.data_ptr(), w_tr.data_ptr(),
+            inv_deg_tr.data_ptr(), rot.data_ptr(), w["in.w"].data_ptr(), w["in.b"].data_ptr(),
+            w["geo_f.w"].data_ptr(), w["geo_f.b"].data_ptr(),
+            (ctypes.c_void_p * len(blocks))(*blocks), w["g.w"].data_ptr(), w["g.b"].data_ptr(),
+            g.data_ptr(),
+        )  # fmt: skip
+        if status != 0:
+            raise RuntimeError(f"native encoder failed with status {status}")
+        return g
 
     # ------------------------------------------------------------------- head, decoder
     def _heads(

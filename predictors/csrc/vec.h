@@ -22,7 +22,14 @@ typedef int32_t vi __attribute__((vector_size(VW * 4)));
 
 static inline vf ld(const float *p) { vf v; memcpy(&v, p, sizeof v); return v; }
 static inline void st(float *p, vf v) { memcpy(p, &v, sizeof v); }
+/* x in every lane: one broadcast (the portable 0 + x would cost an add, for -0.0) */
+#if VW == 16 && defined(__AVX512F__)
+static inline vf splat(float x) { return (vf)_mm512_set1_ps(x); }
+#elif VW == 8 && defined(__AVX__)
+static inline vf splat(float x) { return (vf)_mm256_set1_ps(x); }
+#else
 static inline vf splat(float x) { return (vf){0} + x; }
+#endif
 /* min and max that keep a NaN in x: one instruction each where the ISA has it */
 #if VW == 16 && defined(__AVX512F__)
 static inline vf vmin(vf bound, vf x) { return (vf)_mm512_min_ps((__m512)bound, (__m512)x); }

@@ -121,3 +121,31 @@ def test_libraries_are_cached_per_size(monkeypatch, tmp_path):
     stamp = {p: p.stat().st_mtime_ns for p in tmp_path.iterdir()}
     assert native.kernels(32, TF) is not None  # loaded, not rebuilt
     assert {p: p.stat().st_mtime_ns for p in tmp_path.iterdir()} == stamp
+
+
+@pytest.mark.parametrize(
+    "cfg",
+    [
+        GripConfig(),
+        GripConfig(hidden=16, graph_feature=32, decoder_hidden=16, maneuver_hidden=16),
+        GripConfig(blocks=1),
+        GripConfig(blocks=3, hidden=48, graph_feature=80),
+    ],
+    ids=["shipped", "small", "one_block", "three_blocks"],
+)
+def test_native_encoder_equals_torch_encoder(cfg):
+    net = GripNet(cfg, members=3, seeds=[5, 6, 7])
+    fast = StackedForward(net)
+    lib = fast._kernels()
+    assert lib is not None and cfg.hidden % lib.vector_width == 0  # the native encoder runs
+    full = make_windows(episodes=1, scenes_per_episode=1, agents=(13, 13), seed=4).scene(0)
+    batches = [
+        _batch((2, 17), seed=8, nan_agent=True),  # padded scenes, partial histories, a NaN
+        build_batch(full.hist[None], full.valid[None], full.kind[None]),  # no frame mask
+    ]
+    for batch in batches:
+        with torch.inference_mode():
+            w = fast.weights()
+            ref, got = fast._encode(batch, w), fast._encode_native(batch, w, lib)
+        assert got.shape == ref.shape == (3, batch.speed.numel(), cfg.graph_feature)
+        torch.testing.assert_close(got, ref, atol=1e-5, rtol=1e-5)

@@ -1,0 +1,151 @@
+/* GRIP+++ graph encoder of every member in one call: the graph feature G of every agent.
+ *
+ * The same function as StackedForward._encode (predictors/stacked.py), which documents the
+ * model; this is its loop structure in C. Per member k, with h_k (rows, C) the hidden state of
+ * every (scene, frame, agent) row and xv the agents' positions and velocities:
+ *
+ *   h_k   = relu(node W_in + b_in) * fv
+ *   per block:
+ *     f_k = A_fix [h_k | xv]                 fixed graph (row-normalised neighbourhood)
+ *     t_k = (A_tr [h_k | xv]) * inv_deg      trainable graph (weights from torch)
+ *     u_k = relu(const_b + h_k W_h + f_k W_f + t_k W_t + rot(t_k,xv - own) W_gt) * fv
+ *     h_k = (h_k + relu(tconv(u_k))) * fv    temporal convolution, taps t-1, t, t+1
+ *   G_k   = relu(flatten_t(h_k) W_g + b_g)
+ *
+ * where const_b = rot(f_k,xv - own) W_geo + b (block 0's fixed-graph geometry, the same for
+ * every block and member). The hidden states of all members live side by side in one matrix
+ * H = [h_1 .. h_K | xv | 0], so one product per frame gives the fixed-graph aggregate of every
+ * member at once, as the torch code does.
+ */
+#include <stdlib.h>
+
+#include "gemm.h"
+#include "kernels.h"
+#include "vec.h"
+
+#define GEO 4
+#define XP (VW >= 4 ? VW : 4) /* x, y, vx, vy padded with zeros to a multiple of VW */
+
+/* (x, y) and (vx, vy) of v - own, rotated into the frame of heading (cos, sin) = cs. */
+static inline void rotate_pairs(const float *v, const float *own, const float *cs, float *out)
+{
+    const float c = cs[0], s = cs[1];
+    for (int p = 0; p < 2; ++p) {
+        const float x = v[2 * p] - own[2 * p], y = v[2 * p + 1] - own[2 * p + 1];
+        out[2 * p] = x * c + y * s;
+        out[2 * p + 1] = y * c - x * s;
+    }
+}
+
+static inline void relu_mask(float *x, int64_t rows, int cols, int64_t ld, const float *fv)
+{
+    for (int64_t r = 0; r < rows; ++r) {
+        const float f = fv ? fv[r] : 1.0f;
+        float *xr = x + r * ld;
+        for (int c = 0; c < cols; ++c) xr[c] = (xr[c] > 0.0f ? xr[c] : 0.0f) * f;
+    }
+}
+
+/* Sizes: K members, B scenes, T frames, n agents, C hidden, D graph feature, nb blocks,
+ * c_in node features; rows = B * T * n in (scene, frame, agent) order.
+ *   node (rows, c_in), xv (rows, 4), fv (rows) frame mask or NULL, near (B * T, n, n) 0/1,
+ *   w_tr (nb * K, B * T, n, n) trainable graph weights and inv_tr (nb * K, rows) their
+ *   reciprocal row sums (from torch), rot (B, n, 2) cos, sin of each agent's heading;
+ *   in_w (K, c_in, C), in_b (K, C); geo_w (4, nb * K * C), geo_b (nb * K * C);
+ *   blk: per block 6 pointers w_h (K, C, C), w_f (K, C, C), w_t (K, C, C), w_gt (K, 4, C),
+ *   tconv_w (K, C, 3C), tconv_b (K, C); g_w (K, T * C, D), g_b (K, D).
+ * Out: G (K, B * n, D). Returns 0, -1 when out of memory, -2 when C or D is not a multiple
+ * of grip_vector_width(). */
+int grip_encode(int K, int B, int T, int n, int C, int D, int nb, int c_in, const float *node,
+                const float *xv, const float *fv, const float *near, const float *w_tr,
+                const float *inv_tr, const float *rot, const float *in_w, const float *in_b,
+                const float *geo_w, const float *geo_b, const float *const *blk,
+                const float *g_w, const float *g_b, float *G)
+{
+    if (C % VW || D % VW) return -2;
+    const int64_t frames = (int64_t)B * T, rows = frames * n, nn = (int64_t)n * n;
+    const int64_t ldh = (int64_t)K * C + XP, ncst = (int64_t)nb * K * C;
+    const size_t floats = (size_t)(2 * rows * ldh + frames * nn + 2 * rows * 4 + rows * ncst +
+                                   rows * (C + XP + GEO + C + 3 * C));
+    float *ws = malloc(floats * sizeof(float));
+    if (!ws) return -1;
+    float *H = ws, *agg = H + rows * ldh, *afix = agg + rows * ldh, *own = afix + frames * nn;
+    float *geo = own + rows * 4, *cst = geo + rows * 4, *at_h = cst + rows * ncst;
+    float *at_x = at_h + rows * C, *geo_t = at_x + rows * XP, *u = geo_t + rows * GEO;
+    float *y = u + rows * C;
+
+    /* fixed graph and own = xv where the agent has neighbours (sum_j a_ij = 1 there) */
+    for (int64_t r = 0; r < rows; ++r) {
+        const float *nr = near + r * n;
+        float deg = 0.0f;
+        for (int j = 0; j < n; ++j) deg += nr[j];
+        const float d = deg > 1e-6f ? deg : 1e-6f;
+        for (int j = 0; j < n; ++j) afix[r * n + j] = nr[j] / d;
+        for (int q = 0; q < 4; ++q) own[r * 4 + q] = (deg > 0.0f ? 1.0f : 0.0f) * xv[r * 4 + q];
+    }
+    /* H = [h_1 .. h_K | xv | 0] with the input layer's h */
+    for (int64_t r = 0; r < rows; ++r) {
+        float *hr = H + r * ldh + (int64_t)K * C;
+        memcpy(hr, xv + r * 4, 4 * sizeof(float));
+        memset(hr + 4, 0, (XP - 4) * sizeof(float));
+    }
+    for (int k = 0; k < K; ++k) {
+        gemm(rows, C, c_in, node, c_in, in_w + (int64_t)k * c_in * C, C, H + k * C, ldh,
+             GEMM_BIAS, in_b + (int64_t)k * C);
+        relu_mask(H + k * C, rows, C, ldh, fv);
+    }
+
+    for (int b = 0; b < nb; ++b) {
+        const float *const *wb = blk + 6 * b; /* w_h, w_f, w_t, w_gt, tconv_w, tconv_b */
+        for (int64_t f = 0; f < frames; ++f) /* every member's fixed-graph aggregate */
+            gemm(n, ldh, n, afix + f * nn, n, H + f * n * ldh, ldh, agg + f * n * ldh, ldh,
+                 GEMM_ZERO, 0);
+        if (b == 0) { /* the fixed graph's geometry term of every block and member */
+            for (int64_t r = 0; r < rows; ++r) {
+                const int64_t agent = (r / ((int64_t)T * n)) * n + r % n;
+                rotate_pairs(agg + r * ldh + (int64_t)K * C, own + r * 4, rot + agent * 2,
+                             geo + r * 4);
+            }
+            gemm(rows, ncst, GEO, geo, GEO, geo_w, ncst, cst, ncst, GEMM_BIAS, geo_b);
+        }
+        for (int k = 0; k < K; ++k) {
+            const int64_t l = (int64_t)b * K + k;
+            const float *wt = w_tr + l * frames * nn, *iv = inv_tr + l * rows;
+            for (int64_t f = 0; f < frames; ++f) {
+                const float *hf = H + f * n * ldh;
+                gemm(n, C, n, wt + f * nn, n, hf + k * C, ldh, at_h + f * n * C, C, GEMM_ZERO, 0);
+                gemm(n, XP, n, wt + f * nn, n, hf + (int64_t)K * C, ldh, at_x + f * n * XP, XP,
+                     GEMM_ZERO, 0);
+            }
+            for (int64_t r = 0; r < rows; ++r) {
+                const int64_t agent = (r / ((int64_t)T * n)) * n + r % n;
+                for (int c = 0; c < C; ++c) at_h[r * C + c] *= iv[r];
+                for (int q = 0; q < 4; ++q) at_x[r * XP + q] *= iv[r];
+                rotate_pairs(at_x + r * XP, own + r * 4, rot + agent * 2, geo_t + r * GEO);
+                memcpy(u + r * C, cst + r * ncst + l * C, C * sizeof(float));
+            }
+            const int64_t cc = (int64_t)C * C;
+            gemm(rows, C, C, H + k * C, ldh, wb[0] + k * cc, C, u, C, GEMM_ACCUMULATE, 0);
+            gemm(rows, C, C, agg + k * C, ldh, wb[1] + k * cc, C, u, C, GEMM_ACCUMULATE, 0);
+            gemm(rows, C, C, at_h, C, wb[2] + k * cc, C, u, C, GEMM_ACCUMULATE, 0);
+            gemm(rows, C, GEO, geo_t, GEO, wb[3] + (int64_t)k * GEO * C, C, u, C,
+                 GEMM_ACCUMULATE, 0);
+            relu_mask(u, rows, C, C, fv);
+            gemm(rows, 3 * C, C, u, C, wb[4] + 3 * k * cc, 3 * C, y, 3 * C, GEMM_ZERO, 0);
+            grip_tconv_residual(1, B, T, n, C, (int)ldh, y, wb[5] + (int64_t)k * C, H + k * C, fv);
+        }
+    }
+
+    /* G_k = relu(sum_t h_k(t) W_g[t] + b_g) */
+    for (int k = 0; k < K; ++k)
+        for (int s = 0; s < B; ++s) {
+            float *gk = G + ((int64_t)k * B + s) * n * D;
+            for (int t = 0; t < T; ++t)
+                gemm(n, D, C, H + ((int64_t)s * T + t) * n * ldh + k * C, ldh,
+                     g_w + ((int64_t)k * T + t) * C * D, D, gk, D,
+                     t == 0 ? GEMM_BIAS : GEMM_ACCUMULATE, g_b + (int64_t)k * D);
+            relu_mask(gk, n, D, D, NULL);
+        }
+    free(ws);
+    return 0;
+}
