@@ -11,7 +11,8 @@
 
 #include "vec.h"
 
-/* vectors of accumulators per tile row: 4 x TV accumulators must fit the registers */
+/* A tile is R rows by V vectors of accumulators, R x V <= 16 (the registers): 4 x TV for wide
+ * products, 8 x 2 for narrow ones (every B vector loaded is used by more rows). */
 #if VW >= 16
 #define TV 4
 #else
@@ -25,8 +26,8 @@ static inline __attribute__((always_inline)) void gemm_tile(
     const int R, const int V, int kd, const float *a, int64_t lda, const float *b, int64_t ldb,
     float *c, int64_t ldc, enum gemm_init init, const float *bias)
 {
-    vf acc[4][TV];
-#pragma GCC unroll 4
+    vf acc[8][TV];
+#pragma GCC unroll 8
     for (int r = 0; r < R; ++r)
 #pragma GCC unroll 4
         for (int v = 0; v < V; ++v)
@@ -37,14 +38,14 @@ static inline __attribute__((always_inline)) void gemm_tile(
         vf bv[TV];
 #pragma GCC unroll 4
         for (int v = 0; v < V; ++v) bv[v] = ld(b + k * ldb + v * VW);
-#pragma GCC unroll 4
+#pragma GCC unroll 8
         for (int r = 0; r < R; ++r) {
             const vf av = splat(a[r * lda + k]);
 #pragma GCC unroll 4
             for (int v = 0; v < V; ++v) acc[r][v] += av * bv[v];
         }
     }
-#pragma GCC unroll 4
+#pragma GCC unroll 8
     for (int r = 0; r < R; ++r)
 #pragma GCC unroll 4
         for (int v = 0; v < V; ++v) st(c + r * ldc + v * VW, acc[r][v]);
@@ -74,6 +75,9 @@ static inline void gemm(int m, int nc, int kd, const float *a, int64_t lda, cons
         nv = (nc - j) / VW < TV ? (nc - j) / VW : TV;
         const float *bj = b + j, *biasj = bias ? bias + j : 0;
         int i = 0;
+        if (nv <= 2 && TV >= 4) /* narrow: 8-row tiles */
+            for (; i + 8 <= m; i += 8)
+                gemm_panel(8, nv, kd, a + i * lda, lda, bj, ldb, c + i * ldc + j, ldc, init, biasj);
         for (; i + 4 <= m; i += 4)
             gemm_panel(4, nv, kd, a + i * lda, lda, bj, ldb, c + i * ldc + j, ldc, init, biasj);
         for (; i < m; ++i)
