@@ -4,8 +4,8 @@ Two kernels carry the whole inference pass but its first and last few torch ops:
 
 - ``encoder.c``: the graph-temporal encoder of every member (input layer, fixed and
   trainable graph aggregation, graph convolution, temporal convolution, graph feature G) on a
-  small register-blocked matrix product (``gemm.h``); torch computes only the trainable
-  graphs' sigmoid weights, where its ``addmm`` + ``sigmoid`` was faster than a C loop;
+  small register-blocked matrix product (``gemm.h``), the trainable graphs' weights computed
+  per block and member just before their use (never all at once in memory);
 - ``decoder.c``: the maneuver-conditioned GRU decoder, each row's state in registers for
   all ``TF`` steps (six ATen calls per step over tensors in memory on torch).
 
@@ -44,12 +44,12 @@ SOURCES = (CSRC / "decoder.c", CSRC / "encoder.c", CSRC / "tconv.c")  # one libr
 HEADERS = (CSRC / "vec.h", CSRC / "gemm.h", CSRC / "kernels.h")
 FLAGS = ("-O3", "-march=native", "-std=gnu11", "-shared", "-fPIC", f"-I{CSRC}")
 
-_ptr, _int = ctypes.c_void_p, ctypes.c_int
+_ptr, _int, _float = ctypes.c_void_p, ctypes.c_int, ctypes.c_float
 # (argument types) of every kernel of the library: see the C source for their meaning
 SIGNATURES = {
     "grip_vector_width": [],
     "grip_gru_decode": [_int] * 4 + [_ptr] * 7,
-    "grip_encode": [_int] * 8 + [_ptr] * 11 + [ctypes.POINTER(_ptr)] + [_ptr] * 3,
+    "grip_encode": [_int] * 9 + [_float] + [_ptr] * 13 + [ctypes.POINTER(_ptr)] + [_ptr] * 3,
     "grip_tconv_residual": [_int] * 6 + [_ptr] * 4,
 }
 

@@ -163,26 +163,24 @@ class StackedForward:
     def _encode_native(
         self, batch: SceneBatch, w: dict[str, torch.Tensor], lib: native.Kernels
     ) -> torch.Tensor:
-        """:meth:`_encode` in one C call (``csrc/encoder.c``); the graph weights from torch."""
+        """:meth:`_encode` in one C call (``csrc/encoder.c``)."""
         cfg, k = self.net.cfg, self.net.members
         nb, c, d = cfg.blocks, cfg.hidden, cfg.graph_feature
         bsz, _, n, _ = batch.node.shape
-        bt = bsz * TH
-        near = (batch.pair_valid & (batch.dist_m < cfg.radius_m)).to(torch.float32)
-        # the trainable graphs stay on torch: its addmm + sigmoid beat a C loop (tried)
-        w_tr = torch.addmm(w["edge.b"], w["edge.w"], batch.edge.reshape(C_EDGE, -1))
-        w_tr = w_tr.sigmoid_().view(nb * k, bt, n, n).mul_(near.view(bt, n, n))
-        inv_deg_tr = w_tr.sum(-1).clamp_min_(1e-6).reciprocal_()
         fv = None if bool(batch.frame_valid.all()) else batch.frame_valid.to(torch.float32)
         names = ("w_h", "w_f", "w_t", "w_gt", "tconv.w", "tconv.b")
         blocks = [w[f"blk{b}.{name}"].data_ptr() for b in range(nb) for name in names]
-        node, xv, rot = batch.node.contiguous(), batch.xv.contiguous(), batch.rot.contiguous()
+        inputs = [
+            x.contiguous()
+            for x in (batch.node, batch.xv, batch.pair_valid, batch.dist_m, batch.edge, batch.rot)
+        ]
+        node, xv, pair_valid, dist, edge, rot = (x.data_ptr() for x in inputs)
         g = torch.empty(k, bsz * n, d)
         status = lib.encode(
-            k, bsz, TH, n, c, d, nb, C_IN, node.data_ptr(), xv.data_ptr(),
-            None if fv is None else fv.data_ptr(), near.data_ptr(), w_tr.data_ptr(),
-            inv_deg_tr.data_ptr(), rot.data_ptr(), w["in.w"].data_ptr(), w["in.b"].data_ptr(),
-            w["geo_f.w"].data_ptr(), w["geo_f.b"].data_ptr(),
+            k, bsz, TH, n, c, d, nb, C_IN, C_EDGE, cfg.radius_m, node, xv,
+            None if fv is None else fv.data_ptr(), pair_valid, dist, edge,
+            w["edge.w"].data_ptr(), w["edge.b"].data_ptr(), rot, w["in.w"].data_ptr(),
+            w["in.b"].data_ptr(), w["geo_f.w"].data_ptr(), w["geo_f.b"].data_ptr(),
             (ctypes.c_void_p * len(blocks))(*blocks), w["g.w"].data_ptr(), w["g.b"].data_ptr(),
             g.data_ptr(),
         )  # fmt: skip

@@ -7,7 +7,7 @@
  *   h_k   = relu(node W_in + b_in) * fv
  *   per block:
  *     f_k = A_fix [h_k | xv]                 fixed graph (row-normalised neighbourhood)
- *     t_k = (A_tr [h_k | xv]) * inv_deg      trainable graph (weights from torch)
+ *     t_k = (A_tr [h_k | xv]) * inv_deg      trainable graph, weights from pair features
  *     u_k = relu(const_b + h_k W_h + f_k W_f + t_k W_t + rot(t_k,xv - own) W_gt) * fv
  *     h_k = (h_k + relu(tconv(u_k))) * fv    temporal convolution, taps t-1, t, t+1
  *   G_k   = relu(flatten_t(h_k) W_g + b_g)
@@ -37,6 +37,39 @@ static inline void rotate_pairs(const float *v, const float *own, const float *c
     }
 }
 
+/* One trainable graph (weights ew (C_EDGE), bias eb) over rows agents and their n neighbours:
+ * w[row, j] = sigmoid(eb + ew . edge[:, row, j]) * near[row, j] and inv[row] = 1 / max(sum_j
+ * w[row, j], 1e-6). edge (ce, rows, n) channel first; the tail vector's unused lanes are 0. */
+static void trainable_graph(int ce, int64_t rows, int n, const float *ew, float eb,
+                            const float *edge, const float *near, float *w, float *inv)
+{
+    const int64_t pairs = rows * n;
+    for (int64_t row = 0; row < rows; ++row) {
+        const int64_t p0 = row * n;
+        vf sum = splat(0.0f);
+        for (int j = 0; j < n; j += VW) {
+            const size_t bytes = (size_t)(j + VW <= n ? VW : n - j) * sizeof(float);
+            vf x = splat(eb), e = splat(0.0f), mask = splat(0.0f);
+            if (j + VW <= n) {
+                for (int c = 0; c < ce; ++c) x += splat(ew[c]) * ld(edge + c * pairs + p0 + j);
+                mask = ld(near + p0 + j);
+            } else {
+                for (int c = 0; c < ce; ++c) {
+                    memcpy(&e, edge + c * pairs + p0 + j, bytes);
+                    x += splat(ew[c]) * e;
+                }
+                memcpy(&mask, near + p0 + j, bytes);
+            }
+            const vf v = vsigmoid(x) * mask;
+            memcpy(w + p0 + j, &v, bytes);
+            sum += v;
+        }
+        float total = 0.0f;
+        for (int q = 0; q < VW; ++q) total += sum[q];
+        inv[row] = 1.0f / (total > 1e-6f ? total : 1e-6f);
+    }
+}
+
 static inline void relu_mask(float *x, int64_t rows, int cols, int64_t ld, const float *fv)
 {
     for (int64_t r = 0; r < rows; ++r) {
@@ -48,33 +81,38 @@ static inline void relu_mask(float *x, int64_t rows, int cols, int64_t ld, const
 
 /* Sizes: K members, B scenes, T frames, n agents, C hidden, D graph feature, nb blocks,
  * c_in node features; rows = B * T * n in (scene, frame, agent) order.
- *   node (rows, c_in), xv (rows, 4), fv (rows) frame mask or NULL, near (B * T, n, n) 0/1,
- *   w_tr (nb * K, B * T, n, n) trainable graph weights and inv_tr (nb * K, rows) their
- *   reciprocal row sums (from torch), rot (B, n, 2) cos, sin of each agent's heading;
+ *   node (rows, c_in), xv (rows, 4), fv (rows) frame mask or NULL; pair_valid (rows, n)
+ *   bytes and dist (rows, n) metres (the fixed graph: valid pairs closer than radius);
+ *   edge (ce, rows, n) pair features, edge_w (nb * K, ce), edge_b (nb * K) (the trainable
+ *   graphs); rot (B, n, 2) cos, sin of each agent's heading;
  *   in_w (K, c_in, C), in_b (K, C); geo_w (4, nb * K * C), geo_b (nb * K * C);
  *   blk: per block 6 pointers w_h (K, C, C), w_f (K, C, C), w_t (K, C, C), w_gt (K, 4, C),
  *   tconv_w (K, C, 3C), tconv_b (K, C); g_w (K, T * C, D), g_b (K, D).
  * Out: G (K, B * n, D). Returns 0, -1 when out of memory, -2 when C or D is not a multiple
  * of grip_vector_width(). */
-int grip_encode(int K, int B, int T, int n, int C, int D, int nb, int c_in, const float *node,
-                const float *xv, const float *fv, const float *near, const float *w_tr,
-                const float *inv_tr, const float *rot, const float *in_w, const float *in_b,
+int grip_encode(int K, int B, int T, int n, int C, int D, int nb, int c_in, int ce,
+                float radius, const float *node, const float *xv, const float *fv,
+                const uint8_t *pair_valid, const float *dist, const float *edge,
+                const float *edge_w, const float *edge_b, const float *rot,
+                const float *in_w, const float *in_b,
                 const float *geo_w, const float *geo_b, const float *const *blk,
                 const float *g_w, const float *g_b, float *G)
 {
     if (C % VW || D % VW) return -2;
     const int64_t frames = (int64_t)B * T, rows = frames * n, nn = (int64_t)n * n;
     const int64_t ldh = (int64_t)K * C + XP, ncst = (int64_t)nb * K * C;
-    const size_t floats = (size_t)(2 * rows * ldh + frames * nn + 2 * rows * 4 + rows * ncst +
-                                   rows * (C + XP + GEO + C + 3 * C));
+    const size_t floats = (size_t)(2 * rows * ldh + 3 * frames * nn + 2 * rows * 4 + rows * ncst +
+                                   rows * (C + XP + GEO + C + 3 * C + 1));
     float *ws = malloc(floats * sizeof(float));
     if (!ws) return -1;
     float *H = ws, *agg = H + rows * ldh, *afix = agg + rows * ldh, *own = afix + frames * nn;
     float *geo = own + rows * 4, *cst = geo + rows * 4, *at_h = cst + rows * ncst;
     float *at_x = at_h + rows * C, *geo_t = at_x + rows * XP, *u = geo_t + rows * GEO;
-    float *y = u + rows * C;
+    float *y = u + rows * C, *near = y + rows * 3 * C, *wt = near + frames * nn;
+    float *iv = wt + frames * nn;
 
     /* fixed graph and own = xv where the agent has neighbours (sum_j a_ij = 1 there) */
+    for (int64_t p = 0; p < frames * nn; ++p) near[p] = pair_valid[p] && dist[p] < radius;
     for (int64_t r = 0; r < rows; ++r) {
         const float *nr = near + r * n;
         float deg = 0.0f;
@@ -110,7 +148,7 @@ int grip_encode(int K, int B, int T, int n, int C, int D, int nb, int c_in, cons
         }
         for (int k = 0; k < K; ++k) {
             const int64_t l = (int64_t)b * K + k;
-            const float *wt = w_tr + l * frames * nn, *iv = inv_tr + l * rows;
+            trainable_graph(ce, rows, n, edge_w + l * ce, edge_b[l], edge, near, wt, iv);
             for (int64_t f = 0; f < frames; ++f) {
                 const float *hf = H + f * n * ldh;
                 gemm(n, C, n, wt + f * nn, n, hf + k * C, ldh, at_h + f * n * C, C, GEMM_ZERO, 0);

@@ -10,9 +10,11 @@ int grip_vector_width(void);
 int grip_gru_decode(int K, int A, int Z, int row_stride, const float *pre_gi, const float *pre_h0,
                     const float *z_gi, const float *z_h0, const float *w, const float *wo,
                     float *delta);
-int grip_encode(int K, int B, int T, int n, int C, int D, int nb, int c_in, const float *node,
-                const float *xv, const float *fv, const float *near, const float *w_tr,
-                const float *inv_tr, const float *rot, const float *in_w, const float *in_b,
+int grip_encode(int K, int B, int T, int n, int C, int D, int nb, int c_in, int ce,
+                float radius, const float *node, const float *xv, const float *fv,
+                const uint8_t *pair_valid, const float *dist, const float *edge,
+                const float *edge_w, const float *edge_b, const float *rot,
+                const float *in_w, const float *in_b,
                 const float *geo_w, const float *geo_b, const float *const *blk,
                 const float *g_w, const float *g_b, float *G);
 void grip_tconv_residual(int K, int B, int T, int n, int C, int h_stride, const float *y,
