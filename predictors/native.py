@@ -48,7 +48,7 @@ _ptr, _int, _float = ctypes.c_void_p, ctypes.c_int, ctypes.c_float
 # (argument types) of every kernel of the library: see the C source for their meaning
 SIGNATURES = {
     "grip_vector_width": [],
-    "grip_gru_decode": [_int] * 4 + [_ptr] * 7,
+    "grip_gru_decode": [_int] * 4 + [_ptr] * 9 + [_float, _ptr],
     "grip_encode": [_int] * 9 + [_float] + [_ptr] * 13 + [ctypes.POINTER(_ptr)] + [_ptr] * 3,
     "grip_tconv_residual": [_int] * 6 + [_ptr] * 4,
 }

@@ -200,17 +200,27 @@ class StackedForward:
         logits = torch.baddbmm(w["man2.b"], pre[..., :m].relu(), w["man2.w"])
         lib = self._kernels()
         if lib is None:
-            delta = self._decode_torch(pre, w)
-        else:  # the same recurrence in one C call (predictors/native.py)
-            delta = torch.empty(k, 2, TF, agents * Z)
-            at = pre.data_ptr()
-            status = lib.gru_decode(
-                k, agents, Z, pre.shape[-1], at + 4 * m, at + 4 * (m + 3 * hd),
-                w["z.gi"].data_ptr(), w["z.h0"].data_ptr(), w["gru.w"].data_ptr(),
-                w["out.wt"].data_ptr(), delta.data_ptr(),
-            )  # fmt: skip
-            if status != 0:
-                raise RuntimeError(f"native GRU decoder failed with status {status}")
+            return logits.view(k, bsz, n, Z), self._to_world(self._decode_torch(pre, w), batch)
+        # the same recurrence and world frame in one C call (predictors/native.py)
+        world = torch.empty(k, bsz, n, Z, TF, 2)
+        at = pre.data_ptr()
+        frame = [x.contiguous() for x in (batch.speed, batch.rot, batch.origin)]
+        status = lib.gru_decode(
+            k, agents, Z, pre.shape[-1], at + 4 * m, at + 4 * (m + 3 * hd),
+            w["z.gi"].data_ptr(), w["z.h0"].data_ptr(), w["gru.w"].data_ptr(),
+            w["out.wt"].data_ptr(), *(x.data_ptr() for x in frame), FRAME_DT_S,
+            world.data_ptr(),
+        )  # fmt: skip
+        if status != 0:
+            raise RuntimeError(f"native GRU decoder failed with status {status}")
+        return logits.view(k, bsz, n, Z), world
+
+    @staticmethod
+    def _to_world(delta: torch.Tensor, batch: SceneBatch) -> torch.Tensor:
+        """Trajectories ``(K, B, N, Z, TF, 2)`` in the world frame, metres, from the summed
+        displacements ``(K, 2, TF, B * N * Z)`` of :meth:`_decode_torch`."""
+        bsz, n = batch.speed.shape
+        k = delta.shape[0]
         delta = delta.view(k, 2, TF, bsz, n, Z)
         ahead = torch.arange(1, TF + 1, dtype=torch.float32).view(TF, 1, 1, 1) * FRAME_DT_S
         lx = delta[:, 0] + batch.speed[:, :, None] * ahead  # constant-velocity prior on x
@@ -221,7 +231,7 @@ class StackedForward:
         cos, sin = batch.rot[..., 0, None], batch.rot[..., 1, None]  # (B, N, 1)
         torch.mul(lx, cos, out=wx).sub_(ly * sin).add_(batch.origin[..., 0, None])
         torch.mul(lx, sin, out=wy).add_(ly * cos).add_(batch.origin[..., 1, None])
-        return logits.view(k, bsz, n, Z), world
+        return world
 
     def _decode_torch(self, pre: torch.Tensor, w: dict[str, torch.Tensor]) -> torch.Tensor:
         """Displacements ``(K, 2, TF, B * N * Z)`` summed over the steps, on torch ops.

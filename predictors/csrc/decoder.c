@@ -43,7 +43,7 @@
 
 /* One block of RB rows over all TF steps. q[RB][H] in: the initial states; gi[RB][G]. */
 static void decode_block(const float *w, const float *wo, float q[RB][H], const float gi[RB][G],
-                         float *dx[RB], float *dy[RB], int64_t step_stride)
+                         const float frame[RB][5], float dt, float *out[RB])
 {
     const float *bias = w + (int64_t)H * G;
     float cx[RB], cy[RB];
@@ -87,31 +87,37 @@ static void decode_block(const float *w, const float *wo, float q[RB][H], const 
             }
             cx[b] += ex;
             cy[b] += ey;
-            dx[b][t * step_stride] = cx[b];
-            dy[b][t * step_stride] = cy[b];
+            /* residual on the constant-velocity prior, into the world frame */
+            const float *f = frame[b]; /* speed, cos, sin, origin x, origin y */
+            const float lx = cx[b] + f[0] * ((float)(t + 1) * dt), ly = cy[b];
+            out[b][2 * t] = (lx * f[1] - ly * f[2]) + f[3];
+            out[b][2 * t + 1] = (lx * f[2] + ly * f[1]) + f[4];
         }
     }
 }
 
-/* The decoder of K members for A agents and Z maneuvers.
+/* The decoder of K members for A agents and Z maneuvers, with the world-frame output.
  *
- * pre_gi: (K, A, row_stride) at the GRU-input columns (3H), pre_h0: the same rows at the initial-state
- * columns (H); z_gi (K, Z, 3H), z_h0 (K, Z, H); w (K, H + 1, 3H); wo (K, 2, H + 1).
- * delta out: (K, 2, TF, A * Z), row a * Z + z: the displacement summed over steps 1..t.
+ * pre_gi: (K, A, row_stride) at the GRU-input columns (3H), pre_h0: the same rows at the
+ * initial-state columns (H); z_gi (K, Z, 3H), z_h0 (K, Z, H); w (K, H + 1, 3H); wo (K, 2,
+ * H + 1); speed (A) m/s, rot (A, 2) cos, sin of the heading, origin (A, 2) metres of each
+ * agent's frame; dt seconds per future step.
+ * Out: traj (K, A, Z, TF, 2) world positions, metres: the displacements summed over steps 1..t
+ * plus speed * t * dt along x, rotated by the heading and shifted to the origin.
  * Returns 0, or -1 if A * Z is not a multiple of the row block. */
 int grip_gru_decode(int K, int A, int Z, int row_stride, const float *pre_gi, const float *pre_h0,
                     const float *z_gi, const float *z_h0, const float *w, const float *wo,
-                    float *delta)
+                    const float *speed, const float *rot, const float *origin, float dt,
+                    float *traj)
 {
     const int64_t rows = (int64_t)A * Z;
     if (rows % RB) return -1;
     for (int k = 0; k < K; ++k) {
         const float *wk = w + (int64_t)k * (H + 1) * G;
         const float *wok = wo + (int64_t)k * 2 * (H + 1);
-        float *dk = delta + (int64_t)k * 2 * TFS * rows;
         for (int64_t row0 = 0; row0 < rows; row0 += RB) {
-            float q[RB][H], gi[RB][G];
-            float *dx[RB], *dy[RB];
+            float q[RB][H], gi[RB][G], frame[RB][5];
+            float *out[RB];
             for (int b = 0; b < RB; ++b) {
                 const int64_t row = row0 + b, a = row / Z, z = row % Z;
                 const float *pg = pre_gi + ((int64_t)k * A + a) * row_stride;
@@ -121,10 +127,12 @@ int grip_gru_decode(int K, int A, int Z, int row_stride, const float *pre_gi, co
                 for (int v = 0; v < NG; ++v) st(gi[b] + v * VW, ld(pg + v * VW) + ld(zg + v * VW));
                 for (int v = 0; v < NH; ++v)
                     st(q[b] + v * VW, vsigmoid(ld(ph + v * VW) + ld(zh + v * VW)));
-                dx[b] = dk + row;
-                dy[b] = dk + TFS * rows + row;
+                const float f[5] = {speed[a], rot[2 * a], rot[2 * a + 1], origin[2 * a],
+                                    origin[2 * a + 1]};
+                memcpy(frame[b], f, sizeof f);
+                out[b] = traj + ((int64_t)k * rows + row) * TFS * 2;
             }
-            decode_block(wk, wok, q, (const float(*)[G])gi, dx, dy, rows);
+            decode_block(wk, wok, q, (const float(*)[G])gi, (const float(*)[5])frame, dt, out);
         }
     }
     return 0;

@@ -9,7 +9,8 @@
 int grip_vector_width(void);
 int grip_gru_decode(int K, int A, int Z, int row_stride, const float *pre_gi, const float *pre_h0,
                     const float *z_gi, const float *z_h0, const float *w, const float *wo,
-                    float *delta);
+                    const float *speed, const float *rot, const float *origin, float dt,
+                    float *traj);
 int grip_encode(int K, int B, int T, int n, int C, int D, int nb, int c_in, int ce,
                 float radius, const float *node, const float *xv, const float *fv,
                 const uint8_t *pair_valid, const float *dist, const float *edge,
