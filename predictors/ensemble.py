@@ -21,7 +21,7 @@ import torch.nn.functional as fn
 
 from predictors.allocator import keep_inference_buffers
 from predictors.base import FRAME_DT_S, TF, TH, Prediction, PredictionInput, Z
-from predictors.features import SceneBatch, build_batch
+from predictors.features import SceneBatch, build_batch, build_batch_native
 from predictors.grip import OUT_SCALE_M, GripNet
 from predictors.stacked import StackedForward
 
@@ -68,7 +68,11 @@ class GripPredictor:
             ``probs (K, B, N, Z)``, ``traj (K, B, N, Z, TF, 2)`` world frame, ``valid (B, N)``
             and, for the evidential model, ``alpha (K, B, N, Z)``.
         """
-        batch = build_batch(hist, valid, kind, agent_mask)
+        lib = self._forward.kernels()
+        if lib is None:
+            batch = build_batch(hist, valid, kind, agent_mask)
+        else:  # the same features in one C call
+            batch = build_batch_native(hist, valid, kind, agent_mask, lib.features)
         with torch.inference_mode():
             logits, world = self._forward(batch)
             out = finalize(logits, world, batch, self.evidential)

@@ -29,6 +29,7 @@ adjacencies per frame.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -199,6 +200,46 @@ def build_batch(
         heading=yaw[:, -1].contiguous(),
         agent_ok=torch.from_numpy(ok_np),
     )
+
+
+def build_batch_native(
+    hist: np.ndarray,
+    valid: np.ndarray,
+    kind: np.ndarray,
+    agent_mask: np.ndarray | None,
+    features: Callable,
+) -> SceneBatch:
+    """:func:`build_batch` in one C call (``features`` is ``predictors.native`` ``Kernels
+    .features``): the same batch to float32 rounding, for inference."""
+    hist = np.ascontiguousarray(hist, dtype=np.float32)  # non-finite after the cast: dropped
+    bsz, n = hist.shape[:2]
+    valid = np.ascontiguousarray(valid, dtype=bool)
+    kind = np.ascontiguousarray(kind, dtype=np.int64)
+    mask = None if agent_mask is None else np.ascontiguousarray(agent_mask, dtype=bool)
+    shapes = {
+        "node": (bsz, TH, n, C_IN),
+        "frame_valid": (bsz, TH, n),
+        "xv": (bsz, TH, n, 4),
+        "rot": (bsz, n, 2),
+        "edge": (C_EDGE, bsz, TH, n, n),
+        "dist_m": (bsz, TH, n, n),
+        "pair_valid": (bsz, TH, n, n),
+        "speed": (bsz, n),
+        "origin": (bsz, n, 2),
+        "heading": (bsz, n),
+        "agent_ok": (bsz, n),
+    }
+    flags = {"frame_valid", "pair_valid", "agent_ok"}
+    out = {
+        name: torch.empty(shape, dtype=torch.bool if name in flags else torch.float32)
+        for name, shape in shapes.items()
+    }
+    features(
+        bsz, n, TH, NUM_KINDS, POS_SCALE_M, SPEED_SCALE_MPS, hist.ctypes.data,
+        valid.ctypes.data, kind.ctypes.data, None if mask is None else mask.ctypes.data,
+        *(t.data_ptr() for t in out.values()),
+    )  # fmt: skip
+    return SceneBatch(**out)
 
 
 def split_members(batch: SceneBatch, members: int) -> SceneBatch:

@@ -1,7 +1,9 @@
 """Native kernels of the inference pass (``predictors/csrc/*.c``), loaded by ctypes.
 
-Two kernels carry the whole inference pass but its first and last few torch ops:
+Three kernels carry the whole inference pass but its last few torch ops:
 
+- ``features.c``: the scene features (``predictors.features.build_batch``, some forty numpy
+  calls) in one pass per scene;
 - ``encoder.c``: the graph-temporal encoder of every member (input layer, fixed and
   trainable graph aggregation, graph convolution, temporal convolution, graph feature G) on a
   small register-blocked matrix product (``gemm.h``), the trainable graphs' weights computed
@@ -40,7 +42,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 CSRC = Path(__file__).parent / "csrc"
-SOURCES = (CSRC / "decoder.c", CSRC / "encoder.c", CSRC / "tconv.c")  # one library
+SOURCES = tuple(CSRC / f"{name}.c" for name in ("features", "encoder", "tconv", "decoder"))
 HEADERS = (CSRC / "vec.h", CSRC / "gemm.h", CSRC / "kernels.h")
 FLAGS = ("-O3", "-march=native", "-std=gnu11", "-shared", "-fPIC", f"-I{CSRC}")
 
@@ -51,6 +53,7 @@ SIGNATURES = {
     "grip_gru_decode": [_int] * 4 + [_ptr] * 9 + [_float, _ptr],
     "grip_encode": [_int] * 9 + [_float] + [_ptr] * 13 + [ctypes.POINTER(_ptr)] + [_ptr] * 3,
     "grip_tconv_residual": [_int] * 6 + [_ptr] * 4,
+    "grip_features": [_int] * 4 + [_float] * 2 + [_ptr] * 15,
 }
 
 
@@ -62,6 +65,7 @@ class Kernels:
     gru_decode: Callable
     encode: Callable
     tconv_residual: Callable
+    features: Callable
 
 
 _loaded: dict[tuple[int, int], Kernels | None] = {}
@@ -113,9 +117,9 @@ def _load(hidden: int, steps: int) -> Kernels | None:
     for fn, argtypes in zip(fns, SIGNATURES.values(), strict=True):
         fn.argtypes = argtypes
         fn.restype = ctypes.c_int
-    width, decode, encode, tconv = fns
-    tconv.restype = None
-    return Kernels(width(), decode, encode, tconv)
+    width, decode, encode, tconv, features = fns
+    tconv.restype = features.restype = None
+    return Kernels(width(), decode, encode, tconv, features)
 
 
 def _build(cc: str, args: tuple[str, ...], path: Path) -> bool:
@@ -128,7 +132,10 @@ def _build(cc: str, args: tuple[str, ...], path: Path) -> bool:
         return False
     try:
         proc = subprocess.run(
-            [cc, *args, *map(str, SOURCES), "-o", tmp], capture_output=True, text=True, timeout=120
+            [cc, *args, *map(str, SOURCES), "-o", tmp, "-lm"],
+            capture_output=True,
+            text=True,
+            timeout=120,
         )
         if proc.returncode != 0:
             first = (proc.stderr.strip().splitlines() or ["no message"])[0]

@@ -59,7 +59,7 @@ class StackedForward:
         self._key: tuple | None = None
         self._w: dict[str, torch.Tensor] = {}
 
-    def _kernels(self) -> native.Kernels | None:
+    def kernels(self) -> native.Kernels | None:
         """The native kernels for this network, or None (torch ops)."""
         return native.kernels(self.net.cfg.decoder_hidden, TF) if self.use_native else None
 
@@ -87,7 +87,7 @@ class StackedForward:
                 k = self.net.members
                 return torch.zeros(k, bsz, n, Z), torch.zeros(k, bsz, n, Z, TF, 2)
             w = self.weights()  # once per call: the version check walks every parameter
-            lib = self._kernels()
+            lib = self.kernels()
             cfg = self.net.cfg
             if lib is not None and cfg.hidden % lib.vector_width == 0 == cfg.graph_feature % (
                 lib.vector_width
@@ -130,7 +130,7 @@ class StackedForward:
         turn = torch.view_as_complex(batch.rot.contiguous()).conj().view(bsz, 1, n, 1)
 
         const = torch.empty(0)
-        lib = self._kernels()
+        lib = self.kernels()
         for b in range(nb):
             hc[..., : k * c].view(bt, n, k, c).copy_(h.view(k, bt, n, c).permute(1, 2, 0, 3))
             agg_f = torch.bmm(a_fix, hc)  # (BT, N, K * C + 4)
@@ -198,7 +198,7 @@ class StackedForward:
         agents = bsz * n
         pre = torch.baddbmm(w["head.b"], g, w["head.w"])  # (K, BN, M | 3H | H)
         logits = torch.baddbmm(w["man2.b"], pre[..., :m].relu(), w["man2.w"])
-        lib = self._kernels()
+        lib = self.kernels()
         if lib is None:
             return logits.view(k, bsz, n, Z), self._to_world(self._decode_torch(pre, w), batch)
         # the same recurrence and world frame in one C call (predictors/native.py)

@@ -18,6 +18,11 @@ int grip_encode(int K, int B, int T, int n, int C, int D, int nb, int c_in, int 
                 const float *in_w, const float *in_b,
                 const float *geo_w, const float *geo_b, const float *const *blk,
                 const float *g_w, const float *g_b, float *G);
+void grip_features(int B, int n, int T, int nk, float pos_scale, float speed_scale,
+                   const float *hist, const uint8_t *valid, const int64_t *kind,
+                   const uint8_t *mask, float *node, uint8_t *fv, float *xv, float *rot,
+                   float *edge, float *dist, uint8_t *pair, float *speed, float *origin,
+                   float *heading, uint8_t *ok);
 void grip_tconv_residual(int K, int B, int T, int n, int C, int h_stride, const float *y,
                          const float *bias, float *h, const float *fv);
 

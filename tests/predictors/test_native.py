@@ -8,7 +8,7 @@ import torch
 
 from predictors import native
 from predictors.base import TF
-from predictors.features import build_batch
+from predictors.features import build_batch, build_batch_native
 from predictors.grip import GripConfig, GripNet
 from predictors.stacked import StackedForward
 from predictors.synthetic import make_windows
@@ -136,7 +136,7 @@ def test_libraries_are_cached_per_size(monkeypatch, tmp_path):
 def test_native_encoder_equals_torch_encoder(cfg):
     net = GripNet(cfg, members=3, seeds=[5, 6, 7])
     fast = StackedForward(net)
-    lib = fast._kernels()
+    lib = fast.kernels()
     assert lib is not None and cfg.hidden % lib.vector_width == 0  # the native encoder runs
     full = make_windows(episodes=1, scenes_per_episode=1, agents=(13, 13), seed=4).scene(0)
     batches = [
@@ -149,3 +149,24 @@ def test_native_encoder_equals_torch_encoder(cfg):
             ref, got = fast._encode(batch, w), fast._encode_native(batch, w, lib)
         assert got.shape == ref.shape == (3, batch.speed.numel(), cfg.graph_feature)
         torch.testing.assert_close(got, ref, atol=1e-5, rtol=1e-5)
+
+
+def test_native_features_equal_build_batch():
+    lib = native.kernels(GripConfig().decoder_hidden, TF)
+    w = make_windows(episodes=1, scenes_per_episode=3, agents=(2, 19), seed=11)
+    hist, valid, kind = w.hist.astype(np.float64), w.valid.copy(), w.kind.copy()
+    valid[:, :3, :2] = False  # partial histories
+    hist[0, 1, 2, 1] = np.inf  # an observed non-finite value: agent dropped
+    hist[1, 0, 0, 0] = np.nan  # in an unobserved frame: harmless
+    valid[1, 0, 0] = False
+    kind[2, :2] = (-3, 99)  # out-of-range kinds are clamped
+    ref = build_batch(hist, valid, kind, w.agent_mask)
+    got = build_batch_native(hist, valid, kind, w.agent_mask, lib.features)
+    assert not bool(ref.agent_ok[0, 1]) and bool(ref.agent_ok[1, 0])
+    for name in ref.__dataclass_fields__:
+        a, b = getattr(ref, name), getattr(got, name)
+        assert a.shape == b.shape and a.dtype == b.dtype, name
+        if a.dtype == torch.bool:
+            assert torch.equal(a, b), name
+        else:
+            torch.testing.assert_close(b, a, atol=2e-5, rtol=1e-5, msg=name)
