@@ -12,7 +12,7 @@ Three kernels carry the whole inference pass but its last few torch ops:
   all ``TF`` steps (six ATen calls per step over tensors in memory on torch).
 
 Run as torch ops the pass is about a hundred ATen calls, each a dispatch and a pass over
-memory; in C it is a few loops, 1.2-2x faster depending on the scene size (``make bench``:
+memory; in C it is a few loops, 1.5-2.4x faster depending on the scene size (``make bench``:
 ``native_speedup``), with results equal to the torch path to float32 rounding
 (``tests/predictors/test_native.py``).
 
