@@ -206,7 +206,6 @@ def _run(quick: bool) -> dict:
         overrides=over,
         progress=False,
         report=False,
-        pool_always=True,
     )
     rates, steady, cell_s = {}, {}, {}
     load = os.getloadavg()[0]  # other work on the machine: 2 workers need 2 free cores

@@ -262,7 +262,9 @@ def _run_pool(jobs: list[tuple], workers: int, out_dir: Path, header: dict, bar:
     process died (its in-flight episodes are recorded as failed)."""
     pending = list(reversed(jobs))
     ctx = mp.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+    # one episode per fresh process: SUMO's random right-of-way violations (jmIgnoreFoeProb)
+    # depend on the heap earlier episodes of a process left behind (see sim/sweep.py)
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, max_tasks_per_child=1) as pool:
         running = {}
         while pending or running:
             while pending and len(running) < workers:

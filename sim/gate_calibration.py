@@ -114,8 +114,11 @@ def collect_maxima(spec: SweepSpec, seeds: Sequence[int], workers: int = 1) -> l
     saved = {k: os.environ.get(k) for k in THREAD_VARS}
     os.environ.update(dict.fromkeys(THREAD_VARS, "1"))
     try:
-        with ProcessPoolExecutor(
-            max_workers=workers, mp_context=get_context("spawn"), initializer=_one_thread
+        with ProcessPoolExecutor(  # one episode per fresh process, as sweeps (sim/sweep.py)
+            max_workers=workers,
+            mp_context=get_context("spawn"),
+            initializer=_one_thread,
+            max_tasks_per_child=1,
         ) as pool:
             return list(pool.map(collect_episode, [spec] * len(seeds), seeds))
     finally:

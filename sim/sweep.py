@@ -202,18 +202,22 @@ def read_cells(out: Path) -> dict[str, dict]:
 
 
 # ---------------------------------------------------------------------------- executors
-def _local_run(
-    spec: SweepSpec, jobs: list[tuple[Cell, str]], workers: int, on_done, pool_always: bool
-) -> None:
-    if workers <= 1 and not pool_always:
-        for cell, name in jobs:
-            on_done(cell, run_cell(spec, cell, name))
-        return
-    # one thread per worker process: W workers on W cores, no BLAS/torch oversubscription
+def _local_run(spec: SweepSpec, jobs: list[tuple[Cell, str]], workers: int, on_done) -> None:
+    # Every cell in a fresh process (max_tasks_per_child=1), also with one worker. SUMO's
+    # junction model draws a jmIgnoreFoeProb random number per approaching foe while it
+    # iterates a map keyed by vehicle pointers, so in a process that ran other episodes
+    # before, the heap they left changes the iteration order, the draws and the traffic: the
+    # same cell gave different metrics depending on the cells its worker had run. A fresh
+    # process gives every cell the same start, so a cell's result no longer depends on the
+    # order, the worker count or the other cells (tests/sim/test_sweep.py).
+    # One thread per worker process: W workers on W cores, no BLAS/torch oversubscription.
     saved = {k: os.environ.get(k) for k in THREAD_VARS}
     os.environ.update(dict.fromkeys(THREAD_VARS, "1"))
     pool = ProcessPoolExecutor(
-        max_workers=max(1, workers), mp_context=get_context("spawn"), initializer=_one_thread
+        max_workers=max(1, workers),
+        mp_context=get_context("spawn"),
+        initializer=_one_thread,
+        max_tasks_per_child=1,
     )
     try:
         pending: dict[Future, Cell] = {pool.submit(run_cell, spec, c, n): c for c, n in jobs}
@@ -249,7 +253,8 @@ def _ray_run(spec, jobs, workers: int, address: str | None, on_done) -> None:
         else:
             ray.init(num_cpus=max(1, workers), include_dashboard=False, log_to_driver=False)
     env = {"env_vars": dict.fromkeys(THREAD_VARS, "1")}
-    task = ray.remote(num_cpus=1, runtime_env=env)(run_cell)
+    # max_calls=1: a fresh worker process per cell, as in _local_run
+    task = ray.remote(num_cpus=1, max_calls=1, runtime_env=env)(run_cell)
     refs = {task.remote(spec, c, n): c for c, n in jobs}
     try:
         while refs:
@@ -265,11 +270,11 @@ def _ray_run(spec, jobs, workers: int, address: str | None, on_done) -> None:
             ray.shutdown()  # we started it: leave no Ray processes behind
 
 
-def _execute(spec, jobs, workers, executor, address, on_done, pool_always=False) -> None:
+def _execute(spec, jobs, workers, executor, address, on_done) -> None:
     if not jobs:
         return
     if executor == "local":
-        _local_run(spec, jobs, workers, on_done, pool_always)
+        _local_run(spec, jobs, workers, on_done)
     elif executor == "ray":
         _ray_run(spec, jobs, workers, address, on_done)
     else:
@@ -313,12 +318,10 @@ def run_sweep(
     overrides: dict | None = None,
     progress: bool = True,
     report: bool = True,
-    pool_always: bool = False,
 ) -> list[dict]:
     """Run (or resume) a sweep into ``out``; returns every cell record (finished ones too).
 
-    ``workers = 1`` runs the cells in this process unless ``pool_always`` (benchmarks: the
-    same worker-process overhead for every worker count).
+    Every cell runs in a fresh worker process (see ``_local_run``), also with ``workers = 1``.
 
     Raises:
         SimError: bad arguments (unknown policy or score, ``random:auto`` without a gated
@@ -366,13 +369,13 @@ def run_sweep(
 
     try:
         first = [(c, c.policy) for c in todo if c.policy != "random:auto"]
-        _execute(spec, first, workers, executor, address, on_done, pool_always)
+        _execute(spec, first, workers, executor, address, on_done)
         second = [
             (c, f"random:{auto_rate(records, c.level, gated[0]):.6f}")
             for c in todo
             if c.policy == "random:auto"
         ]
-        _execute(spec, second, workers, executor, address, on_done, pool_always)
+        _execute(spec, second, workers, executor, address, on_done)
     finally:
         if bar is not None:
             bar.close()

@@ -95,3 +95,16 @@ def test_intervals():
     # a non-negative quantity's interval stops at 0; a fraction's at 1
     assert t_interval([1.0, 2.0, 3.0])[1] == 0.0
     assert t_interval([0.9, 1.0, 0.2], bounds=(0.0, 1.0))[2] == 1.0
+
+
+def test_a_cell_does_not_depend_on_the_cells_run_before_it(tmp_path, cal_dir):
+    # At shift 1 SUMO's drivers ignore right of way at random (jmIgnoreFoeProb), drawn while
+    # SUMO iterates a map keyed by vehicle pointers: in a process that had run another
+    # episode, the same cell gave other traffic. Every cell runs in a fresh process.
+    kw = dict(levels=[1.0], policies=["ungated"], workers=1)
+    long = {"warmup_s": 30.0, "duration_s": 60.0}
+    after = sweep(tmp_path / "after", cal_dir, seeds=[0, 1], overrides=long, **kw)
+    alone = sweep(tmp_path / "alone", cal_dir, seeds=[1], overrides=long, **kw)
+    a = next(r for r in after if r["seed"] == 1)["metrics"]
+    b = alone[0]["metrics"]
+    assert json.dumps(a, sort_keys=True) == json.dumps(b, sort_keys=True)
