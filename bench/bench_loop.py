@@ -26,12 +26,12 @@ record stage's share (recorder + metrics bookkeeping) and the file's MB per simu
 minute (budget <= 5). The stages exclude the world's start-up and warm-up (``reset``).
 
 ``sweep``: cells per second of the same cells (levels 0 and 1, the preset's episodes) with 1 and 2
-worker processes, both through the process pool (same start-up cost; the predictor is
-loaded once per worker), and the speed-up (target >= 1.8 on 2 free cores; the seconds per
-cell inside a worker and the load average show whether the cores were free). The speed-up is
-given end to end (``speedup_2w``, the pool's ~3 s start-up included) and once the workers
-are up (``speedup_2w_workers_up``: first cell started to last cell finished, from the cells'
-wall-clock stamps), which is what a sweep of hundreds of cells sees.
+worker processes, both through the process pool, one fresh process per cell as every sweep
+runs (``sim/sweep.py``: its start-up and predictor loading are part of each cell's cost),
+and the speed-up (target >= 1.8 on 2 free cores; the seconds per cell inside a worker and
+the load average show whether the cores were free). The speed-up is given end to end
+(``speedup_2w``) and from the first cell's start to the last cell's end
+(``speedup_2w_workers_up``, from the cells' wall-clock stamps).
 """
 
 from __future__ import annotations
