@@ -52,7 +52,6 @@ SIGNATURES = {
     "grip_vector_width": [],
     "grip_gru_decode": [_int] * 4 + [_ptr] * 9 + [_float, _ptr],
     "grip_encode": [_int] * 9 + [_float] + [_ptr] * 13 + [ctypes.POINTER(_ptr)] + [_ptr] * 3,
-    "grip_tconv_residual": [_int] * 6 + [_ptr] * 4,
     "grip_features": [_int] * 4 + [_float] * 2 + [_ptr] * 15,
 }
 
@@ -64,7 +63,6 @@ class Kernels:
     vector_width: int  # floats per vector the library was built with
     gru_decode: Callable
     encode: Callable
-    tconv_residual: Callable
     features: Callable
 
 
@@ -117,9 +115,9 @@ def _load(hidden: int, steps: int) -> Kernels | None:
     for fn, argtypes in zip(fns, SIGNATURES.values(), strict=True):
         fn.argtypes = argtypes
         fn.restype = ctypes.c_int
-    width, decode, encode, tconv, features = fns
-    tconv.restype = features.restype = None
-    return Kernels(width(), decode, encode, tconv, features)
+    width, decode, encode, features = fns
+    features.restype = None
+    return Kernels(width(), decode, encode, features)
 
 
 def _build(cc: str, args: tuple[str, ...], path: Path) -> bool:

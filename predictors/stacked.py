@@ -49,7 +49,7 @@ class StackedForward:
         net: the stacked network; its weights are re-laid out on first use and again after
             any parameter changes (checked by tensor version counters, so loading new weights
             into ``net`` is picked up).
-        use_native: run the decoder with the C kernel of :mod:`predictors.native` when it
+        use_native: run the pass on the C kernels of :mod:`predictors.native` when they
             can be built here (and ``PREDGUARD_NATIVE`` is not ``0``); False: torch ops.
     """
 
@@ -87,13 +87,13 @@ class StackedForward:
                 k = self.net.members
                 return torch.zeros(k, bsz, n, Z), torch.zeros(k, bsz, n, Z, TF, 2)
             w = self.weights()  # once per call: the version check walks every parameter
-            lib = self.kernels()
+            lib = self.kernels()  # looked up once per call
             cfg = self.net.cfg
             if lib is not None and cfg.hidden % lib.vector_width == 0 == cfg.graph_feature % (
                 lib.vector_width
             ):
-                return self._heads(self._encode_native(batch, w, lib), batch, w)
-            return self._heads(self._encode(batch, w), batch, w)
+                return self._heads(self._encode_native(batch, w, lib), batch, w, lib)
+            return self._heads(self._encode(batch, w), batch, w, lib)
 
     # ------------------------------------------------------------------------- encoder
     def _encode(self, batch: SceneBatch, w: dict[str, torch.Tensor]) -> torch.Tensor:
@@ -130,7 +130,6 @@ class StackedForward:
         turn = torch.view_as_complex(batch.rot.contiguous()).conj().view(bsz, 1, n, 1)
 
         const = torch.empty(0)
-        lib = self.kernels()
         for b in range(nb):
             hc[..., : k * c].view(bt, n, k, c).copy_(h.view(k, bt, n, c).permute(1, 2, 0, 3))
             agg_f = torch.bmm(a_fix, hc)  # (BT, N, K * C + 4)
@@ -146,13 +145,6 @@ class StackedForward:
             u.baddbmm_(agg_t[..., :c].view(k, rows, c), w[f"blk{b}.w_t"])
             _masked(u.baddbmm_(geo_t, w[f"blk{b}.w_gt"]).relu_(), fv)
             y = torch.bmm(u, w[f"blk{b}.tconv.w"]).view(k, bsz, TH, n, 3 * c)  # taps t-1, t, t+1
-            if lib is not None:  # the residual update below in one C call
-                lib.tconv_residual(
-                    k, bsz, TH, n, c, h.stride(1), y.data_ptr(),
-                    w[f"blk{b}.tconv.b"].data_ptr(), h.data_ptr(),
-                    fv.data_ptr() if fv is not None else None,
-                )  # fmt: skip
-                continue
             t = y[..., c : 2 * c] + w[f"blk{b}.tconv.b"]
             t[:, :, 1:] += y[:, :, :-1, :, :c]  # zero padding at the first frame
             t[:, :, :-1] += y[:, :, 1:, :, 2 * c :]
@@ -190,7 +182,11 @@ class StackedForward:
 
     # ------------------------------------------------------------------- head, decoder
     def _heads(
-        self, g: torch.Tensor, batch: SceneBatch, w: dict[str, torch.Tensor]
+        self,
+        g: torch.Tensor,
+        batch: SceneBatch,
+        w: dict[str, torch.Tensor],
+        lib: native.Kernels | None,
     ) -> tuple[torch.Tensor, torch.Tensor]:
         cfg, k = self.net.cfg, self.net.members
         m, hd = cfg.maneuver_hidden, cfg.decoder_hidden
@@ -198,7 +194,6 @@ class StackedForward:
         agents = bsz * n
         pre = torch.baddbmm(w["head.b"], g, w["head.w"])  # (K, BN, M | 3H | H)
         logits = torch.baddbmm(w["man2.b"], pre[..., :m].relu(), w["man2.w"])
-        lib = self.kernels()
         if lib is None:
             return logits.view(k, bsz, n, Z), self._to_world(self._decode_torch(pre, w), batch)
         # the same recurrence and world frame in one C call (predictors/native.py)
