@@ -17,12 +17,11 @@ from __future__ import annotations
 
 import contextlib
 import json
-import multiprocessing as mp
 import os
 import re
 import time
 from collections.abc import Callable
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, wait
 from concurrent.futures.process import BrokenProcessPool
 from datetime import UTC, datetime
 from importlib import metadata
@@ -35,6 +34,7 @@ from predictors.base import KINDS, MANEUVERS
 from predictors.dataset import MANIFEST, write_shard
 from scenarios.spec import Scenario
 from sim.collect_episode import run_episode, window_counts
+from sim.episode_pool import episode_pool
 from sim.maneuvers import DEFAULT_THRESHOLDS
 from sim.state import SimError
 from sim.world import World, make_world
@@ -261,10 +261,7 @@ def _run_pool(jobs: list[tuple], workers: int, out_dir: Path, header: dict, bar:
     """Run jobs with at most ``workers`` in flight; return the jobs not started when a worker
     process died (its in-flight episodes are recorded as failed)."""
     pending = list(reversed(jobs))
-    ctx = mp.get_context("spawn")
-    # one episode per fresh process: SUMO's random right-of-way violations (jmIgnoreFoeProb)
-    # depend on the heap earlier episodes of a process left behind (see sim/sweep.py)
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, max_tasks_per_child=1) as pool:
+    with episode_pool(workers) as pool:  # one episode per fresh process (episode_pool.py)
         running = {}
         while pending or running:
             while pending and len(running) < workers:

@@ -27,19 +27,17 @@ section of ``calibration.json`` (``predguard calibrate-gate``).
 from __future__ import annotations
 
 import math
-import os
 from collections.abc import Mapping, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
-from multiprocessing import get_context
 
 import numpy as np
 
 from detectors.calibration import GateCalibration
+from sim.episode_pool import episode_pool
 from sim.gate import step_maximum
 from sim.policies import GateInput, Policy
 from sim.state import GateDecision, SimError
-from sim.sweep import THREAD_VARS, SweepSpec, _one_thread, load_cell_scenario, load_components
+from sim.sweep import SweepSpec, load_cell_scenario, load_components
 
 CALIBRATION_LEVEL = 0.0
 
@@ -111,22 +109,8 @@ def collect_maxima(spec: SweepSpec, seeds: Sequence[int], workers: int = 1) -> l
     seeds = [int(s) for s in seeds]
     if workers <= 1 or len(seeds) <= 1:
         return [collect_episode(spec, s) for s in seeds]
-    saved = {k: os.environ.get(k) for k in THREAD_VARS}
-    os.environ.update(dict.fromkeys(THREAD_VARS, "1"))
-    try:
-        with ProcessPoolExecutor(  # one episode per fresh process, as sweeps (sim/sweep.py)
-            max_workers=workers,
-            mp_context=get_context("spawn"),
-            initializer=_one_thread,
-            max_tasks_per_child=1,
-        ) as pool:
-            return list(pool.map(collect_episode, [spec] * len(seeds), seeds))
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
+    with episode_pool(workers) as pool:  # one episode per fresh process, as sweeps
+        return list(pool.map(collect_episode, [spec] * len(seeds), seeds))
 
 
 def gate_thresholds(

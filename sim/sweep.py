@@ -23,15 +23,14 @@ import os
 import re
 import time
 from collections.abc import Sequence
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, Future, wait
 from dataclasses import dataclass, field
-from multiprocessing import get_context
 from pathlib import Path
 
+from sim.episode_pool import THREAD_VARS, episode_pool, one_thread
 from sim.state import SimError
 
 CELLS_DIR = "cells"
-THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
 
 
 @dataclass(frozen=True)
@@ -90,7 +89,7 @@ def load_components(spec: SweepSpec, need_calibration: bool) -> tuple:
     if spec.predictor == "grip":
         from predictors.checkpoint import load_predictor
 
-        _one_thread()
+        one_thread()
 
         model_dir = _resolve_model_dir(spec.weights)
         predictor = load_predictor(model_dir)
@@ -203,44 +202,13 @@ def read_cells(out: Path) -> dict[str, dict]:
 
 # ---------------------------------------------------------------------------- executors
 def _local_run(spec: SweepSpec, jobs: list[tuple[Cell, str]], workers: int, on_done) -> None:
-    # Every cell in a fresh process (max_tasks_per_child=1), also with one worker. SUMO's
-    # junction model draws a jmIgnoreFoeProb random number per approaching foe while it
-    # iterates a map keyed by vehicle pointers, so in a process that ran other episodes
-    # before, the heap they left changes the iteration order, the draws and the traffic: the
-    # same cell gave different metrics depending on the cells its worker had run. A fresh
-    # process gives every cell the same start, so a cell's result no longer depends on the
-    # order, the worker count or the other cells (tests/sim/test_sweep.py).
-    # One thread per worker process: W workers on W cores, no BLAS/torch oversubscription.
-    saved = {k: os.environ.get(k) for k in THREAD_VARS}
-    os.environ.update(dict.fromkeys(THREAD_VARS, "1"))
-    pool = ProcessPoolExecutor(
-        max_workers=max(1, workers),
-        mp_context=get_context("spawn"),
-        initializer=_one_thread,
-        max_tasks_per_child=1,
-    )
-    try:
+    # every cell in a fresh process, also with one worker (sim/episode_pool.py says why)
+    with episode_pool(workers) as pool:
         pending: dict[Future, Cell] = {pool.submit(run_cell, spec, c, n): c for c, n in jobs}
         while pending:
             done, _ = wait(pending, return_when=FIRST_COMPLETED)
             for fut in done:
                 on_done(pending.pop(fut), fut.result())
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
-
-
-def _one_thread() -> None:
-    try:
-        import torch
-
-        torch.set_num_threads(1)
-    except ImportError:  # pragma: no cover - torch is a dependency
-        pass
 
 
 def _ray_run(spec, jobs, workers: int, address: str | None, on_done) -> None:
@@ -253,7 +221,7 @@ def _ray_run(spec, jobs, workers: int, address: str | None, on_done) -> None:
         else:
             ray.init(num_cpus=max(1, workers), include_dashboard=False, log_to_driver=False)
     env = {"env_vars": dict.fromkeys(THREAD_VARS, "1")}
-    # max_calls=1: a fresh worker process per cell, as in _local_run
+    # max_calls=1: a fresh worker process per cell, as sim/episode_pool.py
     task = ray.remote(num_cpus=1, max_calls=1, runtime_env=env)(run_cell)
     refs = {task.remote(spec, c, n): c for c, n in jobs}
     try:
