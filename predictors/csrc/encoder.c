@@ -48,20 +48,18 @@ static void trainable_graph(int ce, int64_t rows, int n, const float *ew, float 
         const int64_t p0 = row * n;
         vf sum = splat(0.0f);
         for (int j = 0; j < n; j += VW) {
-            const size_t bytes = (size_t)(j + VW <= n ? VW : n - j) * sizeof(float);
-            vf x = splat(eb), e = splat(0.0f), mask = splat(0.0f);
+            vf x = splat(eb), v;
             if (j + VW <= n) {
                 for (int c = 0; c < ce; ++c) x += splat(ew[c]) * ld(edge + c * pairs + p0 + j);
-                mask = ld(near + p0 + j);
-            } else {
-                for (int c = 0; c < ce; ++c) {
-                    memcpy(&e, edge + c * pairs + p0 + j, bytes);
-                    x += splat(ew[c]) * e;
-                }
-                memcpy(&mask, near + p0 + j, bytes);
+                v = vsigmoid(x) * ld(near + p0 + j);
+                st(w + p0 + j, v);
+            } else { /* the tail: lanes past n are 0 (near is 0 there) */
+                const int m = n - j;
+                for (int c = 0; c < ce; ++c)
+                    x += splat(ew[c]) * ld_part(edge + c * pairs + p0 + j, m);
+                v = vsigmoid(x) * ld_part(near + p0 + j, m);
+                st_part(w + p0 + j, v, m);
             }
-            const vf v = vsigmoid(x) * mask;
-            memcpy(w + p0 + j, &v, bytes);
             sum += v;
         }
         float total = 0.0f;

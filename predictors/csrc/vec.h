@@ -30,6 +30,29 @@ static inline vf splat(float x) { return (vf)_mm256_set1_ps(x); }
 #else
 static inline vf splat(float x) { return (vf){0} + x; }
 #endif
+/* The first m (0 < m < VW) lanes from p, the rest 0; and their store: one masked instruction
+ * where the ISA has it (a variable-size memcpy is a library call, costly in inner loops). */
+#if VW == 16 && defined(__AVX512F__)
+static inline vf ld_part(const float *p, int m)
+{
+    return (vf)_mm512_maskz_loadu_ps((__mmask16)((1u << m) - 1u), p);
+}
+static inline void st_part(float *p, vf v, int m)
+{
+    _mm512_mask_storeu_ps(p, (__mmask16)((1u << m) - 1u), (__m512)v);
+}
+#else
+static inline vf ld_part(const float *p, int m)
+{
+    vf v = {0};
+    for (int q = 0; q < m; ++q) v[q] = p[q];
+    return v;
+}
+static inline void st_part(float *p, vf v, int m)
+{
+    for (int q = 0; q < m; ++q) p[q] = v[q];
+}
+#endif
 /* min and max that keep a NaN in x: one instruction each where the ISA has it */
 #if VW == 16 && defined(__AVX512F__)
 static inline vf vmin(vf bound, vf x) { return (vf)_mm512_min_ps((__m512)bound, (__m512)x); }
