@@ -1,15 +1,18 @@
 """Native kernels of the inference pass (``predictors/csrc/*.c``), loaded by ctypes.
 
-Three kernels carry the whole inference pass but its last few torch ops:
+Two calls carry the whole inference pass:
 
 - ``features.c``: the scene features (``predictors.features.build_batch``, some forty numpy
   calls) in one pass per scene;
-- ``encoder.c``: the graph-temporal encoder of every member (input layer, fixed and
-  trainable graph aggregation, graph convolution, temporal convolution, graph feature G) on a
-  small register-blocked matrix product (``gemm.h``), the trainable graphs' weights computed
-  per block and member just before their use (never all at once in memory);
-- ``decoder.c``: the maneuver-conditioned GRU decoder, each row's state in registers for
-  all ``TF`` steps (six ATen calls per step over tensors in memory on torch).
+- ``forward.c``: the network, with
+  - ``encoder.c``: the graph-temporal encoder of every member (input layer, fixed and
+    trainable graph aggregation, graph convolution, temporal convolution, graph feature G)
+    on a small register-blocked matrix product (``gemm.h``), the trainable graphs' weights
+    computed per block and member just before their use (never all at once in memory);
+  - the maneuver head's products on G;
+  - ``decoder.c``: the maneuver-conditioned GRU decoder, each row's state in registers for
+    all ``TF`` steps (six ATen calls per step over tensors in memory on torch), writing
+    world-frame trajectories.
 
 Run as torch ops the pass is about a hundred ATen calls, each a dispatch and a pass over
 memory; in C it is a few loops, 1.5-2.4x faster depending on the scene size (``make bench``:
@@ -42,7 +45,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 CSRC = Path(__file__).parent / "csrc"
-SOURCES = tuple(CSRC / f"{name}.c" for name in ("features", "encoder", "tconv", "decoder"))
+SOURCES = tuple(
+    CSRC / f"{name}.c" for name in ("features", "forward", "encoder", "tconv", "decoder")
+)
 HEADERS = (CSRC / "vec.h", CSRC / "gemm.h", CSRC / "kernels.h")
 FLAGS = ("-O3", "-march=native", "-std=gnu11", "-shared", "-fPIC", f"-I{CSRC}")
 
@@ -50,8 +55,9 @@ _ptr, _int, _float = ctypes.c_void_p, ctypes.c_int, ctypes.c_float
 # (argument types) of every kernel of the library: see the C source for their meaning
 SIGNATURES = {
     "grip_vector_width": [],
-    "grip_gru_decode": [_int] * 4 + [_ptr] * 9 + [_float, _ptr],
-    "grip_encode": [_int] * 9 + [_float] + [_ptr] * 13 + [ctypes.POINTER(_ptr)] + [_ptr] * 3,
+    "grip_forward": [ctypes.POINTER(_int), _float, _float]
+    + [ctypes.POINTER(_ptr)] * 2
+    + [_ptr] * 2,
     "grip_features": [_int] * 4 + [_float] * 2 + [_ptr] * 15,
 }
 
@@ -61,8 +67,7 @@ class Kernels:
     """The library's functions (ctypes; arguments as in ``csrc/kernels.h``)."""
 
     vector_width: int  # floats per vector the library was built with
-    gru_decode: Callable
-    encode: Callable
+    forward: Callable
     features: Callable
 
 
@@ -115,9 +120,9 @@ def _load(hidden: int, steps: int) -> Kernels | None:
     for fn, argtypes in zip(fns, SIGNATURES.values(), strict=True):
         fn.argtypes = argtypes
         fn.restype = ctypes.c_int
-    width, decode, encode, features = fns
+    width, forward, features = fns
     features.restype = None
-    return Kernels(width(), decode, encode, features)
+    return Kernels(width(), forward, features)
 
 
 def _build(cc: str, args: tuple[str, ...], path: Path) -> bool:

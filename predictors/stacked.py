@@ -21,9 +21,9 @@ hundred ATen calls, nearly all of them batched matrix products over the member a
   output scale) are folded into the weights, which is exact in floating point;
 - rotations (neighbour geometry into the agent frame, trajectories into the world frame) are
   one complex multiplication each;
-- where :mod:`predictors.native` can build its C kernels, the encoder and the decoder's
-  recurrence each run as one C call (:meth:`StackedForward._encode_native`); the torch code
-  here is the same function, used otherwise and as the kernels' test reference.
+- where :mod:`predictors.native` can build its C kernels, the whole pass is one C call
+  (:meth:`StackedForward._forward_native`, ``csrc/forward.c``); the torch code here is the
+  same function, used otherwise and as the kernels' test reference.
 
 The result equals ``GripNet.forward`` followed by :func:`~predictors.features.to_world` and
 :func:`predictors.ensemble.reference_forward` member by member to float32 rounding (tested
@@ -47,8 +47,9 @@ class StackedForward:
 
     Args:
         net: the stacked network; its weights are re-laid out on first use and again after
-            any parameter changes (checked by tensor version counters, so loading new weights
-            into ``net`` is picked up).
+            any of its parameters changes in place (checked by tensor version counters and
+            storage addresses, so loading new weights into ``net`` is picked up; the parameter
+            tensors themselves are listed once, here).
         use_native: run the pass on the C kernels of :mod:`predictors.native` when they
             can be built here (and ``PREDGUARD_NATIVE`` is not ``0``); False: torch ops.
     """
@@ -57,7 +58,10 @@ class StackedForward:
         self.net = net
         self.use_native = use_native
         self._key: tuple | None = None
+        # listed once: walking the module tree on every call cost 30 us, a tenth of a pass
+        self._params = list(net.parameters())
         self._w: dict[str, torch.Tensor] = {}
+        self._w_ptrs = None  # the addresses of self._w in the order of csrc/forward.c
 
     def kernels(self) -> native.Kernels | None:
         """The native kernels for this network, or None (torch ops)."""
@@ -65,11 +69,18 @@ class StackedForward:
 
     def weights(self) -> dict[str, torch.Tensor]:
         """The re-laid-out weights (rebuilt if a parameter of ``net`` changed)."""
-        key = tuple((p.data_ptr(), p._version) for p in self.net.parameters())
+        key = tuple((p.data_ptr(), p._version) for p in self._params)
         if key != self._key:
             self._w = prepare_weights(self.net)
+            self._w_ptrs = _pointer_table(self._w, self.net.cfg.blocks)
             self._key = key
         return self._w
+
+    def _native_widths_ok(self, lib: native.Kernels) -> bool:
+        """The C pass needs every width of its products divisible by the vector width."""
+        cfg = self.net.cfg
+        widths = (cfg.hidden, cfg.graph_feature, cfg.maneuver_hidden + 4 * cfg.decoder_hidden)
+        return all(x % lib.vector_width == 0 for x in widths)
 
     def __call__(self, batch: SceneBatch) -> tuple[torch.Tensor, torch.Tensor]:
         """Maneuver scores and world-frame trajectories of every member and maneuver.
@@ -86,14 +97,11 @@ class StackedForward:
             if bsz * n == 0:  # nothing to predict (complex views need non-empty tensors)
                 k = self.net.members
                 return torch.zeros(k, bsz, n, Z), torch.zeros(k, bsz, n, Z, TF, 2)
-            w = self.weights()  # once per call: the version check walks every parameter
-            lib = self.kernels()  # looked up once per call
-            cfg = self.net.cfg
-            if lib is not None and cfg.hidden % lib.vector_width == 0 == cfg.graph_feature % (
-                lib.vector_width
-            ):
-                return self._heads(self._encode_native(batch, w, lib), batch, w, lib)
-            return self._heads(self._encode(batch, w), batch, w, lib)
+            w = self.weights()  # once per call: the version check visits every parameter
+            lib = self.kernels()
+            if lib is not None and self._native_widths_ok(lib):
+                return self._forward_native(batch, lib)
+            return self._heads(self._encode(batch, w), batch, w)
 
     # ------------------------------------------------------------------------- encoder
     def _encode(self, batch: SceneBatch, w: dict[str, torch.Tensor]) -> torch.Tensor:
@@ -152,63 +160,42 @@ class StackedForward:
         flat = h.view(k, bsz, TH, n, c).permute(0, 1, 3, 2, 4).reshape(k, bsz * n, TH * c)
         return torch.baddbmm(w["g.b"], flat, w["g.w"]).relu_()
 
-    def _encode_native(
-        self, batch: SceneBatch, w: dict[str, torch.Tensor], lib: native.Kernels
-    ) -> torch.Tensor:
-        """:meth:`_encode` in one C call (``csrc/encoder.c``)."""
+    def _forward_native(
+        self, batch: SceneBatch, lib: native.Kernels
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """The whole pass (:meth:`_encode`, then :meth:`_heads`) in one C call
+        (``csrc/forward.c``); call :meth:`weights` first."""
         cfg, k = self.net.cfg, self.net.members
-        nb, c, d = cfg.blocks, cfg.hidden, cfg.graph_feature
-        bsz, _, n, _ = batch.node.shape
+        bsz, n = batch.speed.shape
         fv = None if bool(batch.frame_valid.all()) else batch.frame_valid.to(torch.float32)
-        names = ("w_h", "w_f", "w_t", "w_gt", "tconv.w", "tconv.b")
-        blocks = [w[f"blk{b}.{name}"].data_ptr() for b in range(nb) for name in names]
-        inputs = [
-            x.contiguous()
-            for x in (batch.node, batch.xv, batch.pair_valid, batch.dist_m, batch.edge, batch.rot)
-        ]
-        node, xv, pair_valid, dist, edge, rot = (x.data_ptr() for x in inputs)
-        g = torch.empty(k, bsz * n, d)
-        status = lib.encode(
-            k, bsz, TH, n, c, d, nb, C_IN, C_EDGE, cfg.radius_m, node, xv,
-            None if fv is None else fv.data_ptr(), pair_valid, dist, edge,
-            w["edge.w"].data_ptr(), w["edge.b"].data_ptr(), rot, w["in.w"].data_ptr(),
-            w["in.b"].data_ptr(), w["geo_f.w"].data_ptr(), w["geo_f.b"].data_ptr(),
-            (ctypes.c_void_p * len(blocks))(*blocks), w["g.w"].data_ptr(), w["g.b"].data_ptr(),
-            g.data_ptr(),
+        fields = (batch.node, batch.xv, fv, batch.pair_valid, batch.dist_m, batch.edge)
+        inputs = [None if x is None else x.contiguous() for x in fields]
+        inputs += [x.contiguous() for x in (batch.rot, batch.speed, batch.origin)]
+        ptrs = (ctypes.c_void_p * len(inputs))(
+            *(None if x is None else x.data_ptr() for x in inputs)
+        )
+        sizes = (k, bsz, TH, n, cfg.hidden, cfg.graph_feature, cfg.blocks, C_IN, C_EDGE)
+        sizes += (cfg.maneuver_hidden, cfg.decoder_hidden, Z)
+        logits, world = torch.empty(k, bsz, n, Z), torch.empty(k, bsz, n, Z, TF, 2)
+        status = lib.forward(
+            (ctypes.c_int * len(sizes))(*sizes), cfg.radius_m, FRAME_DT_S, self._w_ptrs, ptrs,
+            logits.data_ptr(), world.data_ptr(),
         )  # fmt: skip
         if status != 0:
-            raise RuntimeError(f"native encoder failed with status {status}")
-        return g
+            raise RuntimeError(f"native inference pass failed with status {status}")
+        return logits, world
 
     # ------------------------------------------------------------------- head, decoder
     def _heads(
-        self,
-        g: torch.Tensor,
-        batch: SceneBatch,
-        w: dict[str, torch.Tensor],
-        lib: native.Kernels | None,
+        self, g: torch.Tensor, batch: SceneBatch, w: dict[str, torch.Tensor]
     ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Maneuver logits ``(K, B, N, Z)`` and world-frame trajectories from ``G``."""
         cfg, k = self.net.cfg, self.net.members
-        m, hd = cfg.maneuver_hidden, cfg.decoder_hidden
+        m = cfg.maneuver_hidden
         bsz, n = batch.speed.shape
-        agents = bsz * n
         pre = torch.baddbmm(w["head.b"], g, w["head.w"])  # (K, BN, M | 3H | H)
         logits = torch.baddbmm(w["man2.b"], pre[..., :m].relu(), w["man2.w"])
-        if lib is None:
-            return logits.view(k, bsz, n, Z), self._to_world(self._decode_torch(pre, w), batch)
-        # the same recurrence and world frame in one C call (predictors/native.py)
-        world = torch.empty(k, bsz, n, Z, TF, 2)
-        at = pre.data_ptr()
-        frame = [x.contiguous() for x in (batch.speed, batch.rot, batch.origin)]
-        status = lib.gru_decode(
-            k, agents, Z, pre.shape[-1], at + 4 * m, at + 4 * (m + 3 * hd),
-            w["z.gi"].data_ptr(), w["z.h0"].data_ptr(), w["gru.w"].data_ptr(),
-            w["out.wt"].data_ptr(), *(x.data_ptr() for x in frame), FRAME_DT_S,
-            world.data_ptr(),
-        )  # fmt: skip
-        if status != 0:
-            raise RuntimeError(f"native GRU decoder failed with status {status}")
-        return logits.view(k, bsz, n, Z), world
+        return logits.view(k, bsz, n, Z), self._to_world(self._decode_torch(pre, w), batch)
 
     @staticmethod
     def _to_world(delta: torch.Tensor, batch: SceneBatch) -> torch.Tensor:
@@ -320,3 +307,16 @@ def prepare_weights(net: GripNet) -> dict[str, torch.Tensor]:
         w["z.n"] = gi_z[:, None, :, 2 * hd :]  # (K, 1, Z, H)
         w["z.h0"] = 2.0 * torch.matmul(emb, w0[:, d:])[:, None]  # (K, 1, Z, H)
         return {key: val.contiguous() for key, val in w.items()}
+
+
+# the weights of csrc/forward.c's table, in its order; then six per block
+_TABLE = ("edge.w", "edge.b", "in.w", "in.b", "geo_f.w", "geo_f.b", "g.w", "g.b", "head.w")
+_TABLE += ("head.b", "man2.w", "man2.b", "z.gi", "z.h0", "gru.w", "out.wt")
+_BLOCK_TABLE = ("w_h", "w_f", "w_t", "w_gt", "tconv.w", "tconv.b")
+
+
+def _pointer_table(w: dict[str, torch.Tensor], blocks: int) -> ctypes.Array:
+    """The addresses of the re-laid-out weights ``w`` for ``grip_forward`` (kept alive by
+    ``w``, which the caller holds)."""
+    names = [*_TABLE, *(f"blk{b}.{name}" for b in range(blocks) for name in _BLOCK_TABLE)]
+    return (ctypes.c_void_p * len(names))(*(w[name].data_ptr() for name in names))

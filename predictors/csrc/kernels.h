@@ -7,6 +7,8 @@
 #include <stdint.h>
 
 int grip_vector_width(void);
+int grip_forward(const int *size, float radius, float dt, const float *const *w,
+                 const void *const *in, float *logits, float *traj);
 int grip_gru_decode(int K, int A, int Z, int row_stride, const float *pre_gi, const float *pre_h0,
                     const float *z_gi, const float *z_h0, const float *w, const float *wo,
                     const float *speed, const float *rot, const float *origin, float dt,
@@ -23,7 +25,7 @@ void grip_features(int B, int n, int T, int nk, float pos_scale, float speed_sca
                    const uint8_t *mask, float *node, uint8_t *fv, float *xv, float *rot,
                    float *edge, float *dist, uint8_t *pair, float *speed, float *origin,
                    float *heading, uint8_t *ok);
-/* used by grip_encode (encoder.c) */
+/* used by grip_forward (forward.c) and grip_encode (encoder.c) */
 void grip_tconv_residual(int K, int B, int T, int n, int C, int h_stride, const float *y,
                          const float *bias, float *h, const float *fv);
 

@@ -66,8 +66,32 @@ static inline vf vmin(vf bound, vf x) { return pick(x > bound, bound, x); }
 static inline vf vmax(vf bound, vf x) { return pick(x < bound, bound, x); }
 #endif
 
-/* exp(x) to about 2 ulp (Cephes expf: x = n ln2 + r, |r| <= ln2 / 2, degree-5 polynomial);
- * arguments are clamped to [-87.3, 88.3] (no overflow, no denormals); NaN stays NaN. */
+/* exp(x) to about 2 ulp (Cephes expf: x = n ln2 + r, |r| <= ln2 / 2, degree-5 polynomial in r,
+ * times 2^n); NaN stays NaN. */
+static inline vf vexp_poly(vf r)
+{
+    vf p = splat(1.9875691500e-4f);
+    p = p * r + splat(1.3981999507e-3f);
+    p = p * r + splat(8.3334519073e-3f);
+    p = p * r + splat(4.1665795894e-2f);
+    p = p * r + splat(1.6666665459e-1f);
+    p = p * r + splat(5.0000001201e-1f);
+    return p * (r * r) + r + splat(1.0f);
+}
+#if VW == 16 && defined(__AVX512F__)
+/* n by one rounding instruction and 2^n by vscalefps, which also takes over- and underflow
+ * (to inf and 0): no clamps, no exponent-bit arithmetic. The same n, r and polynomial as the
+ * portable version, so the same results wherever that one does not clamp. */
+static inline vf vexp(vf x)
+{
+    const vf n = (vf)_mm512_roundscale_ps((__m512)(x * splat(1.44269504088896341f)),
+                                          _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
+    vf r = x - n * splat(0.693359375f);
+    r = r - n * splat(-2.12194440e-4f);
+    return (vf)_mm512_scalef_ps((__m512)vexp_poly(r), (__m512)n);
+}
+#else
+/* arguments clamped to [-87.3, 88.3] (no overflow, no denormals) */
 static inline vf vexp(vf x)
 {
     const vf hi = splat(88.3762626647949f), lo = splat(-87.3365447504019f);
@@ -79,18 +103,12 @@ static inline vf vexp(vf x)
     vi ni = (vi)t - (vi)magic; /* the integer n, from the low mantissa bits */
     vf r = x - n * splat(0.693359375f);
     r = r - n * splat(-2.12194440e-4f);
-    vf p = splat(1.9875691500e-4f);
-    p = p * r + splat(1.3981999507e-3f);
-    p = p * r + splat(8.3334519073e-3f);
-    p = p * r + splat(4.1665795894e-2f);
-    p = p * r + splat(1.6666665459e-1f);
-    p = p * r + splat(5.0000001201e-1f);
-    p = p * (r * r) + r + splat(1.0f);
     vi e = (ni + 127) << 23; /* 2^n, n in [-126, 127] after the clamp */
     vf scale;
     memcpy(&scale, &e, sizeof scale);
-    return p * scale;
+    return vexp_poly(r) * scale;
 }
+#endif
 
 static inline vf vsigmoid(vf x) { return splat(1.0f) / (splat(1.0f) + vexp(-x)); }
 

@@ -34,7 +34,7 @@ def test_the_kernel_builds_on_this_machine():
 
 @pytest.mark.parametrize("hidden", [32, 16, 12, 6])  # vector widths 16/8, 16/8, 4, 2
 def test_native_pass_equals_torch_pass(hidden):
-    cfg = GripConfig(hidden=16, graph_feature=24, decoder_hidden=hidden, maneuver_hidden=16)
+    cfg = GripConfig(hidden=16, graph_feature=32, decoder_hidden=hidden, maneuver_hidden=16)
     net = GripNet(cfg, members=3, seeds=[1, 2, 3])
     batch = _batch((3, 23), seed=hidden, nan_agent=True)
     (logits, traj), (ref_logits, ref_traj) = _both_paths(net, batch)
@@ -133,22 +133,21 @@ def test_libraries_are_cached_per_size(monkeypatch, tmp_path):
     ],
     ids=["shipped", "small", "one_block", "three_blocks"],
 )
-def test_native_encoder_equals_torch_encoder(cfg):
+def test_native_pass_equals_torch_pass_per_architecture(cfg):
     net = GripNet(cfg, members=3, seeds=[5, 6, 7])
-    fast = StackedForward(net)
-    lib = fast.kernels()
-    assert lib is not None and cfg.hidden % lib.vector_width == 0  # the native encoder runs
+    lib = StackedForward(net).kernels()
+    assert lib is not None and cfg.hidden % lib.vector_width == 0  # the C pass runs
     full = make_windows(episodes=1, scenes_per_episode=1, agents=(13, 13), seed=4).scene(0)
     batches = [
         _batch((2, 17), seed=8, nan_agent=True),  # padded scenes, partial histories, a NaN
         build_batch(full.hist[None], full.valid[None], full.kind[None]),  # no frame mask
     ]
     for batch in batches:
-        with torch.inference_mode():
-            w = fast.weights()
-            ref, got = fast._encode(batch, w), fast._encode_native(batch, w, lib)
-        assert got.shape == ref.shape == (3, batch.speed.numel(), cfg.graph_feature)
-        torch.testing.assert_close(got, ref, atol=1e-5, rtol=1e-5)
+        (logits, traj), (ref_logits, ref_traj) = _both_paths(net, batch)
+        ok = batch.agent_ok
+        assert logits.shape == ref_logits.shape == (3, *batch.speed.shape, 4)
+        torch.testing.assert_close(logits[:, ok], ref_logits[:, ok], atol=1e-5, rtol=1e-5)
+        torch.testing.assert_close(traj[:, ok], ref_traj[:, ok], atol=1e-5, rtol=1e-5)
 
 
 def test_native_features_equal_build_batch():
