@@ -73,27 +73,27 @@ def relevant_agents(
     # a finite sum means every coordinate is finite: nothing for nan_to_num to replace
     if not np.isfinite(traj.sum()):
         traj = np.nan_to_num(traj, nan=1e6, posinf=1e6, neginf=-1e6)
-    pts = np.moveaxis(traj, 1, 0)  # (N, K, Z, TF, 2)
+    pts = traj.transpose(1, 0, 2, 3, 4)  # (N, K, Z, TF, 2)
     cand = win.near(pts, c.distance_m)  # (N, K, Z, TF) cheap box test first
     out = np.zeros(n, dtype=bool)
     lo, hi = ego_s - c.behind_m, ego_s + ahead
-    # An agent is relevant when any of its points hits: project the first member's points
-    # first, then the other members' points of the agents not settled yet (each point's
-    # projection is its own, so the same agents as projecting every point at once).
-    for members in (slice(0, 1), slice(1, None)):
-        sel = cand[:, members] & ~out[:, None, None, None]
-        if not sel.any():
-            continue
-        s, d, _ = win.project(pts[:, members][sel])
+    # every candidate point at once: a point hits near the route ahead, its agent is relevant
+    if cand.any():
+        s, d, _ = win.project(pts[cand])
         hit = (np.abs(d) <= c.distance_m) & (s >= lo) & (s <= hi)
-        out[np.nonzero(sel)[0][hit]] = True
+        out[cand.nonzero()[0][hit]] = True
     out &= prediction.ids != observed.ego_id
-    order = np.argsort(observed.ids)
-    pos = np.minimum(np.searchsorted(observed.ids[order], prediction.ids), order.size - 1)
-    rows = np.where(observed.ids[order][pos] == prediction.ids, order[pos], -1)
-    present = rows >= 0
-    if present.any():
-        out[present] &= ~followers(observed, route, ego_s, rows[present])
+    # the ego's followers are not relevant; only agents found relevant need the check
+    check = out.nonzero()[0]
+    if check.size:
+        ids = prediction.ids[check]
+        order = observed.ids.argsort()
+        pos = np.minimum(observed.ids[order].searchsorted(ids), order.size - 1)
+        rows = order[pos]
+        present = observed.ids[rows] == ids
+        if present.any():
+            behind = followers(observed, route, ego_s, rows[present])
+            out[check[present]] = ~behind
     return out
 
 

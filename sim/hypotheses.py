@@ -88,18 +88,20 @@ def on_route(hyp: Hypotheses, route: Route, times: np.ndarray) -> RouteFootprint
     length, width = hyp.size[:, None, 0], hyp.size[:, None, 1]
     ext = 0.5 * (length * cos + width * sin)
     lat = 0.5 * (length * sin + width * cos)
-    idx, w, w_lo = _grid_weights(hyp.xy.shape[1], times)
+    idx, idx_hi, w, w_lo = _grid_weights(hyp.xy.shape[1], times)
     # the five quantities interpolated in one pass (the same operations per element)
-    x = np.stack([hs, hd, ext, lat, np.asarray(hyp.margin, dtype=np.float64)])  # (5, H, F)
-    g = x[:, :, idx] * w_lo + x[:, :, idx + 1] * w  # (5, H, T)
+    x = np.empty((5, *hs.shape))  # (5, H, F)
+    x[0], x[1], x[2], x[3], x[4] = hs, hd, ext, lat, hyp.margin
+    g = x[:, :, idx] * w_lo + x[:, :, idx_hi] * w  # (5, H, T)
     return RouteFootprints(g[0], g[1], g[2], g[3], g[4])
 
 
-_GRID_WEIGHTS: dict[tuple[int, bytes], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+_GridWeights = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+_GRID_WEIGHTS: dict[tuple[int, bytes], _GridWeights] = {}
 
 
-def _grid_weights(n_frames: int, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(T,)`` left frame index, its right weight ``w`` and ``1 - w`` of linear
+def _grid_weights(n_frames: int, times: np.ndarray) -> _GridWeights:
+    """``(T,)`` left and right frame index, the right weight ``w`` and ``1 - w`` of linear
     interpolation from the 2 Hz frames ``0, 0.5, ... s`` to ``times (T,)`` (the plan grid is
     the same every step: computed once per grid)."""
     key = (n_frames, np.asarray(times, dtype=np.float64).tobytes())
@@ -107,7 +109,7 @@ def _grid_weights(n_frames: int, times: np.ndarray) -> tuple[np.ndarray, np.ndar
         t_h = np.arange(n_frames) * FRAME_DT_S
         idx = np.clip(np.searchsorted(t_h, times, side="right") - 1, 0, t_h.size - 2)
         w = (times - t_h[idx]) / FRAME_DT_S
-        _GRID_WEIGHTS[key] = (idx, w, 1.0 - w)
+        _GRID_WEIGHTS[key] = (idx, idx + 1, w, 1.0 - w)
     return _GRID_WEIGHTS[key]
 
 
@@ -116,7 +118,7 @@ def _headings(xy: np.ndarray, heading0: np.ndarray) -> np.ndarray:
 
     Frame ``i`` takes the direction of the last step before it that moved more than 0.2 m,
     else ``heading0``: a forward fill, done as an index selection (no arithmetic)."""
-    step = np.diff(xy, axis=1)  # (H, F-1, 2)
+    step = xy[:, 1:] - xy[:, :-1]  # (H, F-1, 2), as np.diff
     moving = np.hypot(step[..., 0], step[..., 1]) > 0.2
     ang = np.arctan2(step[..., 1], step[..., 0])
     n_h, n_f = xy.shape[:2]
@@ -124,16 +126,21 @@ def _headings(xy: np.ndarray, heading0: np.ndarray) -> np.ndarray:
     vals[:, 0] = heading0
     vals[:, 1:] = ang
     src = np.zeros((n_h, n_f), dtype=np.intp)
-    src[:, 1:] = np.where(moving, np.arange(1, n_f), 0)  # column of vals each step offers
+    src[:, 1:] = moving * np.arange(1, n_f)  # column of vals each step offers (0: none)
     np.maximum.accumulate(src, axis=1, out=src)  # the last moving step so far
-    return np.take_along_axis(vals, src, axis=1)
+    return vals[np.arange(n_h)[:, None], src]
+
+
+_FRAME_TIMES = (np.arange(TF + 1) * FRAME_DT_S)[:, None]  # (TF + 1, 1) seconds
 
 
 def constant_velocity(xy: np.ndarray, heading: np.ndarray, speed: np.ndarray) -> np.ndarray:
-    """``(A, TF + 1, 2)`` straight-line futures at constant speed."""
-    t = np.arange(TF + 1) * FRAME_DT_S
-    vel = np.stack([np.cos(heading), np.sin(heading)], axis=-1) * speed[:, None]  # (A, 2)
-    return xy[:, None, :] + vel[:, None, :] * t[None, :, None]
+    """``(A, TF + 1, 2)`` straight-line futures at constant speed (``xy (A, 2)`` metres,
+    ``heading (A,)`` radians, ``speed (A,)`` m/s)."""
+    vel = np.empty((heading.shape[0], 2))  # (A, 2) m/s
+    vel[:, 0] = np.cos(heading) * speed
+    vel[:, 1] = np.sin(heading) * speed
+    return xy[:, None, :] + vel[:, None, :] * _FRAME_TIMES
 
 
 def in_ego_lane(
@@ -195,10 +202,12 @@ def build_hypotheses(
     """
     c = config
     e = observed.ego
-    rows = np.flatnonzero(np.arange(observed.num_agents) != e)
+    rows = np.arange(observed.num_agents - 1)  # every agent but the ego
+    rows[e:] += 1
     if rows.size:
         reach = 3.0 * (observed.speed[rows] + c.target_speed_mps) + 20.0
-        near = np.hypot(*(observed.xy[rows] - observed.xy[e]).T) < reach
+        rel = observed.xy[rows] - observed.xy[e]
+        near = np.hypot(rel[:, 0], rel[:, 1]) < reach
         rows = rows[near]
     # where every nearby agent is relative to the ego's lane, projected once: (A,) each
     lane_of = np.zeros(observed.num_agents, bool)
@@ -221,14 +230,17 @@ def build_hypotheses(
     # gets the invalid margin; an agent the loop did not predict (out of its radius) not
     doubtful = np.full(rows.size, prediction is None)
     if prediction is not None and prediction.num_agents and rows.size:
-        order = np.argsort(prediction.ids)
+        order = prediction.ids.argsort()
+        ids = observed.ids[rows]
         # searchsorted is >= 0: only the upper end needs clipping
-        pos = np.minimum(np.searchsorted(prediction.ids[order], observed.ids[rows]), order.size - 1)
-        hit = prediction.ids[order][pos] == observed.ids[rows]
-        pred_row = np.where(hit, order[pos], -1)
-        finite = np.all(np.isfinite(prediction.traj), axis=(0, 2, 3, 4)) & np.all(
-            np.isfinite(prediction.probs), axis=(0, 2)
-        )
+        pos = np.minimum(prediction.ids[order].searchsorted(ids), order.size - 1)
+        pred_row = order[pos]
+        pred_row[prediction.ids[pred_row] != ids] = -1
+        finite: bool | np.ndarray = True  # a finite sum has only finite terms
+        if not (np.isfinite(prediction.traj.sum()) and np.isfinite(prediction.probs.sum())):
+            finite = np.all(np.isfinite(prediction.traj), axis=(0, 2, 3, 4)) & np.all(
+                np.isfinite(prediction.probs), axis=(0, 2)
+            )
         good = prediction.valid & finite
         bad = (pred_row >= 0) & ~good[np.maximum(pred_row, 0)]
         doubtful = bad
@@ -239,14 +251,14 @@ def build_hypotheses(
         waiting = (observed.speed[rows] < c.waiting_speed_mps) & ~lane_of[rows]
         waiting &= (observed.kind[rows][:, None] == VEHICLE_KINDS[None, :]).any(axis=1)
     has = (pred_row >= 0) & ~waiting
-    if np.any(has):
+    if has.any():
         r_obs, r_pred = rows[has], pred_row[has]
         now = observed.xy[r_obs]  # (A, 2)
         traj = prediction.traj[:, r_pred]  # (K, A, Z, TF, 2)
         probs = prediction.probs[:, r_pred]  # (K, A, Z)
-        full = np.concatenate(
-            [np.broadcast_to(now[None, :, None, None], (*traj.shape[:3], 1, 2)), traj], axis=3
-        )  # (K, A, Z, TF+1, 2)
+        full = np.empty((*traj.shape[:3], TF + 1, 2), np.result_type(now, traj))
+        full[:, :, :, 0] = now[None, :, None]  # (K, A, Z, TF+1, 2): now, then the future
+        full[:, :, :, 1:] = traj
         z_star = np.argmax(probs.mean(axis=0), axis=-1)  # (A,)
         mean_z = full.mean(axis=0)  # (A, Z, TF+1, 2)
         mean = mean_z[np.arange(r_obs.size), z_star]  # (A, TF+1, 2)

@@ -28,9 +28,10 @@ class Route:
             raise ValueError("a route needs at least one point")
         seg = pts[1:] - pts[:-1]  # (P-1, 2)
         # drop consecutive duplicates (per component: no reduction over a length-2 axis)
-        dup = ~((np.abs(seg[:, 0]) > 1e-9) | (np.abs(seg[:, 1]) > 1e-9))
-        if dup.any():
-            pts = pts[np.concatenate(([True], ~dup))]
+        moves = np.abs(seg) > 1e-9  # (P-1, 2)
+        kept = moves[:, 0] | moves[:, 1]
+        if not kept.all():
+            pts = pts[np.concatenate(([True], kept))]
             seg = pts[1:] - pts[:-1]
         if pts.shape[0] == 1:
             pts = np.vstack([pts, pts + [1e-6, 0.0]])
@@ -39,10 +40,15 @@ class Route:
         self.seg_len = np.hypot(seg[:, 0], seg[:, 1])  # (P-1,)
         self.seg_dir = seg / self.seg_len[:, None]  # (P-1, 2) unit tangents
         self.seg_heading = np.arctan2(seg[:, 1], seg[:, 0])  # (P-1,)
-        self.s = s_offset + np.concatenate([[0.0], np.cumsum(self.seg_len)])  # (P,)
-        self.lo, self.hi = self.points.min(axis=0), self.points.max(axis=0)  # bounding box
+        s = np.empty(pts.shape[0])  # s_offset + [0, cumsum(seg_len)]
+        s[0] = 0.0
+        self.seg_len.cumsum(out=s[1:])
+        s += s_offset
+        self.s = s  # (P,)
+        self.lo, self.hi = pts.min(axis=0), pts.max(axis=0)  # bounding box
         self._segments: list[tuple[float, float, float, float, float]] | None = None
         self._s_floats: list[float] | None = None  # ``s`` as Python floats (lazily)
+        self._clamps: tuple[np.ndarray, np.ndarray] | None = None  # see _along_clamps
 
     def window(self, s_lo: float, s_hi: float) -> Route:
         """The stretch ``[s_lo, s_hi]`` as a route with the same arc lengths (cheaper to
@@ -104,25 +110,46 @@ class Route:
             s, d, heading = self._project_point(float(q[0]), float(q[1]))
             return np.asarray(s), np.asarray(d), np.asarray(heading)
         q = q.reshape(-1, 2)  # (M, 2)
-        # per component, to keep the (M, S) temporaries 2-D (this is the planner's hot path)
-        p0x, p0y = self.points[:-1, 0], self.points[:-1, 1]  # (S,)
-        ux, uy = self.seg_dir[:, 0], self.seg_dir[:, 1]
-        rx = q[:, 0:1] - p0x  # (M, S)
-        ry = q[:, 1:2] - p0y
-        along = rx * ux + ry * uy  # (M, S)
-        t = np.minimum(np.maximum(along, 0.0), self.seg_len)
-        fx = q[:, 0:1] - (p0x + t * ux)  # (same rounding as the foot point q - (p + t u))
-        fy = q[:, 1:2] - (p0y + t * uy)
-        best = np.argmin(fx * fx + fy * fy, axis=1)  # (M,)
-        rows = np.arange(q.shape[0])
-        a = along[rows, best]
+        n_pts = q.shape[0]
+        qx, qy = q[:, 0], q[:, 1]
+        # (S, M) temporaries, segments first: numpy broadcasts a (S, 1) column over M points
+        # much faster than a (S,) row over (M, S); per component, and in place where the
+        # operands allow (this is the planner's and the gate's hot path)
+        p0x, p0y = self.points[:-1, 0:1], self.points[:-1, 1:2]  # (S, 1)
+        ux, uy = self.seg_dir[:, 0:1], self.seg_dir[:, 1:2]
+        rx = qx - p0x  # (S, M)
+        ry = qy - p0y
+        along = rx * ux
+        along += ry * uy
+        t = np.maximum(along, 0.0)
+        np.minimum(t, self.seg_len[:, None], out=t)
+        fx = t * ux  # the foot point's offset: q - (p + t u), rounded as written
+        fx += p0x
+        np.subtract(qx, fx, out=fx)
+        fy = t * uy
+        fy += p0y
+        np.subtract(qy, fy, out=fy)
+        fx *= fx
+        fy *= fy
+        fx += fy
+        best = fx.argmin(axis=0)  # (M,) the first nearest segment
+        flat = best * n_pts + np.arange(n_pts)  # into the flattened (S, M) arrays
         # clamp to the foot segment, but extrapolate past the ends (before the start: s < 0)
-        lo = np.where(best == 0, -np.inf, 0.0)
-        hi = np.where(best == self.seg_len.size - 1, np.inf, self.seg_len[best])
-        a = np.minimum(np.maximum(a, lo), hi)
+        lo, hi = self._along_clamps()
+        a = np.minimum(np.maximum(along.ravel()[flat], lo[best]), hi[best])
         s = self.s[best] + a
-        d = ux[best] * ry[rows, best] - uy[best] * rx[rows, best]
+        d = self.seg_dir[best, 0] * ry.ravel()[flat] - self.seg_dir[best, 1] * rx.ravel()[flat]
         return s.reshape(shape), d.reshape(shape), self.seg_heading[best].reshape(shape)
+
+    def _along_clamps(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(S,)`` lower and upper bounds of the along-segment offset per foot segment:
+        ``[0, length]``, open towards the outside at the route's first and last segment."""
+        if self._clamps is None:
+            lo = np.zeros(self.seg_len.size)
+            hi = self.seg_len.copy()
+            lo[0], hi[-1] = -np.inf, np.inf
+            self._clamps = lo, hi
+        return self._clamps
 
     def _segment_floats(self) -> list[tuple[float, float, float, float, float]]:
         """Per segment ``(start x, start y, unit x, unit y, length)`` as Python floats."""

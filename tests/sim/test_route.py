@@ -67,3 +67,37 @@ def test_window_equals_the_straightforward_construction_bit_for_bit():
         want = Route(np.vstack([ends[:1], inner, ends[1:]]), s_offset=lo)
         assert win.points.tobytes() == want.points.tobytes()
         assert win.s.tobytes() == want.s.tobytes()
+
+
+def _reference_project(route: Route, q: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The projection written plainly on ``(M, S)`` arrays (points first)."""
+    p0, u, length = route.points[:-1], route.seg_dir, route.seg_len
+    rx, ry = q[:, 0:1] - p0[:, 0], q[:, 1:2] - p0[:, 1]
+    along = rx * u[:, 0] + ry * u[:, 1]
+    t = np.minimum(np.maximum(along, 0.0), length)
+    fx, fy = q[:, 0:1] - (p0[:, 0] + t * u[:, 0]), q[:, 1:2] - (p0[:, 1] + t * u[:, 1])
+    best = np.argmin(fx * fx + fy * fy, axis=1)
+    rows = np.arange(q.shape[0])
+    lo = np.where(best == 0, -np.inf, 0.0)
+    hi = np.where(best == length.size - 1, np.inf, length[best])
+    s = route.s[best] + np.minimum(np.maximum(along[rows, best], lo), hi)
+    d = u[best, 0] * ry[rows, best] - u[best, 1] * rx[rows, best]
+    return s, d, route.seg_heading[best]
+
+
+def test_projection_equals_the_plain_definition_bit_for_bit():
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        pts = np.cumsum(rng.normal(scale=10.0, size=(int(rng.integers(1, 12)), 2)), axis=0)
+        if pts.shape[0] > 2 and rng.random() < 0.3:
+            pts[1] = pts[0]  # a duplicate point, dropped
+        route = Route(pts, s_offset=float(rng.uniform(-50.0, 50.0)))
+        assert (
+            route.s.tobytes()
+            == (route.s[0] + np.concatenate([[0.0], np.cumsum(route.seg_len)])).tobytes()
+        )
+        q = rng.normal(scale=30.0, size=(int(rng.integers(1, 300)), 2)) + pts.mean(0)
+        for got, want in zip(route.project(q), _reference_project(route, q), strict=True):
+            assert got.tobytes() == want.tobytes()
+        s, _, _ = route.project(q.reshape(-1, 1, 2))
+        assert s.shape == (q.shape[0], 1)
