@@ -7,6 +7,11 @@ changes the order of the draws and the traffic. A fresh process per episode
 inputs only, not on the order, the worker count or the other episodes
 (``tests/sim/test_sweep.py``). Workers run one thread each (W workers on W cores, no
 BLAS/torch oversubscription). Ray tasks get the same with ``max_calls=1`` (``sim/sweep.py``).
+
+The processes are forked from a fork server that imported the loop's modules once (torch,
+libsumo, the simulator code) and never ran anything: every episode still starts from the same
+untouched state, and a new process costs milliseconds instead of the 2-3 s a spawned
+interpreter spends importing them, which was a fifth of a typical cell's time.
 """
 
 from __future__ import annotations
@@ -18,6 +23,8 @@ from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
 
 THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
+# imported once by the fork server; importing runs no simulation and starts no threads
+PRELOAD = ("torch", "libsumo", "sim.loop", "sim.sweep")
 
 
 def one_thread() -> None:
@@ -32,15 +39,18 @@ def one_thread() -> None:
 
 @contextlib.contextmanager
 def episode_pool(workers: int) -> Iterator[ProcessPoolExecutor]:
-    """A spawn pool of ``workers`` one-thread processes, each running one task then exiting.
+    """A pool of ``workers`` one-thread processes, each running one task then exiting.
 
-    The thread variables are set while the pool starts its processes and restored after.
+    The thread variables are set while the pool starts its processes and restored after
+    (the fork server, started with the first pool, keeps them).
     """
     saved = {k: os.environ.get(k) for k in THREAD_VARS}
     os.environ.update(dict.fromkeys(THREAD_VARS, "1"))
+    context = get_context("forkserver")
+    context.set_forkserver_preload(list(PRELOAD))
     pool = ProcessPoolExecutor(
         max_workers=max(1, workers),
-        mp_context=get_context("spawn"),
+        mp_context=context,
         initializer=one_thread,
         max_tasks_per_child=1,
     )
