@@ -336,6 +336,10 @@ def run_sweep(
                 bar.write(f"cell {cell.key} failed: {record.get('error')}")
 
     try:
+        # Longest first: shifted cells run longer (the ego waits and stops more; at the
+        # preset's shift 1 every episode runs to its time limit), so they start first and
+        # the short ones fill the sweep's end instead of one worker finishing alone.
+        todo = sorted(todo, key=lambda c: -c.level)
         first = [(c, c.policy) for c in todo if c.policy != "random:auto"]
         _execute(spec, first, workers, executor, address, on_done)
         second = [
