@@ -8,8 +8,9 @@ is rebuilt from the files present after every episode and at the end, so a kille
 stays loadable, and rerunning the same command resumes it (episodes whose shard and sidecar
 exist are skipped; failed ones are retried).
 
-Episodes run in ``spawn`` worker processes, each holding one world that it reuses across its
-episodes (libsumo allows one instance per process). Episode ``i`` uses seed ``seed + i``.
+Every episode runs in its own worker process with its own world (:mod:`sim.episode_pool`:
+libsumo allows one instance per process, and SUMO's results depend on the episodes a process
+ran before). Episode ``i`` uses seed ``seed + i``.
 What one episode does is in :mod:`sim.collect_episode`.
 """
 
@@ -225,7 +226,7 @@ def collect(
         workers: worker processes (each runs one world).
         stride_s: seconds between consecutive windows of an episode.
         world_factory: builds a world from a scenario in each worker (top-level callable,
-            so that ``spawn`` can import it); defaults to :func:`sim.world.make_world`.
+            so that the worker process can import it); defaults to :func:`sim.world.make_world`.
         progress: show a tqdm bar over episodes.
     """
     if episodes < 1 or workers < 1:

@@ -104,8 +104,8 @@ def collect_episode(spec: SweepSpec, seed: int) -> EpisodeMaxima:
 
 
 def collect_maxima(spec: SweepSpec, seeds: Sequence[int], workers: int = 1) -> list[EpisodeMaxima]:
-    """:func:`collect_episode` for every seed, in seed order; ``workers > 1``: a spawn
-    process pool, one thread per worker (as sweeps), same results as one process."""
+    """:func:`collect_episode` for every seed, in seed order; ``workers > 1``: one
+    process per episode, one thread each (:mod:`sim.episode_pool`, as sweeps)."""
     seeds = [int(s) for s in seeds]
     if workers <= 1 or len(seeds) <= 1:
         return [collect_episode(spec, s) for s in seeds]

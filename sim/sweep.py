@@ -7,9 +7,10 @@
 - ``random:auto`` runs after the other cells of its level: its rate is the mean gate
   fallback fraction of the first ``gated:`` policy of the sweep at that level, from its
   finished cells.
-- Executors: ``local`` = a spawn-context process pool (one libsumo per process; the
-  predictor is loaded once per worker process), ``ray`` = the same cells as Ray tasks
-  (``ray.init(num_cpus=W)`` locally, ``address=`` for a cluster). Same seeds, same results.
+- Executors: ``local`` = a process pool with a fresh process per cell
+  (:mod:`sim.episode_pool`; one libsumo per process, the predictor loaded in each), ``ray`` =
+  the same cells as Ray tasks (``ray.init(num_cpus=W)`` locally, ``address=`` for a cluster).
+  Same seeds, same results.
 - Outputs (``sim.sweep_report``): ``cells.csv``, ``report.md`` with rates and 95 % CIs per
   level and policy, PNG plots of collision rate, TTC-breach rate, time to cross and gate
   activation vs shift level.
