@@ -23,7 +23,7 @@ from predictors.allocator import keep_inference_buffers
 from predictors.base import FRAME_DT_S, TF, TH, Prediction, PredictionInput, Z
 from predictors.features import SceneBatch, build_batch, build_batch_native
 from predictors.grip import OUT_SCALE_M, GripNet
-from predictors.stacked import StackedForward
+from predictors.stacked import StackedForward, finite_agents
 
 
 def evidence(logits: torch.Tensor) -> torch.Tensor:
@@ -74,8 +74,8 @@ class GripPredictor:
         else:  # the same features in one C call
             batch = build_batch_native(hist, valid, kind, agent_mask, lib.features)
         with torch.inference_mode():
-            logits, world = self._forward(batch)
-            out = finalize(logits, world, batch, self.evidential)
+            logits, world, finite = self._forward.checked(batch)
+            out = finalize(logits, world, batch, self.evidential, finite)
         return {key: val.numpy() for key, val in out.items()}
 
     def predict(self, inp: PredictionInput) -> Prediction:
@@ -93,13 +93,19 @@ class GripPredictor:
 
 
 def finalize(
-    logits: torch.Tensor, world: torch.Tensor, batch: SceneBatch, evidential: bool
+    logits: torch.Tensor,
+    world: torch.Tensor,
+    batch: SceneBatch,
+    evidential: bool,
+    finite: torch.Tensor | None = None,
 ) -> dict[str, torch.Tensor]:
     """Probabilities, validity and finite placeholders from raw network outputs.
 
     An agent is invalid if its input was non-finite (``batch.agent_ok`` False) or any of its
-    outputs is; its probabilities are then uniform and its trajectory stays at its last
-    (finite) position, so nothing non-finite leaves the predictor.
+    outputs is (``finite (B, N)`` from :meth:`StackedForward.checked`, else computed here);
+    its probabilities are then uniform and its trajectory stays at its last (finite)
+    position, so nothing non-finite leaves the predictor. Finite logits give finite
+    probabilities (softmax subtracts the maximum; softplus evidence does not overflow).
     """
     out: dict[str, torch.Tensor] = {}
     if evidential:
@@ -107,10 +113,7 @@ def finalize(
         probs = alpha / alpha.sum(-1, keepdim=True)
     else:
         probs = torch.softmax(logits, -1)
-    # A sum is non-finite iff a term is (or it overflows, which is no trustworthy output).
-    k, bsz, n = probs.shape[:3]
-    total = probs.sum(-1) + world.reshape(k, bsz, n, Z * TF * 2).sum(-1)
-    ok = batch.agent_ok & torch.isfinite(total).all(0)
+    ok = batch.agent_ok & (finite_agents(logits, world) if finite is None else finite)
     if bool(ok.all()):
         out["probs"], out["traj"], out["valid"] = probs, world, ok
         if evidential:

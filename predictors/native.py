@@ -57,7 +57,7 @@ SIGNATURES = {
     "grip_vector_width": [],
     "grip_forward": [ctypes.POINTER(_int), _float, _float]
     + [ctypes.POINTER(_ptr)] * 2
-    + [_ptr] * 2,
+    + [_ptr] * 3,
     "grip_features": [_int] * 4 + [_float] * 2 + [_ptr] * 15,
 }
 

@@ -92,16 +92,23 @@ class StackedForward:
         Returns:
             ``logits (K, B, N, Z)`` and ``traj (K, B, N, Z, TF, 2)`` in metres, world frame.
         """
+        return self.checked(batch)[:2]
+
+    def checked(self, batch: SceneBatch) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """:meth:`__call__` plus ``finite (B, N)`` bool: every output of the agent (all
+        members' logits and trajectories) is finite (free in C, a few reductions on torch)."""
         with torch.inference_mode():
             bsz, n = batch.speed.shape
             if bsz * n == 0:  # nothing to predict (complex views need non-empty tensors)
                 k = self.net.members
-                return torch.zeros(k, bsz, n, Z), torch.zeros(k, bsz, n, Z, TF, 2)
+                empty = torch.zeros(k, bsz, n, Z), torch.zeros(k, bsz, n, Z, TF, 2)
+                return *empty, torch.ones(bsz, n, dtype=torch.bool)
             w = self.weights()  # once per call: the version check visits every parameter
             lib = self.kernels()
             if lib is not None and self._native_widths_ok(lib):
                 return self._forward_native(batch, lib)
-            return self._heads(self._encode(batch, w), batch, w)
+            logits, world = self._heads(self._encode(batch, w), batch, w)
+            return logits, world, finite_agents(logits, world)
 
     # ------------------------------------------------------------------------- encoder
     def _encode(self, batch: SceneBatch, w: dict[str, torch.Tensor]) -> torch.Tensor:
@@ -162,9 +169,8 @@ class StackedForward:
 
     def _forward_native(
         self, batch: SceneBatch, lib: native.Kernels
-    ) -> tuple[torch.Tensor, torch.Tensor]:
-        """The whole pass (:meth:`_encode`, then :meth:`_heads`) in one C call
-        (``csrc/forward.c``); call :meth:`weights` first."""
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """:meth:`checked` in one C call (``csrc/forward.c``); call :meth:`weights` first."""
         cfg, k = self.net.cfg, self.net.members
         bsz, n = batch.speed.shape
         fv = None if bool(batch.frame_valid.all()) else batch.frame_valid.to(torch.float32)
@@ -177,13 +183,14 @@ class StackedForward:
         sizes = (k, bsz, TH, n, cfg.hidden, cfg.graph_feature, cfg.blocks, C_IN, C_EDGE)
         sizes += (cfg.maneuver_hidden, cfg.decoder_hidden, Z)
         logits, world = torch.empty(k, bsz, n, Z), torch.empty(k, bsz, n, Z, TF, 2)
+        finite = torch.empty(bsz, n, dtype=torch.bool)
         status = lib.forward(
             (ctypes.c_int * len(sizes))(*sizes), cfg.radius_m, FRAME_DT_S, self._w_ptrs, ptrs,
-            logits.data_ptr(), world.data_ptr(),
+            logits.data_ptr(), world.data_ptr(), finite.data_ptr(),
         )  # fmt: skip
         if status != 0:
             raise RuntimeError(f"native inference pass failed with status {status}")
-        return logits, world
+        return logits, world, finite
 
     # ------------------------------------------------------------------- head, decoder
     def _heads(
@@ -247,6 +254,15 @@ class StackedForward:
         # output is a slow BLAS shape), then summed over the steps.
         q_all = qa[:, 1:].reshape(k, TF * rows, hd + 1).transpose(1, 2)
         return torch.bmm(w["out.wt"], q_all).view(k, 2, TF, rows).cumsum_(2)
+
+
+def finite_agents(logits: torch.Tensor, world: torch.Tensor) -> torch.Tensor:
+    """``(B, N)`` bool: all of an agent's ``logits (K, B, N, Z)`` and ``world (K, B, N, Z, TF,
+    2)`` are finite (a sum is non-finite iff a term is, or it overflows: no trustworthy
+    output either)."""
+    k, bsz, n = logits.shape[:3]
+    total = logits.sum(-1) + world.reshape(k, bsz, n, -1).sum(-1)
+    return torch.isfinite(total).all(0)
 
 
 def _masked(x: torch.Tensor, fv: torch.Tensor | None) -> torch.Tensor:

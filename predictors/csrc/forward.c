@@ -8,7 +8,9 @@
  *   pre    = G W_head + b_head = [m | gru input | initial state]  (K, A, M + 4H)
  *   logits = relu(m) W_man2 + b_man2                              (K, A, Z)
  *   traj   = GRU decoder on pre (decoder.c), world frame          (K, A, Z, TF, 2)
+ *   finite = 1 where all of an agent's outputs are finite           (A)
  */
+#include <math.h>
 #include <stdlib.h>
 
 #include "gemm.h"
@@ -21,11 +23,12 @@
  *   block (w_h, w_f, w_t, w_gt, tconv_w, tconv_b).
  * in[]: node, xv, fv (or NULL: every frame observed), pair_valid, dist, edge, rot, speed,
  *   origin (the batch of predictors/features.py).
- * Out: logits (K, A, Z); traj (K, A, Z, TF, 2) metres, world frame.
+ * Out: logits (K, A, Z); traj (K, A, Z, TF, 2) metres, world frame; finite (A) 1 where every
+ *   output of the agent is finite, else 0.
  * Returns 0, -1 when out of memory, -2 when a width is not a multiple of the vector width,
  * or the decoder's status. */
 int grip_forward(const int *size, float radius, float dt, const float *const *w,
-                 const void *const *in, float *logits, float *traj)
+                 const void *const *in, float *logits, float *traj, uint8_t *finite)
 {
     const int K = size[0], B = size[1], T = size[2], n = size[3], C = size[4], D = size[5];
     const int nb = size[6], c_in = size[7], ce = size[8], M = size[9], H = size[10];
@@ -56,5 +59,16 @@ int grip_forward(const int *size, float radius, float dt, const float *const *w,
         status = grip_gru_decode(K, A, Z, P, pre + M, pre + M + 3 * H, w[12], w[13], w[14],
                                  w[15], in[7], in[6], in[8], dt, traj);
     free(G);
-    return status;
+    if (status != 0) return status;
+    const int64_t per_agent = (int64_t)Z * TFS * 2; /* trajectory floats of one agent */
+    for (int64_t a = 0; a < A; ++a) {
+        int ok = 1;
+        for (int k = 0; k < K; ++k) {
+            const float *lo = logits + (k * A + a) * Z, *tr = traj + (k * A + a) * per_agent;
+            for (int z = 0; z < Z; ++z) ok &= isfinite(lo[z]) != 0;
+            for (int64_t q = 0; q < per_agent; ++q) ok &= isfinite(tr[q]) != 0;
+        }
+        finite[a] = (uint8_t)ok;
+    }
+    return 0;
 }

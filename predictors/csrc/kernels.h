@@ -8,7 +8,7 @@
 
 int grip_vector_width(void);
 int grip_forward(const int *size, float radius, float dt, const float *const *w,
-                 const void *const *in, float *logits, float *traj);
+                 const void *const *in, float *logits, float *traj, uint8_t *finite);
 int grip_gru_decode(int K, int A, int Z, int row_stride, const float *pre_gi, const float *pre_h0,
                     const float *z_gi, const float *z_h0, const float *w, const float *wo,
                     const float *speed, const float *rot, const float *origin, float dt,

@@ -8,6 +8,7 @@ import torch
 
 from predictors import native
 from predictors.base import TF
+from predictors.ensemble import GripPredictor
 from predictors.features import build_batch, build_batch_native
 from predictors.grip import GripConfig, GripNet
 from predictors.stacked import StackedForward
@@ -169,3 +170,17 @@ def test_native_features_equal_build_batch():
             assert torch.equal(a, b), name
         else:
             torch.testing.assert_close(b, a, atol=2e-5, rtol=1e-5, msg=name)
+
+
+@pytest.mark.parametrize("use_native", [True, False], ids=["C", "torch"])
+def test_a_non_finite_output_marks_its_agents_invalid(use_native):
+    net = GripNet(GripConfig(), members=2, seeds=[3, 4])
+    with torch.no_grad():
+        net.p("out.b")[1, 0] = float("nan")  # member 1's trajectories: NaN for every agent
+    pred = GripPredictor(net)
+    pred._forward.use_native = use_native
+    w = make_windows(episodes=1, scenes_per_episode=2, agents=(3, 5), seed=2)
+    out = pred.predict_scenes(w.hist, w.valid, w.kind, w.agent_mask)
+    assert not out["valid"].any()
+    assert np.isfinite(out["traj"]).all() and np.isfinite(out["probs"]).all()
+    np.testing.assert_allclose(out["probs"], 0.25)
