@@ -99,12 +99,12 @@ int grip_encode(int K, int B, int T, int n, int C, int D, int nb, int c_in, int 
     if (C % VW || D % VW) return -2;
     const int64_t frames = (int64_t)B * T, rows = frames * n, nn = (int64_t)n * n;
     const int64_t ldh = (int64_t)K * C + XP, ncst = (int64_t)nb * K * C;
-    const size_t floats = (size_t)(2 * rows * ldh + 3 * frames * nn + 2 * rows * 4 + rows * ncst +
+    const size_t floats = (size_t)(2 * rows * ldh + 3 * frames * nn + 2 * rows * 4 +
                                    rows * (C + XP + GEO + C + 3 * C + 1));
     float *ws = malloc(floats * sizeof(float));
     if (!ws) return -1;
     float *H = ws, *agg = H + rows * ldh, *afix = agg + rows * ldh, *own = afix + frames * nn;
-    float *geo = own + rows * 4, *cst = geo + rows * 4, *at_h = cst + rows * ncst;
+    float *geo = own + rows * 4, *at_h = geo + rows * 4;
     float *at_x = at_h + rows * C, *geo_t = at_x + rows * XP, *u = geo_t + rows * GEO;
     float *y = u + rows * C, *near = y + rows * 3 * C, *wt = near + frames * nn;
     float *iv = wt + frames * nn;
@@ -136,14 +136,12 @@ int grip_encode(int K, int B, int T, int n, int C, int D, int nb, int c_in, int 
         for (int64_t f = 0; f < frames; ++f) /* every member's fixed-graph aggregate */
             gemm(n, ldh, n, afix + f * nn, n, H + f * n * ldh, ldh, agg + f * n * ldh, ldh,
                  GEMM_ZERO, 0);
-        if (b == 0) { /* the fixed graph's geometry term of every block and member */
+        if (b == 0) /* the fixed graph's geometry, the same for every block and member */
             for (int64_t r = 0; r < rows; ++r) {
                 const int64_t agent = (r / ((int64_t)T * n)) * n + r % n;
                 rotate_pairs(agg + r * ldh + (int64_t)K * C, own + r * 4, rot + agent * 2,
                              geo + r * 4);
             }
-            gemm(rows, ncst, GEO, geo, GEO, geo_w, ncst, cst, ncst, GEMM_BIAS, geo_b);
-        }
         for (int k = 0; k < K; ++k) {
             const int64_t l = (int64_t)b * K + k;
             trainable_graph(ce, rows, n, edge_w + l * ce, edge_b[l], edge, near, wt, iv);
@@ -158,9 +156,10 @@ int grip_encode(int K, int B, int T, int n, int C, int D, int nb, int c_in, int 
                 for (int c = 0; c < C; ++c) at_h[r * C + c] *= iv[r];
                 for (int q = 0; q < 4; ++q) at_x[r * XP + q] *= iv[r];
                 rotate_pairs(at_x + r * XP, own + r * 4, rot + agent * 2, geo_t + r * GEO);
-                memcpy(u + r * C, cst + r * ncst + l * C, C * sizeof(float));
             }
             const int64_t cc = (int64_t)C * C;
+            /* const_b = geo W_geo + b for this block and member, computed where it is used */
+            gemm(rows, C, GEO, geo, GEO, geo_w + l * C, ncst, u, C, GEMM_BIAS, geo_b + l * C);
             gemm(rows, C, C, H + k * C, ldh, wb[0] + k * cc, C, u, C, GEMM_ACCUMULATE, 0);
             gemm(rows, C, C, agg + k * C, ldh, wb[1] + k * cc, C, u, C, GEMM_ACCUMULATE, 0);
             gemm(rows, C, C, at_h, C, wb[2] + k * cc, C, u, C, GEMM_ACCUMULATE, 0);
