@@ -19,9 +19,10 @@ import numpy as np
 import torch
 import torch.nn.functional as fn
 
+from predictors import native
 from predictors.allocator import keep_inference_buffers
 from predictors.base import FRAME_DT_S, TF, TH, Prediction, PredictionInput, Z
-from predictors.features import SceneBatch, build_batch, build_batch_native
+from predictors.features import SceneBatch, build_batch, native_features
 from predictors.grip import OUT_SCALE_M, GripNet
 from predictors.stacked import StackedForward, finite_agents
 
@@ -68,15 +69,44 @@ class GripPredictor:
             ``probs (K, B, N, Z)``, ``traj (K, B, N, Z, TF, 2)`` world frame, ``valid (B, N)``
             and, for the evidential model, ``alpha (K, B, N, Z)``.
         """
-        lib = self._forward.kernels()
-        if lib is None:
-            batch = build_batch(hist, valid, kind, agent_mask)
-        else:  # the same features in one C call
-            batch = build_batch_native(hist, valid, kind, agent_mask, lib.features)
+        lib = self._forward.native_kernels()
+        if lib is not None and hist.shape[0] * hist.shape[1] > 0:
+            return self._predict_native(hist, valid, kind, agent_mask, lib)
+        batch = build_batch(hist, valid, kind, agent_mask)
         with torch.inference_mode():
             logits, world, finite = self._forward.checked(batch)
             out = finalize(logits, world, batch, self.evidential, finite)
         return {key: val.numpy() for key, val in out.items()}
+
+    def _predict_native(
+        self,
+        hist: np.ndarray,
+        valid: np.ndarray,
+        kind: np.ndarray,
+        agent_mask: np.ndarray | None,
+        lib: native.Kernels,
+    ) -> dict[str, np.ndarray]:
+        """:meth:`predict_scenes` in three C calls on numpy buffers: features, the pass,
+        :func:`finalize`. No torch op: each costs a dispatch, and the more so with cold
+        caches, as between two steps of the closed loop."""
+        feats = native_features(hist, valid, kind, agent_mask, lib.features)
+        k, bsz, n = self.members, feats.bsz, feats.n
+        logits, probs = np.empty((k, bsz, n, Z), np.float32), np.empty((k, bsz, n, Z), np.float32)
+        traj = np.empty((k, bsz, n, Z, TF, 2), np.float32)
+        finite, ok = np.empty((bsz, n), np.bool_), np.empty((bsz, n), np.bool_)
+        alpha = np.empty((k, bsz, n, Z), np.float32) if self.evidential else None
+        self._forward.run_native(
+            lib, feats.addr, bsz, n, logits.ctypes.data, traj.ctypes.data, finite.ctypes.data
+        )
+        lib.finalize(
+            k, bsz * n, Z, int(self.evidential), logits.ctypes.data, finite.ctypes.data,
+            feats.addr["agent_ok"], feats.addr["origin"], traj.ctypes.data, probs.ctypes.data,
+            None if alpha is None else alpha.ctypes.data, ok.ctypes.data,
+        )  # fmt: skip
+        out = {"probs": probs, "traj": traj, "valid": ok}
+        if alpha is not None:
+            out["alpha"] = alpha
+        return out
 
     def predict(self, inp: PredictionInput) -> Prediction:
         """Predict every agent of one scene (``K`` members, all ``Z`` maneuvers)."""

@@ -1,6 +1,6 @@
 """Native kernels of the inference pass (``predictors/csrc/*.c``), loaded by ctypes.
 
-Two calls carry the whole inference pass:
+Three calls carry the whole inference pass, on numpy buffers (no torch op):
 
 - ``features.c``: the scene features (``predictors.features.build_batch``, some forty numpy
   calls) in one pass per scene;
@@ -12,7 +12,9 @@ Two calls carry the whole inference pass:
   - the maneuver head's products on G;
   - ``decoder.c``: the maneuver-conditioned GRU decoder, each row's state in registers for
     all ``TF`` steps (six ATen calls per step over tensors in memory on torch), writing
-    world-frame trajectories.
+    world-frame trajectories;
+- ``forward.c`` ``grip_finalize``: probabilities, validity and finite placeholders
+  (``predictors.ensemble.finalize``).
 
 Run as torch ops the pass is about a hundred ATen calls, each a dispatch and a pass over
 memory; in C it is a few loops, 1.5-2.4x faster depending on the scene size (``make bench``:
@@ -58,6 +60,7 @@ SIGNATURES = {
     "grip_forward": [ctypes.POINTER(_int), _float, _float]
     + [ctypes.POINTER(_ptr)] * 2
     + [_ptr] * 3,
+    "grip_finalize": [_int] * 4 + [_ptr] * 8,
     "grip_features": [_int] * 4 + [_float] * 2 + [_ptr] * 15,
 }
 
@@ -68,6 +71,7 @@ class Kernels:
 
     vector_width: int  # floats per vector the library was built with
     forward: Callable
+    finalize: Callable
     features: Callable
 
 
@@ -120,9 +124,9 @@ def _load(hidden: int, steps: int) -> Kernels | None:
     for fn, argtypes in zip(fns, SIGNATURES.values(), strict=True):
         fn.argtypes = argtypes
         fn.restype = ctypes.c_int
-    width, forward, features = fns
-    features.restype = None
-    return Kernels(width(), forward, features)
+    width, forward, finalize, features = fns
+    finalize.restype = features.restype = None
+    return Kernels(width(), forward, finalize, features)
 
 
 def _build(cc: str, args: tuple[str, ...], path: Path) -> bool:

@@ -64,8 +64,14 @@ class StackedForward:
         self._w_ptrs = None  # the addresses of self._w in the order of csrc/forward.c
 
     def kernels(self) -> native.Kernels | None:
-        """The native kernels for this network, or None (torch ops)."""
+        """The native kernels for this network's sizes, or None (torch ops)."""
         return native.kernels(self.net.cfg.decoder_hidden, TF) if self.use_native else None
+
+    def native_kernels(self) -> native.Kernels | None:
+        """:meth:`kernels` if the C pass can run this network (every width of its products
+        divisible by the vector width), else None: the whole pass then runs on torch ops."""
+        lib = self.kernels()
+        return lib if lib is not None and self._native_widths_ok(lib) else None
 
     def weights(self) -> dict[str, torch.Tensor]:
         """The re-laid-out weights (rebuilt if a parameter of ``net`` changed)."""
@@ -103,10 +109,10 @@ class StackedForward:
                 k = self.net.members
                 empty = torch.zeros(k, bsz, n, Z), torch.zeros(k, bsz, n, Z, TF, 2)
                 return *empty, torch.ones(bsz, n, dtype=torch.bool)
-            w = self.weights()  # once per call: the version check visits every parameter
-            lib = self.kernels()
-            if lib is not None and self._native_widths_ok(lib):
+            lib = self.native_kernels()
+            if lib is not None:
                 return self._forward_native(batch, lib)
+            w = self.weights()  # once per call: the version check visits every parameter
             logits, world = self._heads(self._encode(batch, w), batch, w)
             return logits, world, finite_agents(logits, world)
 
@@ -170,27 +176,40 @@ class StackedForward:
     def _forward_native(
         self, batch: SceneBatch, lib: native.Kernels
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """:meth:`checked` in one C call (``csrc/forward.c``); call :meth:`weights` first."""
-        cfg, k = self.net.cfg, self.net.members
+        """:meth:`checked` in one C call (``csrc/forward.c``)."""
+        k = self.net.members
         bsz, n = batch.speed.shape
-        fv = None if bool(batch.frame_valid.all()) else batch.frame_valid.to(torch.float32)
-        fields = (batch.node, batch.xv, fv, batch.pair_valid, batch.dist_m, batch.edge)
-        inputs = [None if x is None else x.contiguous() for x in fields]
-        inputs += [x.contiguous() for x in (batch.rot, batch.speed, batch.origin)]
-        ptrs = (ctypes.c_void_p * len(inputs))(
-            *(None if x is None else x.data_ptr() for x in inputs)
-        )
-        sizes = (k, bsz, TH, n, cfg.hidden, cfg.graph_feature, cfg.blocks, C_IN, C_EDGE)
-        sizes += (cfg.maneuver_hidden, cfg.decoder_hidden, Z)
+        inputs = {name: getattr(batch, name).contiguous() for name in NATIVE_INPUTS}
         logits, world = torch.empty(k, bsz, n, Z), torch.empty(k, bsz, n, Z, TF, 2)
         finite = torch.empty(bsz, n, dtype=torch.bool)
+        addr = {name: x.data_ptr() for name, x in inputs.items()}
+        self.run_native(lib, addr, bsz, n, logits.data_ptr(), world.data_ptr(), finite.data_ptr())
+        return logits, world, finite
+
+    def run_native(
+        self, lib: native.Kernels, addr: dict[str, int], bsz: int, n: int, *out: int
+    ) -> None:
+        """The C pass on the scene features at the addresses ``addr`` (the
+        :data:`NATIVE_INPUTS` fields of a :class:`SceneBatch`, C-contiguous, its dtypes).
+
+        Args:
+            lib: from :meth:`native_kernels`.
+            addr: field name -> address.
+            bsz, n: scenes and (padded) agents.
+            out: addresses of ``logits (K, B, N, Z)``, ``traj (K, B, N, Z, TF, 2)`` float32
+                and ``finite (B, N)`` bytes, written here (see :meth:`checked`).
+        """
+        self.weights()  # the addresses of the current weights (rebuilt if they changed)
+        cfg, k = self.net.cfg, self.net.members
+        ptrs = (ctypes.c_void_p * len(NATIVE_INPUTS))(*(addr[name] for name in NATIVE_INPUTS))
+        sizes = (k, bsz, TH, n, cfg.hidden, cfg.graph_feature, cfg.blocks, C_IN, C_EDGE)
+        sizes += (cfg.maneuver_hidden, cfg.decoder_hidden, Z)
         status = lib.forward(
             (ctypes.c_int * len(sizes))(*sizes), cfg.radius_m, FRAME_DT_S, self._w_ptrs, ptrs,
-            logits.data_ptr(), world.data_ptr(), finite.data_ptr(),
+            *out,
         )  # fmt: skip
         if status != 0:
             raise RuntimeError(f"native inference pass failed with status {status}")
-        return logits, world, finite
 
     # ------------------------------------------------------------------- head, decoder
     def _heads(
@@ -325,6 +344,9 @@ def prepare_weights(net: GripNet) -> dict[str, torch.Tensor]:
         return {key: val.contiguous() for key, val in w.items()}
 
 
+# the scene features csrc/forward.c reads, in its order (SceneBatch field names)
+NATIVE_INPUTS = ("node", "xv", "frame_valid", "pair_valid", "dist_m", "edge", "rot", "speed")
+NATIVE_INPUTS += ("origin",)
 # the weights of csrc/forward.c's table, in its order; then six per block
 _TABLE = ("edge.w", "edge.b", "in.w", "in.b", "geo_f.w", "geo_f.b", "g.w", "g.b", "head.w")
 _TABLE += ("head.b", "man2.w", "man2.b", "z.gi", "z.h0", "gru.w", "out.wt")

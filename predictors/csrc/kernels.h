@@ -9,6 +9,9 @@
 int grip_vector_width(void);
 int grip_forward(const int *size, float radius, float dt, const float *const *w,
                  const void *const *in, float *logits, float *traj, uint8_t *finite);
+void grip_finalize(int K, int A, int Z, int evidential, const float *logits,
+                   const uint8_t *finite, const uint8_t *agent_ok, const float *origin,
+                   float *traj, float *probs, float *alpha, uint8_t *valid);
 int grip_gru_decode(int K, int A, int Z, int row_stride, const float *pre_gi, const float *pre_h0,
                     const float *z_gi, const float *z_h0, const float *w, const float *wo,
                     const float *speed, const float *rot, const float *origin, float dt,

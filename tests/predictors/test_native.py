@@ -184,3 +184,25 @@ def test_a_non_finite_output_marks_its_agents_invalid(use_native):
     assert not out["valid"].any()
     assert np.isfinite(out["traj"]).all() and np.isfinite(out["probs"]).all()
     np.testing.assert_allclose(out["probs"], 0.25)
+
+
+@pytest.mark.parametrize("evidential", [False, True], ids=["ensemble", "edl"])
+def test_native_predict_scenes_equals_the_torch_path(evidential):
+    # features, pass and finalize on numpy buffers against build_batch, torch pass, finalize
+    members = 1 if evidential else 3
+    net = GripNet(GripConfig(), members=members, seeds=list(range(members)))
+    fast, ref = GripPredictor(net, evidential=evidential), GripPredictor(net, evidential)
+    ref._forward.use_native = False
+    w = make_windows(episodes=1, scenes_per_episode=3, agents=(2, 11), seed=6)
+    hist, valid = w.hist.copy(), w.valid.copy()
+    valid[:, :2, :2] = False  # partial histories
+    hist[1, 0, -1, 1] = np.nan  # an invalid agent: placeholders
+    got = fast.predict_scenes(hist, valid, w.kind, w.agent_mask)
+    want = ref.predict_scenes(hist, valid, w.kind, w.agent_mask)
+    keys = {"probs", "traj", "valid"} | ({"alpha"} if evidential else set())
+    assert got.keys() == want.keys() == keys
+    np.testing.assert_array_equal(got["valid"], want["valid"])
+    assert not got["valid"][1, 0] and got["valid"][0, 0]
+    for key in got.keys() - {"valid"}:
+        assert got[key].dtype == want[key].dtype == np.float32, key
+        np.testing.assert_allclose(got[key], want[key], atol=1e-5, rtol=1e-5, err_msg=key)
