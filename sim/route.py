@@ -49,13 +49,23 @@ class Route:
         self._segments: list[tuple[float, float, float, float, float]] | None = None
         self._s_floats: list[float] | None = None  # ``s`` as Python floats (lazily)
         self._clamps: tuple[np.ndarray, np.ndarray] | None = None  # see _along_clamps
+        self._windows: dict[tuple[float, float], Route] = {}  # the last few windows
 
     def window(self, s_lo: float, s_hi: float) -> Route:
         """The stretch ``[s_lo, s_hi]`` as a route with the same arc lengths (cheaper to
-        project onto; beyond its ends it continues straight)."""
+        project onto; beyond its ends it continues straight). The last few are kept: a
+        standing ego asks for the same ones every step."""
         s_lo, s_hi = max(s_lo, float(self.s[0])), min(s_hi, float(self.s[-1]))
         if s_hi - s_lo < 1e-3:
             s_hi = s_lo + 1e-3
+        win = self._windows.get((s_lo, s_hi))
+        if win is None:
+            if len(self._windows) >= 4:
+                self._windows.clear()
+            win = self._windows[(s_lo, s_hi)] = self._make_window(s_lo, s_hi)
+        return win
+
+    def _make_window(self, s_lo: float, s_hi: float) -> Route:
         # ``s`` increases: the points strictly inside (s_lo, s_hi) are one contiguous run
         s_list = self._s_list()
         first, stop = bisect.bisect_right(s_list, s_lo), bisect.bisect_left(s_list, s_hi)

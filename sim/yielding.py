@@ -78,8 +78,7 @@ def zone_claims(
     keep = active | inside_now.any(axis=1)
     if not keep.any():
         return none
-    sub = hyp.subset(keep)
-    fp = on_route(sub, route, times)  # (H', T)
+    fp = on_route(hyp.subset(keep), route, times)  # (H', T)
     # lateral clearance as in the agent check (the next lane is close); the extra margins
     # are along the route
     lat_grow = np.minimum(fp.margin, c.max_lateral_margin_m)
@@ -93,12 +92,18 @@ def zone_claims(
         return none
     # widen every claimed instant by the buffer on both sides
     dt = float(times[1] - times[0]) if times.size > 1 else 1.0
-    k = int(round(buffer_s / dt))
-    out = hit.copy()
-    for shift in range(1, k + 1):
-        out[:, shift:] |= hit[:, :-shift]
-        out[:, :-shift] |= hit[:, shift:]
-    return out
+    return widen(hit, int(round(buffer_s / dt)))
+
+
+def widen(hit: np.ndarray, k: int) -> np.ndarray:
+    """``(Zn, T)`` True where ``hit (Zn, T)`` is True within ``k`` steps either side: the
+    number of hits in each window ``[t - k, t + k]``, from one running count (instead of
+    ``2 k`` shifted copies)."""
+    n_z, n_t = hit.shape
+    count = np.zeros((n_z, n_t + 1), dtype=np.int64)
+    np.cumsum(hit, axis=1, out=count[:, 1:])  # count[:, i]: hits at steps < i
+    t = np.arange(n_t)
+    return count[:, np.minimum(t + k + 1, n_t)] > count[:, np.maximum(t - k, 0)]
 
 
 def zone_ok(

@@ -101,3 +101,27 @@ def test_projection_equals_the_plain_definition_bit_for_bit():
             assert got.tobytes() == want.tobytes()
         s, _, _ = route.project(q.reshape(-1, 1, 2))
         assert s.shape == (q.shape[0], 1)
+
+
+def test_window_arrays_equal_the_general_construction_bit_for_bit():
+    """Every array of a window equals ``Route(points, s_offset)`` of its points, also for
+    ends on or next to a vertex, and a window asked for again is the one kept."""
+    rng = np.random.default_rng(17)
+    for _ in range(500):
+        pts = np.cumsum(rng.normal(scale=10.0, size=(int(rng.integers(2, 10)), 2)), axis=0)
+        route = Route(pts, s_offset=float(rng.uniform(-20.0, 20.0)))
+        s_lo = float(rng.uniform(route.s[0] - 5.0, route.s[-1] + 1.0))
+        s_hi = s_lo + float(rng.choice([0.0, 1e-4, rng.uniform(0.0, 80.0)]))
+        if rng.random() < 0.3:  # an end on a vertex, or a hair beside one
+            vertex = float(route.s[int(rng.integers(0, route.s.size))])
+            s_lo = vertex + float(rng.choice([0.0, 1e-10, -1e-10]))
+        if rng.random() < 0.3:
+            s_hi = float(route.s[int(rng.integers(0, route.s.size))])
+        win = route.window(s_lo, s_hi)
+        want = Route(win.points, s_offset=float(win.s[0]))
+        for name in ("points", "seg_len", "seg_dir", "seg_heading", "s", "lo", "hi"):
+            assert getattr(win, name).tobytes() == getattr(want, name).tobytes(), name
+        assert route.window(s_lo, s_hi) is win  # kept
+        q = rng.normal(scale=20.0, size=(30, 2)) + pts.mean(0)
+        for got, ref in zip(win.project(q), want.project(q), strict=True):
+            assert got.tobytes() == ref.tobytes()
