@@ -27,7 +27,8 @@ import numpy as np
 
 from detectors.detector import FailureDetector
 from predictors.base import FRAME_DT_S, MANEUVERS, TF, Prediction
-from sim.recording import RerunRecorder, StepData, record_steps
+from sim.recorder import StepData, record_steps
+from sim.recording import RerunRecorder
 from sim.state import ConflictZone, GateDecision, RoadMap, Snapshot
 
 DT_S = 0.1

@@ -60,7 +60,7 @@ from sim.policies import (
     Ungated,
     make_policy,
 )
-from sim.recording import NullRecorder, Recorder
+from sim.recorder import NullRecorder, Recorder
 from sim.route import Route
 from sim.sensing import SensingModel
 from sim.state import SimError

@@ -20,7 +20,8 @@ from detectors.base import Scores
 from predictors.base import MANEUVERS, TF, Prediction
 from sim.cli import main as cli_main
 from sim.commands.view import viewer_command, web_address
-from sim.recording import EgoStatus, NullRecorder, RerunRecorder, StepData, record_steps
+from sim.recorder import EgoStatus, NullRecorder, StepData, record_steps
+from sim.recording import RerunRecorder
 from sim.state import Collision, ConflictZone, GateDecision, RoadMap, Snapshot
 
 REPO = Path(__file__).resolve().parents[2]
@@ -249,7 +250,8 @@ SIGINT_SCRIPT = textwrap.dedent(
     import sys, time
     sys.path.insert(0, {tests!r})
     from test_recording import META, make_steps, road_map
-    from sim.recording import RerunRecorder, record_steps
+    from sim.recorder import record_steps
+    from sim.recording import RerunRecorder
     steps = make_steps(2000, seed=1)
     with RerunRecorder({path!r}) as rec:
         rec.log_static(road_map(), META)
