@@ -7,11 +7,11 @@ median and p95 are reported.
 
 - ``latency_ms[N]``: end-to-end ``GripPredictor.predict`` (features, stacked inference pass
   ``predictors.stacked.StackedForward``, probabilities, world frame, numpy) for one scene of
-  ``N`` agents;
-- ``forward_ms[N]``: the stacked inference pass alone on prebuilt features (its decoder and
-  temporal-convolution update on the C kernels of ``predictors.native`` where they build:
-  ``native_kernels``); ``forward_torch_ops_ms[N]``: the same pass on torch ops only, and
-  ``native_speedup`` the ratio of the two;
+  ``N`` agents (on the C kernels of ``predictors.native`` where they build:
+  ``native_kernels``);
+- ``forward_ms[N]``: the stacked inference pass alone on prebuilt features (one C call);
+  ``forward_torch_ops_ms[N]``: the same pass on torch ops only, and ``native_speedup`` the
+  ratio of the two;
   ``train_pass_ms[N]``: the differentiable stacked pass of training (``GripNet.forward``);
 - ``loop_reference_ms[N]``: the same K members evaluated one after another with stock torch
   ops (``F.linear``, ``F.conv1d``, ``torch.gru_cell``; ``ensemble.reference_forward``),
