@@ -187,19 +187,25 @@ class SpeedPlanner:
         # across the route the hypothesis margin counts only up to max_lateral_margin_m
         lat_grow = np.minimum(margin_t, c.max_lateral_margin_m)
         in_corridor = np.abs(hd_t) < half_wid + lat_t + c.lat_margin_m + lat_grow  # (H, T)
+        # only hypotheses that enter the corridor can block: (H',) of them
+        rows = in_corridor.any(axis=1)
+        if not rows.any():
+            return np.ones(n_c, dtype=bool)
+        hs_t, ext_t, margin_t, in_corridor = (x[rows] for x in (hs_t, ext_t, margin_t, in_corridor))
         ego_rear = s - half_len  # (C, T)
         headway = c.fallback_headway_s if self.conservative else c.headway_s
         ego_front = s + half_len + c.long_margin_m + headway * v
         # the fallback's extra margin is along the route only: across it, the next lane's
         # traffic is only ~1.4 m away and would otherwise block the ego
         long_t = margin_t + (c.fallback_margin_m if self.conservative else 0.0)
-        a_lo = hs_t - ext_t - long_t  # (H, T)
+        a_lo = hs_t - ext_t - long_t  # (H', T)
         a_hi = hs_t + ext_t + long_t
-        # agents behind the ego's rear are its followers: not the ego's to avoid
-        ahead = hs_t[None] >= ego_rear[:, None, :]
-        overlap = (a_lo[None] <= ego_front[:, None, :]) & (a_hi[None] >= ego_rear[:, None, :])
-        hit = overlap & ahead & in_corridor[None]  # (C, H, T)
-        return ~np.any(hit, axis=(1, 2))
+        # agents behind the ego's rear are its followers: not the ego's to avoid; with the
+        # overlap's "a_hi >= rear": min(a_hi, hs) >= rear (NaN in either: False, as before)
+        rear_test = np.minimum(a_hi, hs_t)
+        hit = (a_lo[None] <= ego_front[:, None, :]) & (rear_test[None] >= ego_rear[:, None, :])
+        hit &= in_corridor[None]  # (C, H', T)
+        return ~hit.any(axis=(1, 2))
 
     def _yield_ok(
         self,

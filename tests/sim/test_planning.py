@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from predictors.base import TF
+from sim.hypotheses import Hypotheses, on_route
 from sim.planning import PlannerConfig, fallback_planner, nominal_planner
+from sim.route import Route
 from sim.state import ConflictZone, GateDecision
 from tests.sim.conftest import cv_prediction, scene, straight_map
 
@@ -231,3 +234,45 @@ def test_profiles_keep_the_sign_of_zero_speeds():
         want = _reference_profiles(planner, 100.0, v0, caps, 2.3)
         assert got[0].tobytes() == want[0].tobytes()
         assert got[1].tobytes() == want[1].tobytes()
+
+
+def _reference_agent_ok(planner, s, v, hyp, route, ego_size):
+    """The agent check written plainly: every (candidate, hypothesis, time) at once."""
+    c = planner.config
+    fp = on_route(hyp, route, planner.times)
+    half_len, half_wid = 0.5 * ego_size[0], 0.5 * ego_size[1]
+    lat_grow = np.minimum(fp.margin, c.max_lateral_margin_m)
+    in_corridor = np.abs(fp.d) < half_wid + fp.lat + c.lat_margin_m + lat_grow
+    ego_rear = s - half_len
+    headway = c.fallback_headway_s if planner.conservative else c.headway_s
+    ego_front = s + half_len + c.long_margin_m + headway * v
+    long_t = fp.margin + (c.fallback_margin_m if planner.conservative else 0.0)
+    a_lo, a_hi = fp.s - fp.ext - long_t, fp.s + fp.ext + long_t
+    ahead = fp.s[None] >= ego_rear[:, None]
+    overlap = (a_lo[None] <= ego_front[:, None]) & (a_hi[None] >= ego_rear[:, None])
+    return ~np.any(overlap & ahead & in_corridor[None], axis=(1, 2))
+
+
+def test_agent_check_equals_its_plain_definition():
+    rng = np.random.default_rng(9)
+    route = Route(np.array([[0.0, 0.0], [60.0, 0.0], [90.0, 25.0], [90.0, 80.0]]))
+    for conservative in (False, True):
+        planner = fallback_planner() if conservative else nominal_planner()
+        for _ in range(150):
+            n_h = int(rng.integers(1, 30))
+            start = rng.uniform([20.0, -15.0], [100.0, 30.0], size=(n_h, 1, 2))
+            vel = rng.normal(scale=4.0, size=(n_h, 1, 2)) * rng.integers(0, 2, size=(n_h, 1, 1))
+            xy = start + vel * (np.arange(TF + 1) * 0.5)[None, :, None]
+            hyp = Hypotheses(
+                xy=xy,
+                heading=rng.uniform(-np.pi, np.pi, size=(n_h, TF + 1)),
+                size=rng.uniform([0.5, 0.5], [12.0, 2.6], size=(n_h, 2)),
+                margin=rng.uniform(0.0, 2.0, size=(n_h, TF + 1)) * rng.integers(0, 2),
+                agent_id=np.arange(n_h),
+            )
+            planner._last_accel = float(rng.uniform(-3.0, 2.0))
+            v, s = planner.profiles(30.0, float(rng.uniform(0.0, 12.0)), [], 2.3)
+            ego_size = np.array([4.6, 1.9])
+            got = planner._agent_ok(s, v, hyp, route, ego_size)
+            want = _reference_agent_ok(planner, s, v, hyp, route, ego_size)
+            np.testing.assert_array_equal(got, want)
