@@ -39,6 +39,26 @@ if TYPE_CHECKING:
     from sim.planning import PlannerConfig
 
 
+_ZONE_ARRAYS: list[tuple[tuple[ConflictZone, ...], tuple[np.ndarray, ...]]] = []
+
+
+def zone_arrays(zones: tuple[ConflictZone, ...]) -> tuple[np.ndarray, ...]:
+    """``(Zn,)`` each: the zones' stretches ``ego_s - radius`` and ``ego_s + radius`` along
+    the route, their centres' x and y and their radii (metres). The zones are the road
+    map's, the same every step of an episode: the arrays of the last zones are kept."""
+    if _ZONE_ARRAYS and _ZONE_ARRAYS[0][0] is zones:
+        return _ZONE_ARRAYS[0][1]
+    arrays = (
+        np.array([z.ego_s_m - z.radius_m for z in zones]),
+        np.array([z.ego_s_m + z.radius_m for z in zones]),
+        np.array([float(z.center[0]) for z in zones]),
+        np.array([float(z.center[1]) for z in zones]),
+        np.array([z.radius_m for z in zones]),
+    )
+    _ZONE_ARRAYS[:] = [(zones, arrays)]
+    return arrays
+
+
 def zone_claims(
     zones: tuple[ConflictZone, ...],
     hyp: Hypotheses,
@@ -66,13 +86,10 @@ def zone_claims(
     for mask in (hyp.in_lane, hyp.trailing):
         if mask is not None:
             active &= ~mask
-    lo = np.array([z.ego_s_m - z.radius_m for z in zones])  # (Zn,)
-    hi = np.array([z.ego_s_m + z.radius_m for z in zones])
-    centres = np.stack([z.center for z in zones])  # (Zn, 2)
+    lo, hi, cx, cy, radius = zone_arrays(zones)
     now = hyp.xy[:, 0]  # (H, 2)
-    inside_now = np.hypot(*(now[:, None] - centres[None]).transpose(2, 0, 1)) <= np.array(
-        [z.radius_m for z in zones]
-    )  # (H, Zn) centre inside a zone now: it claims even standing
+    # (H, Zn) centre inside a zone now: it claims even standing
+    inside_now = np.hypot(now[:, 0:1] - cx, now[:, 1:2] - cy) <= radius
     if hyp.in_lane is not None:
         inside_now &= ~hyp.in_lane[:, None]
     keep = active | inside_now.any(axis=1)
@@ -121,8 +138,9 @@ def zone_ok(
     use = checked & claims.any(axis=1)
     if not use.any():
         return ok
-    entry = np.array([z.ego_s_m - z.radius_m for z in zones])[use] - c.stop_margin_m  # (Zu,)
-    exit_ = np.array([z.ego_s_m + z.radius_m for z in zones])[use]
+    lo, hi, *_ = zone_arrays(zones)
+    entry = lo[use] - c.stop_margin_m  # (Zu,)
+    exit_ = hi[use]
     front, rear = s + half_len, s - half_len  # (C, T)
     occupied = (front[:, None, :] >= entry[None, :, None]) & (
         rear[:, None, :] <= exit_[None, :, None]
