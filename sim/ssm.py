@@ -89,9 +89,11 @@ def ttc_crossing(
     foe_a: np.ndarray,
 ) -> np.ndarray:
     """TTC of a crossing encounter (distances in metres from the front bumpers); NaN where
-    undefined (no collision course, both already inside, or either has left its area)."""
-    te_in, te_out = arrival_time(ego_entry, ego_v, ego_a), arrival_time(ego_exit, ego_v, ego_a)
-    tf_in, tf_out = arrival_time(foe_entry, foe_v, foe_a), arrival_time(foe_exit, foe_v, foe_a)
+    undefined (no collision course, both already inside, or either has left its area).
+    Entry and exit distances have the same shape."""
+    # entry and exit in one call each (the same elementwise operations, half the calls)
+    te_in, te_out = arrival_time(np.stack((ego_entry, ego_exit)), ego_v, ego_a)
+    tf_in, tf_out = arrival_time(np.stack((foe_entry, foe_exit)), foe_v, foe_a)
     not_left = (np.asarray(ego_exit) >= 0) & (np.asarray(foe_exit) >= 0)
     # both stop short of the conflict: SUMO classifies no conflict (no TTC)
     reaches = np.isfinite(te_in) | np.isfinite(tf_in)
