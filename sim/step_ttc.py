@@ -66,22 +66,22 @@ def min_ttc_now(
             best = min(best, float(np.nanmin(ttc)))
 
     # crossing: the foe's heading line against the route segments ahead
-    cross = ~follow
-    if cross.any():
-        p = fxy[cross]  # (M, 2)
-        r = np.stack([np.cos(fh[cross]), np.sin(fh[cross])], -1) * path_m  # (M, 2)
-        q, sv = win.points[:-1], np.diff(win.points, axis=0)  # (S, 2)
-        den = r[:, None, 0] * sv[None, :, 1] - r[:, None, 1] * sv[None, :, 0]  # (M, S)
-        qp = q[None] - p[:, None]  # (M, S, 2)
+    cross = np.flatnonzero(~follow)  # rows into the foe arrays
+    if cross.size:
+        p, hc = fxy[cross], fh[cross]  # (M, 2), (M,)
+        rx, ry = np.cos(hc) * path_m, np.sin(hc) * path_m  # (M,) the heading line
+        q, sv, s0 = win.points[:-1], win.points[1:] - win.points[:-1], win.s[:-1]  # (S, ...)
+        den = rx[:, None] * sv[:, 1] - ry[:, None] * sv[:, 0]  # (M, S)
+        qpx, qpy = q[:, 0] - p[:, 0:1], q[:, 1] - p[:, 1:2]  # (M, S)
         with np.errstate(divide="ignore", invalid="ignore"):
-            t = (qp[..., 0] * sv[None, :, 1] - qp[..., 1] * sv[None, :, 0]) / den
-            u = (qp[..., 0] * r[:, None, 1] - qp[..., 1] * r[:, None, 0]) / den
+            t = (qpx * sv[:, 1] - qpy * sv[:, 0]) / den
+            u = (qpx * ry[:, None] - qpy * rx[:, None]) / den
+        se_p = s0 + u * win.seg_len  # (M, S) ego arc length at P
         hit = (np.abs(den) > 1e-12) & (t >= 0) & (t <= 1) & (u >= 0) & (u < 1)
-        hit &= win.s[:-1][None] + u * win.seg_len[None] > s_e - 10.0  # not far behind
-        angle = np.abs(wrap_angle(fh[cross][:, None] - win.seg_heading[None]))
+        hit &= se_p > s_e - 10.0  # not far behind
+        angle = np.abs(wrap_angle(hc[:, None] - win.seg_heading))
         hit &= np.minimum(angle, np.pi - angle) >= MIN_CROSS_RAD
-        se_p = win.s[:-1][None] + u * win.seg_len[None]  # (M, S) ego arc length at P
-        se_p = np.where(hit, se_p, np.inf)
+        se_p[~hit] = np.inf
         j = np.argmin(se_p, axis=1)  # first crossing along the ego route
         m = np.arange(p.shape[0])
         ok = np.isfinite(se_p[m, j])
@@ -89,8 +89,8 @@ def min_ttc_now(
             m, j = m[ok], j[ok]
             sp = se_p[m, j]
             sf_p = t[m, j] * path_m  # foe distance from its centre to P
-            vf, af = v_f[cross][m], a_f[cross][m]
-            lfc, wfc = lf[cross][m], wf[cross][m]
+            foe = cross[m]
+            vf, af, lfc, wfc = v_f[foe], a_f[foe], lf[foe], wf[foe]
             de = sp - 0.5 * wfc - (s_e + 0.5 * le)
             df = sf_p - 0.5 * we - 0.5 * lfc
             xe, xf = de + wfc + le, df + we + lfc
