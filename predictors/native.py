@@ -17,7 +17,7 @@ Three calls carry the whole inference pass, on numpy buffers (no torch op):
   (``predictors.ensemble.finalize``).
 
 Run as torch ops the pass is about a hundred ATen calls, each a dispatch and a pass over
-memory; in C it is a few loops, 1.5-2.4x faster depending on the scene size (``make bench``:
+memory; in C it is a few loops, 1.6-3.2x faster depending on the scene size (``make bench``:
 ``native_speedup``), with results equal to the torch path to float32 rounding
 (``tests/predictors/test_native.py``).
 
