@@ -291,18 +291,6 @@ def native_features(
     return NativeFeatures(bsz, n, buffer, addr)
 
 
-def build_batch_native(
-    hist: np.ndarray,
-    valid: np.ndarray,
-    kind: np.ndarray,
-    agent_mask: np.ndarray | None,
-    features: Callable,
-) -> SceneBatch:
-    """:func:`native_features` as a :class:`SceneBatch` (torch tensors over its buffer)."""
-    arrays = native_features(hist, valid, kind, agent_mask, features).arrays()
-    return SceneBatch(**{name: torch.from_numpy(a) for name, a in arrays.items()})
-
-
 def split_members(batch: SceneBatch, members: int) -> SceneBatch:
     """A batch of ``K * B`` scenes (member-major) as ``K`` per-member batches of ``B`` scenes.
 

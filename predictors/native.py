@@ -47,9 +47,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 CSRC = Path(__file__).parent / "csrc"
-SOURCES = tuple(
-    CSRC / f"{name}.c" for name in ("features", "forward", "encoder", "tconv", "decoder")
-)
+SOURCES = tuple(CSRC / f"{name}.c" for name in ("features", "forward", "encoder", "decoder"))
 HEADERS = (CSRC / "vec.h", CSRC / "gemm.h", CSRC / "kernels.h")
 FLAGS = ("-O3", "-march=native", "-std=gnu11", "-shared", "-fPIC", f"-I{CSRC}")
 

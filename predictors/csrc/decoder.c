@@ -35,12 +35,10 @@
 #define NH (H / VW) /* vectors per gate */
 #define NG (G / VW) /* vectors per gate product row */
 /* rows per block: they share every load of W; the accumulators must fit the registers */
-#ifndef RB
 #if VW >= 16
 #define RB 2
 #else
 #define RB 1
-#endif
 #endif
 
 /* One block of RB rows over all TF steps. q[RB][H] in: the initial states; gi[RB][G]. */

@@ -68,6 +68,31 @@ static void trainable_graph(int ce, int64_t rows, int n, const float *ew, float 
     }
 }
 
+/* The temporal convolution's residual update of one member, in place:
+ *   h[b, t, i] = (h + relu(y_t[C:2C] + bias + y_{t-1}[:C] + y_{t+1}[2C:])) * fv[b, t, i]
+ * (taps outside the window are zero). y (B, T, n, 3C): the products of u with the taps; h
+ * with ldh floats from one row to the next; bias (C); fv (B, T, n) or NULL (all observed). */
+static void tconv_residual(int B, int T, int n, int C, int64_t ldh, const float *y,
+                           const float *bias, float *h, const float *fv)
+{
+    for (int b = 0; b < B; ++b)
+        for (int t = 0; t < T; ++t)
+            for (int i = 0; i < n; ++i) {
+                const int64_t row = ((int64_t)b * T + t) * n + i;
+                const float *ym = y + row * 3 * C + C;
+                const float *yp = t > 0 ? y + (row - n) * 3 * C : NULL;
+                const float *yn = t < T - 1 ? y + (row + n) * 3 * C + 2 * C : NULL;
+                const float f = fv ? fv[row] : 1.0f;
+                float *hr = h + row * ldh;
+                for (int c = 0; c < C; ++c) {
+                    float v = ym[c] + bias[c];
+                    if (yp) v += yp[c];
+                    if (yn) v += yn[c];
+                    hr[c] = (hr[c] + (v > 0.0f ? v : 0.0f)) * f;
+                }
+            }
+}
+
 static inline void relu_mask(float *x, int64_t rows, int cols, int64_t ld, const float *fv)
 {
     for (int64_t r = 0; r < rows; ++r) {
@@ -167,7 +192,7 @@ int grip_encode(int K, int B, int T, int n, int C, int D, int nb, int c_in, int 
                  GEMM_ACCUMULATE, 0);
             relu_mask(u, rows, C, C, fv);
             gemm(rows, 3 * C, C, u, C, wb[4] + 3 * k * cc, 3 * C, y, 3 * C, GEMM_ZERO, 0);
-            grip_tconv_residual(1, B, T, n, C, (int)ldh, y, wb[5] + (int64_t)k * C, H + k * C, fv);
+            tconv_residual(B, T, n, C, ldh, y, wb[5] + (int64_t)k * C, H + k * C, fv);
         }
     }
 

@@ -28,8 +28,5 @@ void grip_features(int B, int n, int T, int nk, float pos_scale, float speed_sca
                    const uint8_t *mask, float *node, uint8_t *fv, float *xv, float *rot,
                    float *edge, float *dist, uint8_t *pair, float *speed, float *origin,
                    float *heading, uint8_t *ok);
-/* used by grip_forward (forward.c) and grip_encode (encoder.c) */
-void grip_tconv_residual(int K, int B, int T, int n, int C, int h_stride, const float *y,
-                         const float *bias, float *h, const float *fv);
 
 #endif

@@ -9,7 +9,7 @@ import torch
 from predictors import native
 from predictors.base import TF
 from predictors.ensemble import GripPredictor
-from predictors.features import build_batch, build_batch_native
+from predictors.features import build_batch, native_features
 from predictors.grip import GripConfig, GripNet
 from predictors.stacked import StackedForward
 from predictors.synthetic import make_windows
@@ -161,10 +161,11 @@ def test_native_features_equal_build_batch():
     valid[1, 0, 0] = False
     kind[2, :2] = (-3, 99)  # out-of-range kinds are clamped
     ref = build_batch(hist, valid, kind, w.agent_mask)
-    got = build_batch_native(hist, valid, kind, w.agent_mask, lib.features)
+    got = native_features(hist, valid, kind, w.agent_mask, lib.features).arrays()
     assert not bool(ref.agent_ok[0, 1]) and bool(ref.agent_ok[1, 0])
+    assert set(got) == set(ref.__dataclass_fields__)
     for name in ref.__dataclass_fields__:
-        a, b = getattr(ref, name), getattr(got, name)
+        a, b = getattr(ref, name), torch.from_numpy(got[name])
         assert a.shape == b.shape and a.dtype == b.dtype, name
         if a.dtype == torch.bool:
             assert torch.equal(a, b), name
