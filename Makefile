@@ -9,8 +9,10 @@ WORKERS ?= 2
 # packages that hold them; installed only where one is missing (a bare Debian/Ubuntu image).
 SYS_LIBS := libGL.so.1 libX11.so.6 libXext.so.6 libXrender.so.1 libatomic.so.1 libexpat.so.1
 SYS_PKGS := libgl1 libx11-6 libxext6 libxrender1 libatomic1 libexpat1
-# A C compiler builds the ensemble's native decoder kernel (predictors/native.py).
+# A C compiler builds the ensemble's native inference kernels (predictors/native.py).
 CC_PKGS  := gcc libc6-dev
+# Debian's python3 creates venvs only with python3-venv (ensurepip).
+VENV_PKGS := python3-venv
 SUDO    := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
 .PHONY: venv sysdeps demo test bench lint clean
@@ -22,6 +24,7 @@ sysdeps:
 	  ldconfig -p | grep -q "$$lib" || missing="$$missing $$lib"; done; \
 	pkgs=""; [ -n "$$missing" ] && pkgs="$(SYS_PKGS)"; \
 	command -v cc >/dev/null || command -v gcc >/dev/null || { missing="$$missing cc"; pkgs="$$pkgs $(CC_PKGS)"; }; \
+	test -x $(BIN)/python || $(PY) -c "import ensurepip" 2>/dev/null || { missing="$$missing ensurepip"; pkgs="$$pkgs $(VENV_PKGS)"; }; \
 	if [ -n "$$missing" ]; then \
 	  echo "installing system packages for:$$missing"; \
 	  $(SUDO) apt-get update -qq && \
