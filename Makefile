@@ -9,7 +9,7 @@ WORKERS ?= 2
 # packages that hold them; installed only where one is missing (a bare Debian/Ubuntu image).
 SYS_LIBS := libGL.so.1 libX11.so.6 libXext.so.6 libXrender.so.1 libatomic.so.1 libexpat.so.1
 SYS_PKGS := libgl1 libx11-6 libxext6 libxrender1 libatomic1 libexpat1
-# A C compiler builds the ensemble's native inference kernels (predictors/native.py).
+# A C compiler builds the ensemble's native inference kernels (predictors/grip/fast/native.py).
 CC_PKGS  := gcc libc6-dev
 # Debian's python3 creates venvs only with python3-venv (ensurepip).
 VENV_PKGS := python3-venv
@@ -39,7 +39,7 @@ $(STAMP): pyproject.toml | sysdeps
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/python -m sim.demo
+	$(BIN)/python -m sim.cli.demo
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -n $(WORKERS) -q

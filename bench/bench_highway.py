@@ -17,7 +17,7 @@ import statistics
 import time
 
 from scenarios.loader import load_scenario
-from sim.highway import HighwayWorld
+from sim.worlds.highway import HighwayWorld
 
 SEED = 11
 EGO_ACCEL_MPS2 = 0.3

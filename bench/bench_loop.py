@@ -27,8 +27,8 @@ minute (budget <= 5). The stages exclude the world's start-up and warm-up (``res
 
 ``sweep``: cells per second of the same cells (levels 0 and 1, the preset's episodes) with 1 and 2
 worker processes, both through the process pool, one fresh process per cell as every sweep
-runs (``sim/sweep.py``: its start-up and predictor loading are part of each cell's cost),
-and the speed-up (target >= 1.8 on 2 free cores; the seconds per cell inside a worker and
+runs (``sim/experiments/sweep.py``: its start-up and predictor loading are part of each cell's
+cost), and the speed-up (target >= 1.8 on 2 free cores; the seconds per cell inside a worker and
 the load average show whether the cores were free). The speed-up is given end to end
 (``speedup_2w``) and from the first cell's start to the last cell's end
 (``speedup_2w_workers_up``, from the cells' wall-clock stamps).
@@ -56,7 +56,7 @@ def _fixed_calibration() -> Path:
 
 def _components(name: str):
     """``(predictor, detector, calibration, policy, spec)`` or ``None`` (weights missing)."""
-    from sim.sweep import SweepSpec, load_components
+    from sim.experiments.sweep import SweepSpec, load_components
 
     if name == "kinematic":
         spec = SweepSpec(SCENARIO, predictor="kinematic", calibration=str(_fixed_calibration()))
@@ -94,7 +94,7 @@ def _scenario_episode_s() -> float:
 
 
 def _bare_world(sc, seed: int, steps: int) -> float:
-    from sim.sumo.world import SumoWorld
+    from sim.worlds.sumo.world import SumoWorld
 
     with SumoWorld(sc) as world:
         world.reset(seed)
@@ -139,9 +139,9 @@ def run(quick: bool = False) -> dict:
 
 
 def _run(quick: bool) -> dict:
+    from sim.experiments.sweep import run_sweep
     from sim.loop import LoopConfig, run_episode
-    from sim.recording import RerunRecorder
-    from sim.sweep import run_sweep
+    from sim.recording.rerun_recorder import RerunRecorder
 
     duration = 15.0 if quick else 40.0
     repeats = 1 if quick else 2

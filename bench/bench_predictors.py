@@ -6,8 +6,8 @@ machine is shared and noisy, so every variant is timed in the SAME repetition lo
 median and p95 are reported.
 
 - ``latency_ms[N]``: end-to-end ``GripPredictor.predict`` (features, stacked inference pass
-  ``predictors.stacked.StackedForward``, probabilities, world frame, numpy) for one scene of
-  ``N`` agents (on the C kernels of ``predictors.native`` where they build:
+  ``predictors.grip.fast.stacked.StackedForward``, probabilities, world frame, numpy) for one scene
+  of ``N`` agents (on the C kernels of ``predictors.grip.fast.native`` where they build:
   ``native_kernels``);
 - ``forward_ms[N]``: the stacked inference pass alone on prebuilt features (one C call);
   ``forward_torch_ops_ms[N]``: the same pass on torch ops only, and ``native_speedup`` the
@@ -37,14 +37,14 @@ import time
 import numpy as np
 import torch
 
-from predictors import native
 from predictors.base import TF
-from predictors.ensemble import GripPredictor, member_loop_forward
-from predictors.features import build_batch
-from predictors.grip import GripConfig, GripNet, count_flops
-from predictors.stacked import StackedForward
-from predictors.synthetic import make_windows
-from predictors.train import TrainConfig, _Data, _losses
+from predictors.data.synthetic import make_windows
+from predictors.grip.fast import native
+from predictors.grip.fast.stacked import StackedForward
+from predictors.grip.features import build_batch
+from predictors.grip.model import GripConfig, GripNet, count_flops
+from predictors.grip.predictor import GripPredictor, member_loop_forward
+from predictors.grip.train import TrainConfig, _Data, _losses
 
 MATMUL_N = 1024
 

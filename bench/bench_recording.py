@@ -27,9 +27,9 @@ import numpy as np
 
 from detectors.detector import FailureDetector
 from predictors.base import FRAME_DT_S, MANEUVERS, TF, Prediction
-from sim.recorder import StepData, record_steps
-from sim.recording import RerunRecorder
-from sim.state import ConflictZone, GateDecision, RoadMap, Snapshot
+from sim.recording.recorder import StepData, record_steps
+from sim.recording.rerun_recorder import RerunRecorder
+from sim.types import ConflictZone, GateDecision, RoadMap, Snapshot
 
 DT_S = 0.1
 MEMBERS = 5
@@ -44,7 +44,7 @@ TARGET_LOOP_MS = 5.0
 def sumo_stream(seconds: float, seed: int = 0) -> tuple[RoadMap, list[Snapshot], float]:
     """``(road_map, snapshots, world_ms_per_step)`` of ``sumo_cross`` (raises if unavailable)."""
     from scenarios import load_scenario
-    from sim.world import make_world
+    from sim.worlds.base import make_world
 
     scenario = load_scenario("sumo_cross")
     snaps: list[Snapshot] = []

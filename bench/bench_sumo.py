@@ -24,8 +24,8 @@ import libsumo
 import numpy as np
 
 from scenarios.spec import Demand, Ego, Episode, Network, Scenario
-from sim.sumo.snapshot import PERSON_VARS
-from sim.sumo.world import SumoWorld
+from sim.worlds.sumo.snapshot import PERSON_VARS
+from sim.worlds.sumo.world import SumoWorld
 
 SEED = 5
 tc = libsumo.constants

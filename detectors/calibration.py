@@ -19,7 +19,7 @@ Gate thresholds (optional ``gate`` section, :class:`GateCalibration`): the per-a
 above fix the false-alarm rate *per agent*, but a gate that falls back when *any* of ~10
 relevant agents alarms then alarms on most steps. ``predguard calibrate-gate`` therefore
 calibrates the gate's own statistic, the per-step maximum of a score over the relevant agents,
-in in-distribution closed-loop episodes (:mod:`sim.gate_calibration`), and stores those
+in in-distribution closed-loop episodes (:mod:`sim.experiments.gate_calibration`), and stores those
 thresholds here next to the per-agent ones. :meth:`Calibration.policy_thresholds` is what a
 gated policy uses: the gate threshold of a score when there is one, else its per-agent one.
 A file without a ``gate`` section loads as before (``gate = None``).

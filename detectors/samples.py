@@ -15,7 +15,7 @@ import numpy as np
 
 from detectors.base import DetectorError
 from predictors.base import TF, Prediction, PredictionInput, Z
-from predictors.dataset import SceneWindows
+from predictors.data.dataset import SceneWindows
 
 PredictFn = Callable[[PredictionInput], Prediction]
 

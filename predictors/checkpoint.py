@@ -2,10 +2,10 @@
 
 Never pickled: tensors go through safetensors, everything else is JSON. ``config.json``
 holds ``format_version``, ``model`` (``grip_ensemble`` or ``grip_edl``), ``members`` (K),
-``arch`` (:class:`~predictors.grip.GripConfig`), ``normalisation`` (frame and scales of
+``arch`` (:class:`~predictors.grip.model.GripConfig`), ``normalisation`` (frame and scales of
 ``features.py``), ``kinds``, ``maneuvers``, ``th``/``tf``/``frame_dt_s``,
-``data_manifest_hash`` (:func:`predictors.dataset.manifest_hash` of the training data),
-``training`` (the :class:`~predictors.train.TrainConfig`) and ``metrics``.
+``data_manifest_hash`` (:func:`predictors.data.dataset.manifest_hash` of the training data),
+``training`` (the :class:`~predictors.grip.train.TrainConfig`) and ``metrics``.
 
 Shipped layout (``default_weights_dir()`` = ``predictors/weights``)::
 
@@ -25,9 +25,9 @@ from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
 
 from predictors.base import FRAME_DT_S, KINDS, MANEUVERS, TF, TH, PredictorError
-from predictors.ensemble import GripPredictor
-from predictors.features import POS_SCALE_M, SPEED_SCALE_MPS
-from predictors.grip import GripConfig, GripNet, param_shapes
+from predictors.grip.features import POS_SCALE_M, SPEED_SCALE_MPS
+from predictors.grip.model import GripConfig, GripNet, param_shapes
+from predictors.grip.predictor import GripPredictor
 
 FORMAT_VERSION = 1
 CONFIG = "config.json"

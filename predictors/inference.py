@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from predictors.base import Prediction, Predictor
-from predictors.dataset import SceneWindows
+from predictors.data.dataset import SceneWindows
 
 
 def predict_windows(

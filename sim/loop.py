@@ -15,10 +15,10 @@ Per step (``dt_s``, 0.1 s by default)::
 The detector computes only the score the policy watches every step (every score when
 recording: the recorder plots them all; and for policies other than the built-in ones, which
 may read any score); the online detection scores the kept predictions with the full set in
-batched passes (:mod:`sim.online_detection`), the same values as scoring every step.
+batched passes (:mod:`sim.metrics.online_detection`), the same values as scoring every step.
 
 When recording, the ego status passed to the recorder carries the ego's minimum TTC at the
-step (:func:`sim.step_ttc.min_ttc_now`, ground truth), which the recorder plots and turns
+step (:func:`sim.metrics.step_ttc.min_ttc_now`, ground truth), which the recorder plots and turns
 into "TTC breach" events below 1.5 s.
 
 Metrics are computed on ground truth; predictors, detector, gate and planners see only
@@ -45,12 +45,9 @@ from detectors.detector import FailureDetector
 from detectors.scores import score_names
 from predictors.base import Prediction, Predictor
 from scenarios.spec import Backend, Scenario
-from sim.gate import relevant_agents
-from sim.history import HistoryBuffer
-from sim.metrics import EpisodeMetrics
-from sim.online_detection import OnlineDetection
-from sim.planning import PlannerConfig, fallback_planner, nominal_planner
-from sim.policies import (
+from sim.errors import SimError
+from sim.gating.gate import relevant_agents
+from sim.gating.policies import (
     AlwaysFallback,
     Gated,
     GateInput,
@@ -60,12 +57,15 @@ from sim.policies import (
     Ungated,
     make_policy,
 )
-from sim.recorder import NullRecorder, Recorder
-from sim.route import Route
-from sim.sensing import SensingModel
-from sim.state import SimError
-from sim.step_ttc import min_ttc_now
-from sim.world import World, make_world
+from sim.geometry.route import Route
+from sim.metrics.episode import EpisodeMetrics
+from sim.metrics.online_detection import OnlineDetection
+from sim.metrics.step_ttc import min_ttc_now
+from sim.perception.history import HistoryBuffer
+from sim.perception.sensing import SensingModel
+from sim.planning.planner import PlannerConfig, fallback_planner, nominal_planner
+from sim.recording.recorder import NullRecorder, Recorder
+from sim.worlds.base import World, make_world
 
 STAGES = ("world", "history", "predict", "detect", "plan", "record")
 
@@ -101,7 +101,7 @@ class EpisodeResult:
     """What one episode produced.
 
     Attributes:
-        metrics: every metric (:class:`~sim.metrics.EpisodeMetrics` plus online detection).
+        metrics: every metric (:class:`~sim.metrics.episode.EpisodeMetrics` plus online detection).
         timings_s: wall-clock seconds per stage (:data:`STAGES`), ``reset`` (world start-up
             and warm-up) and ``total``.
         steps: simulated steps.
@@ -176,7 +176,7 @@ def run_episode(
     Args:
         scenario: the resolved scenario (shift applied).
         seed: the episode's seed (world, sensing and a random policy draw from it).
-        policy: a :class:`~sim.policies.Policy` or its name (``gated:TE`` ...).
+        policy: a :class:`~sim.gating.policies.Policy` or its name (``gated:TE`` ...).
         predictor, detector: the predictor and the failure detector.
         calibration: thresholds for ``gated:`` policies.
         recorder: optional Rerun recorder (closed when the episode ends, even on Ctrl-C).
@@ -195,7 +195,7 @@ def run_episode(
     own_world = world is None
     if own_world:
         if ssm_output is not None and scenario.backend is Backend.SUMO:
-            from sim.sumo.world import SumoWorld
+            from sim.worlds.sumo.world import SumoWorld
 
             world = SumoWorld(scenario, ssm_output=ssm_output)
         else:

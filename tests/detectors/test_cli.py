@@ -1,6 +1,6 @@
 """`predguard calibrate` / `evaluate`: bad input is one clear line and exit code 2."""
 
-from sim.cli import main
+from sim.cli.app import main
 
 
 def test_evaluate_unknown_score_lists_names(tmp_path, capsys):

@@ -6,14 +6,14 @@ import json
 import pytest
 
 from detectors.calibration import load_calibration
-from sim.cli import main
+from sim.cli.app import main
 
 
 @pytest.fixture(scope="module")
 def workspace(tmp_path_factory):
     from predictors.checkpoint import save_checkpoint
-    from predictors.grip import GripConfig, GripNet
-    from predictors.synthetic import make_windows, write_dataset
+    from predictors.data.synthetic import make_windows, write_dataset
+    from predictors.grip.model import GripConfig, GripNet
 
     root = tmp_path_factory.mktemp("e2e")
     write_dataset(root / "id", make_windows(episodes=1, scenes_per_episode=8, seed=1))
@@ -45,7 +45,7 @@ def test_evaluate_rejects_data_with_other_shapes(workspace, capsys):
     of 6) is one clear line and exit code 2."""
     import numpy as np
 
-    from predictors.dataset import MANIFEST, SHARD_ARRAYS, file_sha256, load_dataset
+    from predictors.data.dataset import MANIFEST, SHARD_ARRAYS, file_sha256, load_dataset
 
     windows, _ = load_dataset(workspace / "id")
     bad = workspace / "short_history"

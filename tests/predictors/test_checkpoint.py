@@ -11,9 +11,9 @@ from predictors.checkpoint import (
     load_predictor,
     save_checkpoint,
 )
-from predictors.ensemble import GripPredictor
-from predictors.grip import GripNet
-from tests.predictors.conftest import SMALL, scene_input
+from predictors.grip.model import GripNet
+from predictors.grip.predictor import GripPredictor
+from tests.fakes.predictors import SMALL, scene_input
 
 
 def test_round_trip_gives_identical_outputs(tmp_path, trained):

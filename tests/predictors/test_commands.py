@@ -3,9 +3,9 @@ import json
 import typer
 from typer.testing import CliRunner
 
-from predictors.synthetic import make_windows, write_dataset
-from sim.cli import main
-from sim.commands import predict_eval, train
+from predictors.data.synthetic import make_windows, write_dataset
+from sim.cli.app import main
+from sim.cli.commands import predict_eval, train
 
 
 def _app() -> typer.Typer:

@@ -1,7 +1,7 @@
 import numpy as np
 
-from predictors.baselines import KinematicPredictor
-from predictors.ensemble import GripPredictor
+from predictors.baselines.kinematic import KinematicPredictor
+from predictors.grip.predictor import GripPredictor
 from predictors.inference import predict_windows
 
 

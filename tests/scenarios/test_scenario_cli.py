@@ -8,7 +8,7 @@ import pytest
 
 from scenarios import Scenario, load_scenario
 from scenarios.loader import preset_path
-from sim.cli import main
+from sim.cli.app import main
 
 CROSS = str(preset_path("sumo_cross"))
 

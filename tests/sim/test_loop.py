@@ -12,14 +12,14 @@ import pytest
 from detectors.calibration import Calibration
 from detectors.detector import FailureDetector
 from scenarios.loader import load_scenario
-from sim.cli import main
+from sim.cli.app import main
 from sim.loop import LoopConfig, run_episode
-from sim.metrics import EpisodeMetrics
-from sim.planning import PlannerConfig, nominal_planner
-from sim.state import GateDecision
-from tests.sim.conftest import ConstantVelocityPredictor
+from sim.metrics.episode import EpisodeMetrics
+from sim.planning.planner import PlannerConfig, nominal_planner
+from sim.types import GateDecision
+from tests.fakes.sim import ConstantVelocityPredictor, short
 
-TTC_TOL_S = 0.05  # minTTC, every SUMO type: same formulas, same lane geometry (sim/ssm.py)
+TTC_TOL_S = 0.05  # minTTC, every SUMO type: same formulas, same lane geometry (sim/metrics/ssm.py)
 PET_TOL_S = 0.01  # PET: SUMO's output is rounded to 0.01 s; entry/exit interpolated alike
 SSM_SEEDS = tuple(range(7))  # the preset's 120 s episodes; 6: COLLISION type; 4: see below
 MAX_OUTSIDE_RADIUS = 1  # seeds 0-6: seed 4 car_S_left.1, SUMO's minimum > 70 m from the centre
@@ -27,12 +27,6 @@ MAX_OUTSIDE_RADIUS = 1  # seeds 0-6: seed 4 car_S_left.1, SUMO's minimum > 70 m 
 # 0.75 m further on than MSLink's crossing rule gives (docs/ssm_agreement.md); ours is earlier
 MAX_SPLIT_LEFT_FOE = 1  # seeds 0-6: seed 4 car_W_straight.3 PET (ours 1.66 s, SUMO 1.77 s)
 SPLIT_LEFT_PET_BOUND_S = 0.15
-
-
-def short(level: float = 0.0, duration_s: float = 6.0):
-    sc = load_scenario("scenarios/presets/sumo_cross.toml", shift_level=level)
-    episode = sc.episode.model_copy(update={"warmup_s": 10.0, "duration_s": duration_s})
-    return sc.model_copy(update={"episode": episode})
 
 
 def cal():
@@ -85,7 +79,7 @@ def test_faults_force_fallback_and_the_run_goes_on():
 
 
 def _ssm_episode(seed: int, out):
-    from sim.sumo.world import SumoWorld
+    from sim.worlds.sumo.world import SumoWorld
 
     sc = load_scenario("scenarios/presets/sumo_cross.toml", shift_level=0.0)
     world = SumoWorld(sc, ssm_output=out)
@@ -161,7 +155,7 @@ def test_cli_run_json_and_bad_policy(capsys):
         "--policy",
         "fallback",
         "--predictor",
-        "tests.sim.conftest:ConstantVelocityPredictor",
+        "tests.fakes.sim:ConstantVelocityPredictor",
         "--json",
         "--predict-every",
         "5",
@@ -179,8 +173,8 @@ def test_cli_run_json_and_bad_policy(capsys):
 def test_closed_loop_recording_verifies_and_reads_back(tmp_path):
     """A short real run recorded with RerunRecorder: `rerun rrd verify` accepts it, and the
     file holds the map once, one frame per loop step on sim_time, scores and gate states."""
-    from sim.recording import RerunRecorder
-    from tests.sim.test_recording import column, read_back, verify
+    from sim.recording.rerun_recorder import RerunRecorder
+    from tests.fakes.recording import column, read_back, verify
 
     path = tmp_path / "loop.rrd"
     rec = RerunRecorder(path)

@@ -6,10 +6,9 @@ import math
 
 from detectors.calibration import Calibration
 from detectors.detector import FailureDetector
+from sim.gating.policies import Gated, GateInput, make_policy
 from sim.loop import run_episode, step_score_names
-from sim.policies import Gated, GateInput, make_policy
-from tests.sim.conftest import ConstantVelocityPredictor
-from tests.sim.test_loop import short
+from tests.fakes.sim import ConstantVelocityPredictor, short
 
 
 class ReadsEveryScore(Gated):

@@ -1,0 +1,107 @@
+"""``predguard run``: one closed-loop episode; prints its metrics (``--json``: one object)."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from sim.cli.commands.scenario import ScenarioArg, ShiftAxesOption, ShiftOption, load_from_options
+
+PredictorOption = Annotated[
+    str,
+    typer.Option(help="Predictor: grip (the weights), kinematic, or module:attr (a class)."),
+]
+WeightsOption = Annotated[
+    Path | None,
+    typer.Option(help="Weights directory (default: the shipped weights); holds calibration.json."),
+]
+CalibrationOption = Annotated[
+    Path | None,
+    typer.Option(help="Directory with calibration.json (default: the weights directory)."),
+]
+
+
+def format_metrics(metrics: dict) -> str:
+    width = max(len(k) for k in metrics)
+    lines = []
+    for key, value in metrics.items():
+        if isinstance(value, float):
+            value = f"{value:.4g}" if math.isfinite(value) else str(value)
+        lines.append(f"{key:<{width}}  {value}")
+    return "\n".join(lines)
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("run")
+    def run(
+        scenario: ScenarioArg,
+        shift: ShiftOption = 0.0,
+        shift_axes: ShiftAxesOption = None,
+        seed: Annotated[int, typer.Option(help="Episode seed.")] = 0,
+        policy: Annotated[
+            str,
+            typer.Option(
+                help="ungated, gated:SCORE, fallback, random:RATE or oracle. gated:SCORE uses "
+                "the gate threshold of calibration.json (predguard calibrate-gate) when "
+                "present, else the per-agent one."
+            ),
+        ] = "ungated",
+        predictor: PredictorOption = "grip",
+        weights: WeightsOption = None,
+        calibration: CalibrationOption = None,
+        record: Annotated[Path | None, typer.Option(help="Write a Rerun recording (.rrd).")] = None,
+        record_detail: Annotated[str, typer.Option(help="Recording detail: low or full.")] = "low",
+        predict_every: Annotated[int, typer.Option(min=1, help="Predict every N steps.")] = 1,
+        as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+    ) -> None:
+        """Drive the ego through one episode and print the safety metrics."""
+        from sim.experiments.sweep import SweepSpec, check_policy, jsonable, load_components
+        from sim.loop import EpisodeInterrupted, LoopConfig, run_episode
+
+        check_policy(policy)
+        sc = load_from_options(scenario, shift, shift_axes)
+        spec = SweepSpec(
+            scenario,
+            None,
+            predictor,
+            None if weights is None else str(weights),
+            None if calibration is None else str(calibration),
+        )
+        pred, det, cal = load_components(spec, need_calibration=policy.startswith("gated:"))
+        recorder = None
+        if record is not None:
+            from sim.recording.rerun_recorder import RerunRecorder
+
+            recorder = RerunRecorder(record, detail=record_detail)
+        try:
+            res = run_episode(
+                sc,
+                seed,
+                policy,
+                pred,
+                det,
+                cal,
+                recorder,
+                config=LoopConfig(predict_every=predict_every),
+            )
+        except EpisodeInterrupted as exc:
+            typer.echo(format_metrics(exc.result.metrics), err=True)
+            raise KeyboardInterrupt from None
+        metrics = {
+            "scenario": sc.name,
+            "shift_level": sc.shift_level,
+            "policy": policy,
+            "seed": seed,
+            **res.metrics,
+        }
+        if as_json:
+            out = {**metrics, "timings_s": res.timings_s}
+            typer.echo(json.dumps(jsonable(out), allow_nan=False))
+        else:
+            typer.echo(format_metrics(metrics))
+            if record is not None:
+                typer.echo(f"recording: {record}  (open with: predguard view {record})")

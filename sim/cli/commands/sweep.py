@@ -1,0 +1,69 @@
+"""``predguard sweep``: every (level, seed, policy) cell; report, CSV and plots in OUT."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from scenarios import parse_axes
+from sim.cli.commands.run import CalibrationOption, PredictorOption, WeightsOption
+from sim.cli.commands.scenario import ScenarioArg, ShiftAxesOption
+from sim.errors import SimError
+
+
+def _floats(text: str) -> list[float]:
+    try:
+        values = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise SimError(f"--levels must be comma-separated numbers, got {text!r}") from None
+    if not values or any(not 0.0 <= v <= 1.0 for v in values):
+        raise SimError(f"--levels must be numbers in [0, 1], got {text!r}")
+    return values
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("sweep")
+    def sweep(
+        scenario: ScenarioArg,
+        out: Annotated[Path, typer.Option(help="Output folder (resumed if it has cells).")],
+        levels: Annotated[str, typer.Option(help="Shift levels, comma-separated.")] = "0,0.5,1",
+        seeds: Annotated[int, typer.Option(min=1, help="Seeds 0..N-1 per level and policy.")] = 5,
+        policies: Annotated[
+            str,
+            typer.Option(
+                help="Comma-separated policies (random:auto pairs with gated). gated:SCORE "
+                "uses the gate threshold of calibration.json (predguard calibrate-gate) when "
+                "present, else the per-agent one."
+            ),
+        ] = "ungated,gated:TE,fallback",
+        shift_axes: ShiftAxesOption = None,
+        workers: Annotated[int, typer.Option(min=1, help="Parallel worker processes.")] = 1,
+        executor: Annotated[str, typer.Option(help="local (process pool) or ray.")] = "local",
+        address: Annotated[str | None, typer.Option(help="Ray cluster address.")] = None,
+        predictor: PredictorOption = "grip",
+        weights: WeightsOption = None,
+        calibration: CalibrationOption = None,
+        predict_every: Annotated[int, typer.Option(min=1, help="Predict every N steps.")] = 1,
+    ) -> None:
+        """Sweep the shift dial; finished cells are kept, so an interrupted sweep resumes."""
+        from sim.experiments.sweep import run_sweep
+
+        records = run_sweep(
+            scenario,
+            _floats(levels),
+            seeds,
+            policies.split(","),
+            out,
+            shift_axes=parse_axes(shift_axes),
+            workers=workers,
+            executor=executor,
+            address=address,
+            predictor=predictor,
+            weights=weights,
+            calibration=calibration,
+            predict_every=predict_every,
+        )
+        failed = sum(r.get("status") != "ok" for r in records)
+        typer.echo(f"{len(records)} cells ({failed} failed) -> {out}/report.md, cells.csv, *.png")

@@ -1,0 +1,66 @@
+"""The process pool every multi-episode command runs on: one episode per fresh process.
+
+SUMO draws a ``jmIgnoreFoeProb`` random number per approaching foe while it iterates a map
+keyed by vehicle pointers, so in a process that ran other episodes before, the heap they left
+changes the order of the draws and the traffic. A fresh process per episode
+(``max_tasks_per_child=1``) gives every episode the same start, so its result depends on its
+inputs only, not on the order, the worker count or the other episodes
+(``tests/sim/test_sweep.py``). Workers run one thread each (W workers on W cores, no
+BLAS/torch oversubscription). Ray tasks get the same with ``max_calls=1``
+(``sim/experiments/sweep.py``).
+
+The processes are forked from a fork server that imported the loop's modules once (torch,
+libsumo, the simulator code) and never ran anything: every episode still starts from the same
+untouched state, and a new process costs milliseconds instead of the 2-3 s a spawned
+interpreter spends importing them, which was a fifth of a typical cell's time.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+from collections.abc import Iterator
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
+
+THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
+# imported once by the fork server; importing runs no simulation and starts no threads
+PRELOAD = ("torch", "libsumo", "sim.loop", "sim.experiments.sweep")
+
+
+def one_thread() -> None:
+    """Worker initializer: torch on one thread."""
+    try:
+        import torch
+
+        torch.set_num_threads(1)
+    except ImportError:  # pragma: no cover - torch is a dependency
+        pass
+
+
+@contextlib.contextmanager
+def episode_pool(workers: int) -> Iterator[ProcessPoolExecutor]:
+    """A pool of ``workers`` one-thread processes, each running one task then exiting.
+
+    The thread variables are set while the pool starts its processes and restored after
+    (the fork server, started with the first pool, keeps them).
+    """
+    saved = {k: os.environ.get(k) for k in THREAD_VARS}
+    os.environ.update(dict.fromkeys(THREAD_VARS, "1"))
+    context = get_context("forkserver")
+    context.set_forkserver_preload(list(PRELOAD))
+    pool = ProcessPoolExecutor(
+        max_workers=max(1, workers),
+        mp_context=context,
+        initializer=one_thread,
+        max_tasks_per_child=1,
+    )
+    try:
+        yield pool
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v

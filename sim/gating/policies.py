@@ -1,0 +1,210 @@
+"""Policies, selected by name: who decides between the nominal and the fallback plan.
+
+- ``ungated``: always nominal (a predictor fault is logged; the nominal planner then
+  treats every agent at constant velocity).
+- ``gated:SCORE``: the :class:`~sim.gating.gate.Gate` on any registered score, with its calibrated
+  threshold (the loop passes the gate-level threshold of ``calibration.json``'s ``gate``
+  section when present, else the per-agent one; see :mod:`sim.gating.gate`).
+- ``fallback``: always conservative.
+- ``random:RATE``: falls back at random, seeded, for the gate's hold time per activation,
+  so that on average a fraction ``RATE`` of the steps are in fallback (chance at a gated
+  policy's own activation rate; ``random:auto`` in sweeps resolves to that rate).
+- ``oracle``: fallback exactly when a relevant agent's most likely predicted maneuver
+  differs from its ground-truth route maneuver (``Snapshot.route_maneuver``).
+
+Every policy but ``ungated`` falls back on a predictor fault (reason ``"fault"``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from detectors.base import Scores
+from predictors.base import Prediction
+from sim.errors import SimError
+from sim.gating.gate import Gate
+from sim.types import GateDecision, Snapshot
+
+POLICY_KINDS = ("ungated", "gated:SCORE", "fallback", "random:RATE", "oracle")
+DEFAULT_HOLD_S = 1.0
+
+
+@dataclass(frozen=True)
+class GateInput:
+    """What a policy sees at one step.
+
+    Attributes:
+        t_s: simulation time, seconds.
+        observed: the observed snapshot (``route_maneuver`` is there for the oracle only).
+        prediction: this step's prediction, ``None`` when nothing was predicted or it failed.
+        scores: this step's scores, aligned with ``prediction``.
+        relevant: ``(N,)`` bool relevant agents, aligned with ``prediction``.
+        fault: the predictor raised or returned non-finite output this step.
+    """
+
+    t_s: float
+    observed: Snapshot
+    prediction: Prediction | None = None
+    scores: Scores | None = None
+    relevant: np.ndarray | None = None
+    fault: bool = False
+
+
+class Policy:
+    """Base: ``decide`` is called once per step; ``reset(seed)`` starts an episode."""
+
+    name = "policy"
+    score_name = ""
+    needs_prediction = True
+
+    def reset(self, seed: int) -> None:
+        self.decisions: list[tuple[float, GateDecision]] = []
+
+    def decide(self, inp: GateInput) -> GateDecision:
+        d = self._decide(inp)
+        self.decisions.append((inp.t_s, d))
+        return d
+
+    def _decide(self, inp: GateInput) -> GateDecision:
+        raise NotImplementedError
+
+
+class Ungated(Policy):
+    name = "ungated"
+
+    def _decide(self, inp: GateInput) -> GateDecision:
+        return GateDecision(fallback=False, reason="nominal")
+
+
+class AlwaysFallback(Policy):
+    name = "fallback"
+
+    def _decide(self, inp: GateInput) -> GateDecision:
+        return GateDecision(fallback=True, reason="always")
+
+
+class Gated(Policy):
+    def __init__(self, score_name: str, threshold: float, hold_s: float = DEFAULT_HOLD_S) -> None:
+        self.name = f"gated:{score_name}"
+        self.score_name = score_name
+        self.gate = Gate(score_name, threshold, hold_s)
+
+    def reset(self, seed: int) -> None:
+        super().reset(seed)
+        self.gate.reset()
+
+    def _decide(self, inp: GateInput) -> GateDecision:
+        return self.gate.update(inp.t_s, inp.scores, inp.relevant, fault=inp.fault)
+
+
+class RandomFallback(Policy):
+    """Starts a fallback of ``hold_s`` with a per-step probability giving ``rate`` on average.
+
+    With ``n = hold_s / dt_s`` steps per activation and a start probability ``p`` per nominal
+    step, the expected share of fallback steps is ``n p / (1 + n p)``; so ``p = rate / (n (1 -
+    rate))`` (``rate = 1``: always).
+    """
+
+    def __init__(self, rate: float, dt_s: float, hold_s: float = DEFAULT_HOLD_S) -> None:
+        if not 0.0 <= rate <= 1.0:
+            raise SimError(f"random policy rate must be in [0, 1], got {rate}")
+        self.name = f"random:{rate:g}"
+        self.rate = rate
+        self.hold_steps = max(1, round(hold_s / dt_s))
+        n = self.hold_steps
+        self.p_start = 1.0 if rate >= 1.0 else min(1.0, rate / (n * (1.0 - rate)))
+        self._rng = np.random.default_rng(0)
+        self._left = 0
+
+    def reset(self, seed: int) -> None:
+        super().reset(seed)
+        # its own stream, independent of the world's and the sensing model's
+        self._rng = np.random.default_rng([int(seed), 0x5EED])
+        self._left = 0
+
+    def _decide(self, inp: GateInput) -> GateDecision:
+        if inp.fault:
+            return GateDecision(fallback=True, reason="fault")
+        if self._left == 0 and self.rate > 0 and self._rng.random() < self.p_start:
+            self._left = self.hold_steps
+        if self._left > 0:
+            self._left -= 1
+            return GateDecision(fallback=True, reason="random")
+        return GateDecision(fallback=False, reason="nominal")
+
+
+class Oracle(Policy):
+    name = "oracle"
+
+    def _decide(self, inp: GateInput) -> GateDecision:
+        if inp.fault:
+            return GateDecision(fallback=True, reason="fault")
+        pred, obs = inp.prediction, inp.observed
+        if pred is None or inp.relevant is None or obs.route_maneuver is None:
+            return GateDecision(fallback=False, reason="nominal")
+        guess = np.argmax(pred.probs.mean(axis=0), axis=-1)  # (N,)
+        for j in np.flatnonzero(inp.relevant):
+            row = obs.index_of(int(pred.ids[j]))
+            truth = int(obs.route_maneuver[row]) if row >= 0 else -1
+            if truth >= 0 and truth != int(guess[j]):
+                return GateDecision(fallback=True, agent_id=int(pred.ids[j]), reason="oracle")
+        return GateDecision(fallback=False, reason="nominal")
+
+
+def valid_policy_names(score_names: tuple[str, ...]) -> str:
+    return "ungated, fallback, oracle, random:RATE, " + ", ".join(f"gated:{s}" for s in score_names)
+
+
+def make_policy(
+    name: str,
+    *,
+    thresholds: Mapping[str, float] | None,
+    score_names: tuple[str, ...],
+    dt_s: float,
+    hold_s: float = DEFAULT_HOLD_S,
+) -> Policy:
+    """The policy called ``name``.
+
+    Args:
+        name: ``ungated``, ``gated:SCORE``, ``fallback``, ``random:RATE`` or ``oracle``.
+        thresholds: calibrated threshold per score (needed by ``gated:``); the loop gives
+            :meth:`~detectors.calibration.Calibration.policy_thresholds` (gate-level first).
+        score_names: the registered scores (for the error message and validation).
+        dt_s: the world step (the random policy's clock).
+        hold_s: minimum fallback time per activation (gate hysteresis, random policy).
+
+    Raises:
+        SimError: unknown policy or score (the message lists the valid ones), a score with
+            no calibrated threshold, a bad rate.
+    """
+    name = name.strip()
+    if name == "ungated":
+        return Ungated()
+    if name == "fallback":
+        return AlwaysFallback()
+    if name == "oracle":
+        return Oracle()
+    kind, _, arg = name.partition(":")
+    if kind == "gated" and arg:
+        if arg not in score_names:
+            raise SimError(
+                f"unknown score {arg!r} in policy {name!r}; valid policies: "
+                f"{valid_policy_names(score_names)}"
+            )
+        if thresholds is None or arg not in thresholds or not math.isfinite(thresholds[arg]):
+            have = ", ".join(sorted(thresholds or {})) or "none"
+            raise SimError(f"no calibrated threshold for score {arg!r} (calibrated: {have})")
+        return Gated(arg, float(thresholds[arg]), hold_s)
+    if kind == "random" and arg:
+        if arg == "auto":
+            raise SimError("random:auto is resolved by sweeps only; give a rate, e.g. random:0.2")
+        try:
+            rate = float(arg)
+        except ValueError:
+            raise SimError(f"random policy needs a rate in [0, 1], got {arg!r}") from None
+        return RandomFallback(rate, dt_s, hold_s)
+    raise SimError(f"unknown policy {name!r}; valid policies: {valid_policy_names(score_names)}")

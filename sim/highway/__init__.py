@@ -1,5 +1,0 @@
-"""The highway-env backend: highway-env 1.12's intersection as a :class:`sim.world.World`."""
-
-from sim.highway.world import EGO_ACCEL_LIMIT_MPS2, HighwayWorld
-
-__all__ = ["EGO_ACCEL_LIMIT_MPS2", "HighwayWorld"]

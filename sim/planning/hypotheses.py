@@ -1,0 +1,287 @@
+"""What the planners assume other road users will do: a set of future trajectories.
+
+A hypothesis is one trajectory of one agent at ``t = 0, 0.5, ..., 3.0 s`` (now plus the
+``TF`` predicted frames) with its footprint and a safety margin that may grow with time.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from predictors.base import FRAME_DT_S, KINDS, TF, Prediction
+from sim.geometry.corridor import corridor
+from sim.geometry.route import Route, wrap_angle
+from sim.planning.config import PlannerConfig
+from sim.types import Snapshot
+
+
+@dataclass(frozen=True)
+class Hypotheses:
+    """``H`` agent trajectories.
+
+    Attributes:
+        xy: ``(H, TF + 1, 2)`` positions at 0 ... 3 s, metres.
+        heading: ``(H, TF + 1)`` radians.
+        size: ``(H, 2)`` length and width, metres.
+        margin: ``(H, TF + 1)`` extra clearance, metres.
+        agent_id: ``(H,)`` the agent each hypothesis belongs to.
+        in_lane: ``(H,)`` the agent drives in the ego's lane ahead now (a leader).
+        primary: ``(H,)`` the agent's main hypothesis (ensemble mean of its most probable
+            maneuver, or constant velocity); the others are alternatives (fallback only).
+        trailing: ``(H,)`` the agent goes the ego's way beside or behind it (not ahead of
+            its front bumper, within ``TRAILING_LATERAL_M`` of the route).
+    """
+
+    xy: np.ndarray
+    heading: np.ndarray
+    size: np.ndarray
+    margin: np.ndarray
+    agent_id: np.ndarray
+    in_lane: np.ndarray | None = None
+    primary: np.ndarray | None = None
+    trailing: np.ndarray | None = None
+
+    @property
+    def count(self) -> int:
+        return int(self.agent_id.shape[0])
+
+    def subset(self, keep: np.ndarray) -> Hypotheses:
+        """The hypotheses where ``keep (H,)`` is True."""
+        return Hypotheses(
+            self.xy[keep],
+            self.heading[keep],
+            self.size[keep],
+            self.margin[keep],
+            self.agent_id[keep],
+            None if self.in_lane is None else self.in_lane[keep],
+            None if self.primary is None else self.primary[keep],
+            None if self.trailing is None else self.trailing[keep],
+        )
+
+
+@dataclass(frozen=True)
+class RouteFootprints:
+    """Hypotheses seen from the ego route, on the plan grid ``(H, T)`` (metres).
+
+    Attributes:
+        s: arc length of the centre along the route; d: signed lateral offset.
+        ext: half extent of the footprint along the route; lat: half extent across it.
+        margin: the hypothesis margin.
+    """
+
+    s: np.ndarray
+    d: np.ndarray
+    ext: np.ndarray
+    lat: np.ndarray
+    margin: np.ndarray
+
+
+def on_route(hyp: Hypotheses, route: Route, times: np.ndarray) -> RouteFootprints:
+    """Project the 2 Hz hypotheses onto ``route`` and interpolate them to ``times (T,)``."""
+    hs, hd, hh = route.project(hyp.xy)  # (H, TF+1) each
+    rel = wrap_angle(hyp.heading - hh)
+    cos, sin = np.abs(np.cos(rel)), np.abs(np.sin(rel))
+    length, width = hyp.size[:, None, 0], hyp.size[:, None, 1]
+    ext = 0.5 * (length * cos + width * sin)
+    lat = 0.5 * (length * sin + width * cos)
+    idx, idx_hi, w, w_lo = _grid_weights(hyp.xy.shape[1], times)
+    # the five quantities interpolated in one pass (the same operations per element)
+    x = np.empty((5, *hs.shape))  # (5, H, F)
+    x[0], x[1], x[2], x[3], x[4] = hs, hd, ext, lat, hyp.margin
+    g = x[:, :, idx] * w_lo + x[:, :, idx_hi] * w  # (5, H, T)
+    return RouteFootprints(g[0], g[1], g[2], g[3], g[4])
+
+
+_GridWeights = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+_GRID_WEIGHTS: dict[tuple[int, bytes], _GridWeights] = {}
+
+
+def _grid_weights(n_frames: int, times: np.ndarray) -> _GridWeights:
+    """``(T,)`` left and right frame index, the right weight ``w`` and ``1 - w`` of linear
+    interpolation from the 2 Hz frames ``0, 0.5, ... s`` to ``times (T,)`` (the plan grid is
+    the same every step: computed once per grid)."""
+    key = (n_frames, np.asarray(times, dtype=np.float64).tobytes())
+    if key not in _GRID_WEIGHTS:
+        t_h = np.arange(n_frames) * FRAME_DT_S
+        idx = np.clip(np.searchsorted(t_h, times, side="right") - 1, 0, t_h.size - 2)
+        w = (times - t_h[idx]) / FRAME_DT_S
+        _GRID_WEIGHTS[key] = (idx, idx + 1, w, 1.0 - w)
+    return _GRID_WEIGHTS[key]
+
+
+def _headings(xy: np.ndarray, heading0: np.ndarray) -> np.ndarray:
+    """``(H, F)`` heading along each trajectory, the current heading where it barely moves.
+
+    Frame ``i`` takes the direction of the last step before it that moved more than 0.2 m,
+    else ``heading0``: a forward fill, done as an index selection (no arithmetic)."""
+    step = xy[:, 1:] - xy[:, :-1]  # (H, F-1, 2), as np.diff
+    moving = np.hypot(step[..., 0], step[..., 1]) > 0.2
+    ang = np.arctan2(step[..., 1], step[..., 0])
+    n_h, n_f = xy.shape[:2]
+    vals = np.empty((n_h, n_f))
+    vals[:, 0] = heading0
+    vals[:, 1:] = ang
+    src = np.zeros((n_h, n_f), dtype=np.intp)
+    src[:, 1:] = moving * np.arange(1, n_f)  # column of vals each step offers (0: none)
+    np.maximum.accumulate(src, axis=1, out=src)  # the last moving step so far
+    return vals[np.arange(n_h)[:, None], src]
+
+
+_FRAME_TIMES = (np.arange(TF + 1) * FRAME_DT_S)[:, None]  # (TF + 1, 1) seconds
+
+
+def constant_velocity(xy: np.ndarray, heading: np.ndarray, speed: np.ndarray) -> np.ndarray:
+    """``(A, TF + 1, 2)`` straight-line futures at constant speed (``xy (A, 2)`` metres,
+    ``heading (A,)`` radians, ``speed (A,)`` m/s)."""
+    vel = np.empty((heading.shape[0], 2))  # (A, 2) m/s
+    vel[:, 0] = np.cos(heading) * speed
+    vel[:, 1] = np.sin(heading) * speed
+    return xy[:, None, :] + vel[:, None, :] * _FRAME_TIMES
+
+
+VEHICLE_KINDS = np.array([KINDS.index(k) for k in ("car", "truck", "bus", "motorcycle")])
+"""Kinds that wait for a committed ego (pedestrians and bicycles keep their prediction)."""
+
+
+def build_hypotheses(
+    observed: Snapshot,
+    prediction: Prediction | None,
+    *,
+    conservative: bool,
+    config: PlannerConfig,
+    route: Route,
+    ego_s: float,
+    committed: bool = False,
+) -> Hypotheses:
+    """Hypotheses of every agent near the ego (not the ego, not its followers).
+
+    Nominal: the ensemble-mean trajectory of each agent's most probable maneuver (primary).
+    Conservative: that primary hypothesis plus every (member, maneuver) with probability above
+    ``config.prob_eps`` (alternatives), all with a margin of ``spread_gain`` times the RMS
+    distance of the members from their mean under that maneuver (capped at
+    ``max_spread_margin_m``); the planner adds ``fallback_margin_m`` along the route.
+    Agents without a prediction: constant velocity (conservative: with ``invalid_margin_m``
+    when the prediction is missing altogether or invalid / non-finite for the agent, not
+    when the loop simply did not predict it, e.g. beyond its prediction radius).
+
+    ``committed`` (the ego is inside the junction): vehicles standing (slower than
+    ``config.waiting_speed_mps``) outside the ego's lane are held where they are instead of
+    their predicted start. They wait for the vehicle already in the junction (SUMO's junction
+    model, and the law); with their predicted start the ego waited for them in turn, and
+    both stood still (measured at shift 1: the ego crept 25-70 s inside the junction beside
+    cross traffic stopped 2-4 m away). Once one moves faster, its prediction counts again.
+    """
+    c = config
+    e = observed.ego
+    rows = np.arange(observed.num_agents - 1)  # every agent but the ego
+    rows[e:] += 1
+    if rows.size:
+        reach = 3.0 * (observed.speed[rows] + c.target_speed_mps) + 20.0
+        rel = observed.xy[rows] - observed.xy[e]
+        near = np.hypot(rel[:, 0], rel[:, 1]) < reach
+        rows = rows[near]
+    # where every nearby agent is relative to the ego's lane, projected once: (A,) each
+    lane_of = np.zeros(observed.num_agents, bool)
+    trailing_of = np.zeros(observed.num_agents, bool)
+    if rows.size:
+        front_s = ego_s + 0.5 * float(observed.size[e, 0])
+        lanes = corridor(observed, route, rows, ego_s, front_s)
+        lane_of[rows] = lanes.in_lane
+        trailing_of[rows] = lanes.trailing
+        rows = rows[~lanes.follower]
+
+    xys: list[np.ndarray] = []
+    margins: list[np.ndarray] = []
+    rows_of: list[np.ndarray] = []
+    primaries: list[np.ndarray] = []
+    pred_row = np.full(rows.size, -1)
+    # no usable prediction: a fault (no prediction at all, or an invalid / non-finite one)
+    # gets the invalid margin; an agent the loop did not predict (out of its radius) not
+    doubtful = np.full(rows.size, prediction is None)
+    if prediction is not None and prediction.num_agents and rows.size:
+        order = prediction.ids.argsort()
+        ids = observed.ids[rows]
+        # searchsorted is >= 0: only the upper end needs clipping
+        pos = np.minimum(prediction.ids[order].searchsorted(ids), order.size - 1)
+        pred_row = order[pos]
+        pred_row[prediction.ids[pred_row] != ids] = -1
+        finite: bool | np.ndarray = True  # a finite sum has only finite terms
+        if not (np.isfinite(prediction.traj.sum()) and np.isfinite(prediction.probs.sum())):
+            finite = np.all(np.isfinite(prediction.traj), axis=(0, 2, 3, 4)) & np.all(
+                np.isfinite(prediction.probs), axis=(0, 2)
+            )
+        good = prediction.valid & finite
+        bad = (pred_row >= 0) & ~good[np.maximum(pred_row, 0)]
+        doubtful = bad
+        pred_row = np.where(bad, -1, pred_row)
+
+    waiting = np.zeros(rows.size, bool)
+    if committed and rows.size:
+        waiting = (observed.speed[rows] < c.waiting_speed_mps) & ~lane_of[rows]
+        waiting &= (observed.kind[rows][:, None] == VEHICLE_KINDS[None, :]).any(axis=1)
+    has = (pred_row >= 0) & ~waiting
+    if has.any():
+        r_obs, r_pred = rows[has], pred_row[has]
+        now = observed.xy[r_obs]  # (A, 2)
+        traj = prediction.traj[:, r_pred]  # (K, A, Z, TF, 2)
+        probs = prediction.probs[:, r_pred]  # (K, A, Z)
+        full = np.empty((*traj.shape[:3], TF + 1, 2), np.result_type(now, traj))
+        full[:, :, :, 0] = now[None, :, None]  # (K, A, Z, TF+1, 2): now, then the future
+        full[:, :, :, 1:] = traj
+        z_star = np.argmax(probs.mean(axis=0), axis=-1)  # (A,)
+        mean_z = full.mean(axis=0)  # (A, Z, TF+1, 2)
+        mean = mean_z[np.arange(r_obs.size), z_star]  # (A, TF+1, 2)
+        if not conservative:
+            xys.append(mean)
+            margins.append(np.zeros(mean.shape[:2]))
+            rows_of.append(r_obs)
+            primaries.append(np.ones(r_obs.size, bool))
+        else:
+            # RMS distance of the members from their mean, per maneuver: (A, Z, TF+1)
+            spread = np.sqrt(np.mean(np.sum((full - mean_z[None]) ** 2, axis=-1), axis=0))
+            grow = np.minimum(c.spread_gain * spread, c.max_spread_margin_m)
+            xys.append(mean)
+            margins.append(grow[np.arange(r_obs.size), z_star])
+            rows_of.append(r_obs)
+            primaries.append(np.ones(r_obs.size, bool))
+            k_i, a_i, z_i = np.nonzero(probs > c.prob_eps)
+            xys.append(full[k_i, a_i, z_i])
+            margins.append(grow[a_i, z_i])
+            rows_of.append(r_obs[a_i])
+            primaries.append(np.zeros(a_i.size, bool))
+    cv_rows = rows[~has]
+    if cv_rows.size:
+        speed = np.where(waiting[~has], 0.0, observed.speed[cv_rows])  # waiting: held
+        cv = constant_velocity(observed.xy[cv_rows], observed.heading[cv_rows], speed)
+        xys.append(cv)
+        extra = np.where(doubtful[~has], c.invalid_margin_m if conservative else 0.0, 0.0)
+        margins.append(np.repeat(extra[:, None], TF + 1, axis=1))
+        rows_of.append(cv_rows)
+        primaries.append(np.ones(cv_rows.size, bool))
+
+    if not rows_of:
+        empty = np.zeros((0, TF + 1))
+        none = np.zeros(0, np.int64)
+        no = np.zeros(0, bool)
+        return Hypotheses(
+            np.zeros((0, TF + 1, 2)), empty, np.zeros((0, 2)), empty, none, no, no, no
+        )
+    xy = np.concatenate(xys)
+    src = np.concatenate(rows_of)
+    margin = np.concatenate(margins)
+    primary = np.concatenate(primaries)
+    # drop hypotheses that never come near the route window (footprint + margin + slack)
+    keep = route.near(xy, 10.0 + margin.max(axis=1, keepdims=True)).any(axis=1)
+    xy, src, margin, primary = xy[keep], src[keep], margin[keep], primary[keep]
+    return Hypotheses(
+        xy=xy,
+        heading=_headings(xy, observed.heading[src]),
+        size=observed.size[src],
+        margin=margin,
+        agent_id=observed.ids[src].astype(np.int64),
+        in_lane=lane_of[src],
+        primary=primary,
+        trailing=trailing_of[src],
+    )

@@ -1,0 +1,1 @@
+"""sim.recording.rerun_recorder."""

@@ -1,0 +1,190 @@
+"""Process-wide libsumo state and the fixed pieces of a SUMO run (options, the ego's vType).
+
+libsumo holds one simulation per process: :class:`Runtime` records whether it was started
+and which ``SumoWorld`` owns it; :func:`close_libsumo` runs at exit (SUMO writes its outputs,
+e.g. the SSM file, when a simulation ends).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import xml.etree.ElementTree as ET
+from collections.abc import Sequence
+from pathlib import Path
+
+import libsumo
+import numpy as np
+
+from sim.errors import SimError
+from sim.worlds.sumo.demand import KIND_TYPES
+from sim.worlds.sumo.snapshot import EGO_ID
+
+SUMO_ERRORS = (libsumo.TraCIException, libsumo.FatalTraCIError)
+EGO_TYPE = "predguard_ego"
+EGO_ROUTE = "predguard_ego_route"
+# Ego insertion (see ``clear_front_position``)
+EGO_INSERT_GAP_M = 1.0  # bumper gap kept to the vehicles ahead of and behind the ego, m
+EGO_INSERT_MAX_SHIFT_M = 60.0  # how far upstream of its nominal start the ego may appear, m
+# (60 m: at high demand the queue can cover the nominal start for a whole episode)
+EGO_INSERT_STEP_M = 0.5  # spacing of the candidate start positions, m
+EGO_INSERT_BRAKE_MPS2 = 4.0  # braking the ego is assumed to use to match a slower leader
+EGO_INSERT_REACTION_S = 0.5  # time before the closing vehicle starts braking, s
+SSM_ARGS = (
+    "--device.ssm.measures",
+    "TTC DRAC PET",
+    "--device.ssm.thresholds",
+    "3.0 3.0 2.0",
+    "--device.ssm.range",
+    "50",
+    "--device.ssm.extratime",
+    "5",
+    "--device.ssm.trajectories",
+    "false",
+)
+
+
+class Runtime:
+    """The process-wide libsumo state."""
+
+    started = False
+    open_world: object | None = None
+    """The open SumoWorld of this process, if any."""
+
+
+def close_libsumo() -> None:
+    """Close libsumo if this process started it (idempotent)."""
+    if Runtime.started:
+        Runtime.started = False
+        with contextlib.suppress(SUMO_ERRORS):
+            libsumo.close()
+
+
+def net_of_sumocfg(cfg: Path) -> Path:
+    """The net file a ``.sumocfg`` names (``<input><net-file>``, relative to the cfg)."""
+    try:
+        root = ET.parse(cfg).getroot()
+    except (ET.ParseError, OSError) as exc:
+        raise SimError(f"cannot read network.sumocfg {cfg}: {exc}") from None
+    node = root.find("./input/net-file")
+    if node is None or not node.get("value"):
+        raise SimError(f"network.sumocfg {cfg} names no <input><net-file>")
+    net = Path(node.get("value").split(",")[0])
+    return net if net.is_absolute() else cfg.parent / net
+
+
+def define_ego_type() -> None:
+    """The ego's vType (once per loaded simulation): a car with no driver imperfection that
+    may exceed the limit; its speed is set by the caller every step."""
+    if EGO_TYPE in libsumo.vehicletype.getIDList():
+        return
+    kt = KIND_TYPES["car"]
+    libsumo.vehicletype.copy("DEFAULT_VEHTYPE", EGO_TYPE)
+    libsumo.vehicletype.setVehicleClass(EGO_TYPE, "passenger")
+    libsumo.vehicletype.setLength(EGO_TYPE, kt.length_m)
+    libsumo.vehicletype.setWidth(EGO_TYPE, kt.width_m)
+    libsumo.vehicletype.setMaxSpeed(EGO_TYPE, 40.0)
+    libsumo.vehicletype.setAccel(EGO_TYPE, 4.0)
+    libsumo.vehicletype.setDecel(EGO_TYPE, 8.0)
+    libsumo.vehicletype.setEmergencyDecel(EGO_TYPE, 9.0)
+    libsumo.vehicletype.setMinGap(EGO_TYPE, 1.0)
+    libsumo.vehicletype.setImperfection(EGO_TYPE, 0.0)
+    libsumo.vehicletype.setColor(EGO_TYPE, (255, 0, 0, 255))
+
+
+def clear_front_position(
+    candidates: Sequence[float],
+    ego_length_m: float,
+    ego_speed_mps: float,
+    fronts_m: np.ndarray,
+    lengths_m: np.ndarray,
+    speeds_mps: np.ndarray,
+    decels_mps2: np.ndarray,
+    gap_m: float = EGO_INSERT_GAP_M,
+) -> float | None:
+    """The first of ``candidates`` (front-bumper lane positions, m) where the ego fits.
+
+    The ego's footprint ``[front - ego_length, front]`` must keep ``gap_m`` to every other
+    vehicle on its lane (fronts ``fronts_m (M,)``, lengths, speeds, decelerations), plus,
+    where the two close in at ``dv > 0`` (a slower leader, a faster follower), the relative
+    distance covered in a reaction time ``EGO_INSERT_REACTION_S`` and while the closing
+    one brakes to the other's speed: ``dv * 0.5 s + dv^2 / (2 b)``, ``b`` =
+    ``EGO_INSERT_BRAKE_MPS2`` for the ego, the follower's own deceleration behind. ``None``
+    when no candidate fits.
+    """
+    fronts = np.asarray(fronts_m, dtype=float)
+    rears = fronts - np.asarray(lengths_m, dtype=float)
+    v, v0 = np.asarray(speeds_mps, dtype=float), float(ego_speed_mps)
+    close_ahead, close_behind = np.maximum(0.0, v0 - v), np.maximum(0.0, v - v0)
+    decel = np.maximum(np.asarray(decels_mps2, dtype=float), 0.5)
+    react = EGO_INSERT_REACTION_S
+    need_ahead = gap_m + close_ahead * react + close_ahead**2 / (2.0 * EGO_INSERT_BRAKE_MPS2)
+    need_behind = gap_m + close_behind * react + close_behind**2 / (2.0 * decel)
+    for x in candidates:
+        ego_rear = x - ego_length_m
+        ahead = rears >= x  # wholly ahead of the ego's front
+        behind = fronts <= ego_rear  # wholly behind its rear
+        ok = np.where(
+            ahead,
+            rears - x >= need_ahead,
+            np.where(behind, ego_rear - fronts >= need_behind, False),
+        )
+        if ok.all():
+            return float(x)
+    return None
+
+
+def lane_occupants(lane_id: str, exclude: str) -> tuple[np.ndarray, ...]:
+    """``(fronts, lengths, speeds, decels)`` ``(M,)`` of the vehicles on ``lane_id`` at the
+    last step (lane positions of the front bumpers, m), ``exclude`` left out."""
+    ids = [v for v in libsumo.lane.getLastStepVehicleIDs(lane_id) if v != exclude]
+    veh = libsumo.vehicle
+    return (
+        np.array([veh.getLanePosition(v) for v in ids], dtype=float),
+        np.array([veh.getLength(v) for v in ids], dtype=float),
+        np.array([veh.getSpeed(v) for v in ids], dtype=float),
+        np.array([veh.getDecel(v) for v in ids], dtype=float),
+    )
+
+
+def insert_ego(
+    edges: Sequence[str],
+    lane_id: str,
+    lane_index: int,
+    front_m: float,
+    speed_mps: float,
+    dt_s: float,
+) -> float | None:
+    """Add the ego at the clear position nearest upstream of ``front_m`` (its front after
+    this step, lane position in m) within ``EGO_INSERT_MAX_SHIFT_M``; ``None`` (nothing
+    added) when no position there is clear (:func:`clear_front_position`).
+
+    The ego is forced onto its lane with ``moveTo`` ``speed * dt`` behind the chosen spot, so
+    it reaches the spot at the end of the step; speed mode and lane-change mode 0.
+
+    Returns:
+        The ego's front lane position after the step, m.
+    """
+    define_ego_type()
+    length = libsumo.vehicletype.getLength(EGO_TYPE)
+    travel = speed_mps * dt_s
+    shifts = np.arange(0.0, EGO_INSERT_MAX_SHIFT_M + 1e-9, EGO_INSERT_STEP_M)
+    cands = [x for x in (front_m - travel - shifts) if x >= length]
+    x = clear_front_position(cands, length, speed_mps, *lane_occupants(lane_id, EGO_ID))
+    if x is None:
+        return None
+    if EGO_ROUTE not in libsumo.route.getIDList():
+        libsumo.route.add(EGO_ROUTE, list(edges))
+    libsumo.vehicle.add(
+        EGO_ID,
+        EGO_ROUTE,
+        typeID=EGO_TYPE,
+        depart="now",
+        departLane=str(lane_index),
+        departPos=f"{x + travel:.2f}",
+        departSpeed=f"{speed_mps:.2f}",
+    )
+    libsumo.vehicle.setSpeedMode(EGO_ID, 0)
+    libsumo.vehicle.setLaneChangeMode(EGO_ID, 0)
+    libsumo.vehicle.moveTo(EGO_ID, lane_id, x)
+    libsumo.vehicle.setSpeed(EGO_ID, speed_mps)
+    return x + travel

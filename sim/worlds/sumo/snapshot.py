@@ -1,0 +1,199 @@
+"""Turn libsumo's context-subscription results into ground-truth :class:`Snapshot` arrays.
+
+One context subscription on the studied junction per domain (vehicles, persons) returns every
+agent within the radius in one call; libsumo merges both domains into one ``id -> values``
+dict, and vehicles are told apart by their acceleration variable (persons have none; their
+acceleration is the finite difference of speed). Positions are SUMO's front-bumper points,
+shifted half a length back to the footprint centre; headings go from SUMO's angle (degrees,
+clockwise from north) to radians counter-clockwise from +x. Kinds come from the vClass of the
+vType (:data:`VCLASS_KIND`; unknown classes count as cars). Integer ids are handed out in order
+of first sight (the ego is always 0), stable for the episode.
+"""
+
+from __future__ import annotations
+
+import math
+
+import libsumo
+import numpy as np
+
+from predictors.base import KINDS
+from sim.types import KIND_INDEX, Collision
+from sim.worlds.sumo.topology import JunctionTopology
+
+tc = libsumo.constants
+VEHICLE_VARS = (
+    tc.VAR_POSITION,
+    tc.VAR_ANGLE,
+    tc.VAR_SPEED,
+    tc.VAR_ACCELERATION,
+    tc.VAR_TYPE,
+    tc.VAR_ROUTE_ID,
+    tc.VAR_LANE_ID,  # lane and front position on it: SUMO-style SSM geometry (sim/metrics/ssm.py)
+    tc.VAR_LANEPOSITION,
+)
+PERSON_VARS = (tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_SPEED, tc.VAR_TYPE)
+EGO_ID = "ego"
+
+VCLASS_KIND = {
+    "passenger": "car",
+    "private": "car",
+    "taxi": "car",
+    "evehicle": "car",
+    "emergency": "car",
+    "authority": "car",
+    "army": "car",
+    "vip": "car",
+    "hov": "car",
+    "custom1": "car",
+    "custom2": "car",
+    "delivery": "car",
+    "truck": "truck",
+    "trailer": "truck",
+    "bus": "bus",
+    "coach": "bus",
+    "tram": "bus",
+    "rail_urban": "bus",
+    "motorcycle": "motorcycle",
+    "moped": "motorcycle",
+    "bicycle": "bicycle",
+    "scooter": "bicycle",
+    "pedestrian": "pedestrian",
+    "wheelchair": "pedestrian",
+}
+
+
+class SnapshotBuilder:
+    """Per-episode caches (types, routes, ids) and the conversion of one step's results."""
+
+    def __init__(self, topo: JunctionTopology, dt_s: float) -> None:
+        self.topo = topo
+        self.dt_s = dt_s
+        self._types: dict[str, tuple[int, float, float, bool]] = {}
+        self._route_maneuver: dict[str, int] = {}
+        self.reset()
+
+    def reset(self) -> None:
+        self.int_ids: dict[str, int] = {EGO_ID: 0}
+        self._prev_person_speed: dict[str, float] = {}
+        self._route_maneuver.clear()
+
+    def int_id(self, sumo_id: str) -> int:
+        got = self.int_ids.get(sumo_id)
+        if got is None:
+            got = self.int_ids[sumo_id] = len(self.int_ids)
+        return got
+
+    def type_info(self, type_id: str) -> tuple[int, float, float, bool]:
+        """``(kind index, length_m, width_m, is_person)`` of a vType."""
+        info = self._types.get(type_id)
+        if info is None:
+            vclass = libsumo.vehicletype.getVehicleClass(type_id)
+            kind = VCLASS_KIND.get(vclass, "car")
+            info = (
+                KIND_INDEX[kind],
+                libsumo.vehicletype.getLength(type_id),
+                libsumo.vehicletype.getWidth(type_id),
+                kind == "pedestrian",
+            )
+            self._types[type_id] = info
+        return info
+
+    def route_maneuver(self, route_id: str) -> int:
+        """Maneuver index the route makes at the junction, -1 if it does not cross it."""
+        got = self._route_maneuver.get(route_id)
+        if got is None:
+            got = -1
+            edges = libsumo.route.getEdges(route_id)
+            table = self.topo.maneuver_of
+            for a, b in zip(edges[:-1], edges[1:], strict=False):
+                if (a, b) in table:
+                    got = table[(a, b)]
+                    break
+            self._route_maneuver[route_id] = got
+        return got
+
+    def arrays(self, results: dict) -> dict:
+        """Snapshot arrays from merged context-subscription ``results``, rows sorted by id
+        (plus ``lane_of``: vehicle id -> (lane id, front position on the lane, m))."""
+        keys = sorted(results)
+        n = len(keys)
+        ids = np.empty(n, dtype=np.int64)
+        kind = np.empty(n, dtype=np.int64)
+        xy = np.empty((n, 2))
+        heading = np.empty(n)
+        speed = np.empty(n)
+        accel = np.empty(n)
+        size = np.empty((n, 2))
+        maneuver = np.full(n, -1, dtype=np.int64)
+        ego = -1
+        lane_of: dict[int, tuple[str, float]] = {}
+        seen_persons: dict[str, float] = {}
+        for row, sid in enumerate(keys):
+            vals = results[sid]
+            k, length, width, _ = self.type_info(vals[tc.VAR_TYPE])
+            x, y = vals[tc.VAR_POSITION]
+            h = math.radians(90.0 - vals[tc.VAR_ANGLE])
+            v = vals[tc.VAR_SPEED]
+            half = 0.5 * length
+            ids[row] = self.int_id(sid)
+            kind[row] = k
+            xy[row, 0] = x - half * math.cos(h)
+            xy[row, 1] = y - half * math.sin(h)
+            heading[row] = math.atan2(math.sin(h), math.cos(h))
+            speed[row] = max(v, 0.0)
+            size[row, 0] = length
+            size[row, 1] = width
+            a = vals.get(tc.VAR_ACCELERATION)
+            if a is None:  # a person
+                prev = self._prev_person_speed.get(sid)
+                accel[row] = 0.0 if prev is None else (v - prev) / self.dt_s
+                seen_persons[sid] = v
+            else:
+                accel[row] = a
+                maneuver[row] = self.route_maneuver(vals[tc.VAR_ROUTE_ID])
+                lane = vals.get(tc.VAR_LANE_ID)
+                if lane:
+                    lane_of[int(ids[row])] = (lane, float(vals[tc.VAR_LANEPOSITION]))
+            if sid == EGO_ID:
+                ego = row
+        self._prev_person_speed = seen_persons
+        return {
+            "ids": ids,
+            "kind": kind,
+            "xy": xy,
+            "heading": heading,
+            "speed": speed,
+            "accel": accel,
+            "size": size,
+            "route_maneuver": maneuver,
+            "ego": ego,
+            "lane_of": lane_of,
+        }
+
+    def collisions(self) -> tuple[Collision, ...]:
+        """This step's collisions (SUMO's list), with kinds; involving persons -> pedestrian."""
+        out = []
+        for c in libsumo.simulation.getCollisions():
+            ck = self.type_info(c.colliderType)
+            vk = self.type_info(c.victimType)
+            if ck[3] or vk[3]:
+                kind = "pedestrian"
+            elif c.type == "junction":
+                kind = "junction"
+            else:
+                kind = "vehicle"
+            out.append(
+                Collision(
+                    collider=self.int_id(c.collider),
+                    victim=self.int_id(c.victim),
+                    kind=kind,
+                    collider_kind=_kind_name(ck[0]),
+                    victim_kind=_kind_name(vk[0]),
+                )
+            )
+        return tuple(out)
+
+
+def _kind_name(index: int) -> str:
+    return KINDS[index]

@@ -1,0 +1,75 @@
+"""Demand: vTypes with the behaviour knobs, flows per approach/turn/kind, person flows."""
+
+from __future__ import annotations
+
+import re
+import xml.etree.ElementTree as ET
+
+import pytest
+
+from scenarios.spec import Behavior, Demand, Network, NetworkType, Scenario, TurnRatios
+from sim.worlds.sumo.demand import routes_xml
+from sim.worlds.sumo.netgen import build_network
+from sim.worlds.sumo.topology import JunctionTopology, read_net
+
+
+def _routes(scenario: Scenario) -> ET.Element:
+    topo = JunctionTopology.of(read_net(str(build_network(scenario.network))), "C")
+    return ET.fromstring(routes_xml(scenario, topo))
+
+
+def _rate(flow: ET.Element) -> float:
+    return float(re.fullmatch(r"exp\(([\d.e-]+)\)", flow.get("period")).group(1))
+
+
+def test_vtypes_carry_behavior_knobs() -> None:
+    behavior = Behavior(
+        sigma=0.4,
+        tau_s=1.3,
+        speed_factor_mean=1.1,
+        speed_factor_dev=0.2,
+        jm_ignore_foe_prob=0.25,
+        jm_drive_after_red_time_s=2.0,
+        lc_assertive=2.0,
+    )
+    root = _routes(Scenario(behavior=behavior))
+    types = {t.get("id"): t for t in root.iter("vType")}
+    assert set(types) == {"car", "truck", "bus", "motorcycle", "bicycle", "pedestrian"}
+    car = types["car"]
+    assert car.get("speedFactor") == "normc(1.1000,0.2000,0.2,2)"
+    assert float(car.get("sigma")) == 0.4 and float(car.get("tau")) == 1.3
+    assert float(car.get("jmIgnoreFoeProb")) == 0.25
+    assert float(car.get("jmDriveAfterRedTime")) == 2.0
+    assert types["bicycle"].get("vClass") == "bicycle"
+    assert float(types["truck"].get("length")) > float(types["car"].get("length"))
+
+
+def test_flows_follow_flow_mix_and_turns() -> None:
+    scenario = Scenario(demand=Demand(flow_vph=720.0, flow_scale={"east": 0.5}))
+    root = _routes(scenario)
+    flows = list(root.iter("flow"))
+    south_car_left = next(f for f in flows if f.get("id") == "car_S_left")
+    # 720 veh/h * 0.7 cars * 0.2 left = 100.8 /h
+    assert _rate(south_car_left) == pytest.approx(720 * 0.7 * 0.2 / 3600, rel=1e-4)
+    east = sum(_rate(f) for f in flows if "_E_" in f.get("id"))
+    south = sum(_rate(f) for f in flows if "_S_" in f.get("id"))
+    assert east == pytest.approx(0.5 * south, rel=1e-4)
+    peds = [f for f in root.iter("personFlow") if "_S_" in f.get("id")]
+    assert sum(_rate(f) for f in peds) == pytest.approx(720 * 0.1 / 3600, rel=1e-3)
+    assert all(f.find("walk") is not None for f in peds)
+
+
+def test_tee_stem_renormalises_missing_straight() -> None:
+    scenario = Scenario(
+        network=Network(type=NetworkType.TEE),
+        demand=Demand(flow_vph=360.0, turns=TurnRatios(straight=0.6, left=0.3, right=0.1)),
+    )
+    flows = {f.get("id"): _rate(f) for f in _routes(scenario).iter("flow")}
+    assert "car_S_straight" not in flows
+    assert flows["car_S_left"] == pytest.approx(360 * 0.7 * 0.75 / 3600, rel=1e-4)
+    assert flows["car_S_right"] == pytest.approx(360 * 0.7 * 0.25 / 3600, rel=1e-4)
+
+
+def test_no_crossings_no_pedestrians() -> None:
+    root = _routes(Scenario(network=Network(crossings=False)))
+    assert list(root.iter("personFlow")) == []
