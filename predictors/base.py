@@ -87,12 +87,19 @@ class PredictionInput:
 
 @dataclass(frozen=True)
 class Prediction:
-    """Maneuver probabilities and maneuver-conditioned trajectories of every agent.
+    """Mode probabilities and per-mode trajectories of every agent, per ensemble member.
+
+    A *mode* is one hypothesis of a model: for GRIP+++ one of the four named maneuvers
+    (:data:`MANEUVERS`), for a CVAE a latent value, for a lane-graph predictor a cluster of
+    sampled trajectories. Scores, planners and the recorder read the general shape; only
+    what needs maneuver names (maneuver labels, the oracle policy) asks for
+    :attr:`mode_names`.
 
     Attributes:
-        probs: ``(K, N, Z)`` maneuver probabilities per member; rows sum to 1.
-        traj: ``(K, N, Z, TF, 2)`` predicted positions in the world frame, metres, for every
-            member and every maneuver hypothesis, at 0.5 s ... 3.0 s ahead.
+        probs: ``(K, N, Z)`` mode probabilities per member; rows sum to 1.
+        traj: ``(K, N, Z, T, 2)`` predicted positions in the world frame, metres, for every
+            member and mode, at ``FRAME_DT_S, 2 FRAME_DT_S, ..., T FRAME_DT_S`` seconds ahead
+            (``T = TF`` for every shipped model).
         valid: ``(N,)`` bool, False where the prediction of that agent must not be trusted
             (non-finite input, non-finite output). Detectors give such agents the maximum
             uncertainty; planners treat them conservatively.
@@ -100,6 +107,12 @@ class Prediction:
         alpha: optional ``(K, N, Z)`` Dirichlet parameters (evidential models only); then
             ``probs = alpha / alpha.sum(-1)``.
         source: short name of the predictor that made it (for logs and reports).
+        extras: named per-agent arrays a predictor adds (first axis ``K``), kept by
+            :meth:`member` and :meth:`select`.
+        mode_names: the name of each mode (``len == Z``), :data:`MANEUVERS` by default;
+            ``None`` for unnamed modes (latent values, clusters).
+        samples: optional ``(K, N, S, T, 2)`` trajectories sampled from each member
+            (sampling predictors), world frame, metres; equally weighted draws.
     """
 
     probs: np.ndarray
@@ -109,6 +122,8 @@ class Prediction:
     alpha: np.ndarray | None = None
     source: str = ""
     extras: dict[str, np.ndarray] = field(default_factory=dict)
+    mode_names: tuple[str, ...] | None = MANEUVERS
+    samples: np.ndarray | None = None
 
     @property
     def num_members(self) -> int:
@@ -118,41 +133,71 @@ class Prediction:
     def num_agents(self) -> int:
         return int(self.probs.shape[1])
 
+    @property
+    def num_modes(self) -> int:
+        return int(self.probs.shape[2])
+
+    @property
+    def horizon(self) -> int:
+        """``T``, the number of future frames."""
+        return int(self.traj.shape[3])
+
+    @property
+    def has_maneuvers(self) -> bool:
+        """True when the modes are the four named maneuvers of :data:`MANEUVERS`."""
+        return self.mode_names == MANEUVERS
+
+    def _take(self, members: slice | None, agents: np.ndarray | slice | None) -> Prediction:
+        km = slice(None) if members is None else members
+        ag = slice(None) if agents is None else agents
+
+        def cut(a: np.ndarray | None) -> np.ndarray | None:
+            return None if a is None else a[km][:, ag]
+
+        return Prediction(
+            probs=self.probs[km][:, ag],
+            traj=self.traj[km][:, ag],
+            valid=self.valid[ag],
+            ids=self.ids[ag],
+            alpha=cut(self.alpha),
+            source=self.source if members is None else f"{self.source}[{members.start}]",
+            extras={k: v[km][:, ag] for k, v in self.extras.items()},
+            mode_names=self.mode_names,
+            samples=cut(self.samples),
+        )
+
     def member(self, k: int) -> Prediction:
         """The prediction of member ``k`` alone, with ``K = 1``."""
-        alpha = None if self.alpha is None else self.alpha[k : k + 1]
-        return Prediction(
-            probs=self.probs[k : k + 1],
-            traj=self.traj[k : k + 1],
-            valid=self.valid,
-            ids=self.ids,
-            alpha=alpha,
-            source=f"{self.source}[{k}]",
-        )
+        return self._take(slice(k, k + 1), None)
 
     def select(self, index: np.ndarray) -> Prediction:
         """The prediction of a subset of agents (``index`` into the N axis)."""
-        alpha = None if self.alpha is None else self.alpha[:, index]
-        return Prediction(
-            probs=self.probs[:, index],
-            traj=self.traj[:, index],
-            valid=self.valid[index],
-            ids=self.ids[index],
-            alpha=alpha,
-            source=self.source,
-        )
+        return self._take(None, index)
 
     def validate(self) -> None:
         """Raise ``ValueError`` if shapes are inconsistent (for tests and loaders)."""
+        if self.probs.ndim != 3:
+            raise ValueError(f"probs must be (K, N, Z), got {self.probs.shape}")
         k, n, z = self.probs.shape
-        if z != Z:
-            raise ValueError(f"probs must be (K, N, {Z}), got {self.probs.shape}")
-        if self.traj.shape != (k, n, Z, TF, 2):
-            raise ValueError(f"traj must be (K, N, {Z}, {TF}, 2), got {self.traj.shape}")
+        if self.traj.ndim != 5 or self.traj.shape[:3] != (k, n, z) or self.traj.shape[4] != 2:
+            raise ValueError(
+                f"traj must be (K, N, Z, T, 2) = ({k}, {n}, {z}, T, 2), got {self.traj.shape}"
+            )
         if self.valid.shape != (n,) or self.ids.shape != (n,):
             raise ValueError("valid and ids must be (N,)")
-        if self.alpha is not None and self.alpha.shape != (k, n, Z):
-            raise ValueError(f"alpha must be (K, N, {Z}), got {self.alpha.shape}")
+        if self.alpha is not None and self.alpha.shape != (k, n, z):
+            raise ValueError(f"alpha must be (K, N, Z) = ({k}, {n}, {z}), got {self.alpha.shape}")
+        if self.mode_names is not None and len(self.mode_names) != z:
+            raise ValueError(f"mode_names has {len(self.mode_names)} names for Z = {z} modes")
+        if self.samples is not None and (
+            self.samples.ndim != 5
+            or self.samples.shape[:2] != (k, n)
+            or self.samples.shape[3:] != self.traj.shape[3:]
+        ):
+            raise ValueError(
+                f"samples must be (K, N, S, T, 2) = ({k}, {n}, S, {self.horizon}, 2), got "
+                f"{self.samples.shape}"
+            )
 
 
 @runtime_checkable

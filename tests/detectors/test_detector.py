@@ -61,7 +61,7 @@ def test_requested_score_needing_alpha_is_one_clear_error():
 def test_malformed_prediction():
     rng = np.random.default_rng(2)
     p = random_pred(rng)
-    bad = Prediction(p.probs, p.traj[:, :, :, :3], p.valid, p.ids)
+    bad = Prediction(p.probs, p.traj[:, :, :3], p.valid, p.ids)
     with pytest.raises(DetectorError, match="malformed prediction"):
         FailureDetector().score(bad)
 
