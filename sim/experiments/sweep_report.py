@@ -13,41 +13,11 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+from scipy.stats import binomtest
+from scipy.stats import t as student_t
 
-Z95 = 1.959963984540054
-T975 = (
-    12.706,
-    4.303,
-    3.182,
-    2.776,
-    2.571,
-    2.447,
-    2.365,
-    2.306,
-    2.262,
-    2.228,
-    2.201,
-    2.179,
-    2.160,
-    2.145,
-    2.131,
-    2.120,
-    2.110,
-    2.101,
-    2.093,
-    2.086,
-    2.080,
-    2.074,
-    2.069,
-    2.064,
-    2.060,
-    2.056,
-    2.052,
-    2.048,
-    2.045,
-    2.042,
-)
-"""Student t 97.5 % quantiles for 1 ... 30 degrees of freedom (normal beyond)."""
+CONFIDENCE = 0.95
+"""Two-sided level of every interval in the report."""
 RATES = (
     ("collision", "collision rate"),
     ("ttc_breach", "TTC < 1.5 s rate"),
@@ -68,15 +38,13 @@ PLOTS = (
 )
 
 
-def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float, float]:
-    """Rate ``k / n`` and its Wilson score interval."""
+def wilson(k: int, n: int, confidence: float = CONFIDENCE) -> tuple[float, float, float]:
+    """Rate ``k / n`` and its Wilson score interval (``scipy.stats.binomtest``), as
+    ``(rate, low, high)``; all NaN when ``n == 0`` (no cell to count)."""
     if n == 0:
         return math.nan, math.nan, math.nan
-    p = k / n
-    den = 1 + z * z / n
-    mid = (p + z * z / (2 * n)) / den
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
-    return p, max(0.0, mid - half), min(1.0, mid + half)
+    ci = binomtest(k, n).proportion_ci(confidence_level=confidence, method="wilson")
+    return k / n, float(ci.low), float(ci.high)
 
 
 BOUNDS: dict[str, tuple[float, float]] = {"gate_fallback_fraction": (0.0, 1.0)}
@@ -86,17 +54,17 @@ BOUNDS: dict[str, tuple[float, float]] = {"gate_fallback_fraction": (0.0, 1.0)}
 def t_interval(
     values: Sequence[float], bounds: tuple[float, float] = (0.0, math.inf)
 ) -> tuple[float, float, float]:
-    """Mean and its 95 % Student-t interval clipped to the metric's domain ``bounds``
-    (NaN when empty; zero width for one value). Clipping keeps a few-seed interval of a
-    non-negative quantity from reaching below 0."""
+    """Mean of the finite ``values`` and its Student-t interval (``scipy.stats.t``, n - 1
+    degrees of freedom) at ``CONFIDENCE``, as ``(mean, low, high)`` clipped to the metric's
+    domain ``bounds``; NaN when no value is finite, zero width for one. Clipping keeps a
+    few-seed interval of a non-negative quantity from reaching below 0."""
     x = np.asarray([v for v in values if v is not None and math.isfinite(v)], dtype=float)
     if x.size == 0:
         return math.nan, math.nan, math.nan
     m = float(x.mean())
     if x.size == 1:
         return m, m, m
-    df = x.size - 1
-    tq = T975[df - 1] if df <= len(T975) else Z95
+    tq = float(student_t.ppf(0.5 + CONFIDENCE / 2, df=x.size - 1))
     half = float(tq * x.std(ddof=1) / math.sqrt(x.size))
     return m, max(bounds[0], m - half), min(bounds[1], m + half)
 

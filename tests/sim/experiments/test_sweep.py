@@ -87,11 +87,21 @@ def test_ray_executor_agrees_with_local(tmp_path, cal_dir):
 
 
 def test_intervals():
+    # Wilson score intervals at 95 %: 0/10 -> [0, 0.2775], 5/10 -> [0.2366, 0.7634]
     p, lo, hi = wilson(0, 10)
-    assert p == 0 and lo == 0 and 0.25 < hi < 0.35
+    assert p == 0 and lo == 0 and hi == pytest.approx(0.2775, abs=5e-5)
+    assert wilson(5, 10) == pytest.approx((0.5, 0.2366, 0.7634), abs=5e-5)
+    assert wilson(10, 10)[2] == 1.0
+    assert all(math.isnan(v) for v in wilson(0, 0))
+    # Student t: t(0.975, 2) = 4.3027; t(0.975, 40) = 2.0211 (beyond any short table)
     m, lo, hi = t_interval([1.0, 2.0, 3.0], bounds=(-math.inf, math.inf))
-    assert m == 2.0 and lo == pytest.approx(2 - 4.303 / 3**0.5)
-    assert hi == pytest.approx(2 + 4.303 / 3**0.5)
+    assert m == 2.0 and lo == pytest.approx(2 - 4.3027 / 3**0.5, abs=1e-4)
+    assert hi == pytest.approx(2 + 4.3027 / 3**0.5, abs=1e-4)
+    x = [0.0, 2.0] * 20 + [1.0]  # 41 values: mean 1, sample sd sqrt(40/40) = 1
+    m, lo, hi = t_interval(x, bounds=(-math.inf, math.inf))
+    assert m == pytest.approx(1.0) and hi - m == pytest.approx(2.0211 / 41**0.5, abs=1e-4)
+    assert t_interval([5.0]) == (5.0, 5.0, 5.0)
+    assert all(math.isnan(v) for v in t_interval([math.nan, math.inf]))
     # a non-negative quantity's interval stops at 0; a fraction's at 1
     assert t_interval([1.0, 2.0, 3.0])[1] == 0.0
     assert t_interval([0.9, 1.0, 0.2], bounds=(0.0, 1.0))[2] == 1.0
