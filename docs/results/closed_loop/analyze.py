@@ -4,8 +4,9 @@
 
 Prints, as Markdown: the outcome table per level and policy, exact two-sided sign tests on
 the seeds where two policies differ (the cells of one seed see the same traffic until the
-egos act differently: every cell runs in a fresh process, see ``sim/sweep.py``), the online
-failure detection of ``ungated`` per level, and the gate's detection lead.
+egos act differently: every cell runs in a fresh process, see
+``sim/experiments/episode_pool.py``), the online failure detection of ``ungated`` per level,
+and the gate's detection lead.
 """
 
 from __future__ import annotations
@@ -14,6 +15,8 @@ import csv
 import math
 import sys
 from statistics import mean
+
+from scipy.stats import binomtest
 
 POLICIES = ("ungated", "gated:TE", "random:auto", "fallback", "oracle")
 PAIRS = (("ungated", "gated:TE"), ("random:auto", "gated:TE"), ("ungated", "fallback"))
@@ -33,11 +36,11 @@ def number(row: dict, name: str) -> float:
 
 
 def sign_test(a: int, b: int) -> float:
-    """Two-sided exact sign test of a vs b discordant pairs."""
-    n = a + b
-    if n == 0:
+    """Two-sided exact sign test p-value of ``a`` vs ``b`` discordant pairs (a binomial test
+    of ``a`` successes in ``a + b`` at p = 0.5); 1.0 without discordant pairs."""
+    if a + b == 0:
         return 1.0
-    return min(1.0, 2 * sum(math.comb(n, i) for i in range(min(a, b) + 1)) / 2**n)
+    return float(binomtest(a, a + b, 0.5).pvalue)
 
 
 def main(path: str) -> None:
