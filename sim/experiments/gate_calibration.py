@@ -128,7 +128,7 @@ def gate_thresholds(
             raise SimError(f"no step with a relevant agent to calibrate the gate on {name!r}")
         if np.isnan(v).any() or np.isposinf(v).any():
             raise SimError(f"gate statistic of {name!r} has NaN or +inf values")
-        t = float(v[math.ceil((1.0 - rate) * (v.size - 1))])  # numpy's "higher" quantile
+        t = float(np.quantile(v, 1.0 - rate, method="higher"))
         if not math.isfinite(t):
             t = float(v[np.isfinite(v)][0])
         thresholds[name] = t
