@@ -14,6 +14,10 @@ import numpy as np
 
 from sim.types import RoadMap
 
+JUNCTION_RADIUS_M = 20.0
+"""Extent of the junction around ``RoadMap.junction_center`` (metres) where the road map has
+no conflict zones to bound it: the one definition the planners and the metrics read."""
+
 
 class Route:
     """A polyline ``(P, 2)`` with cumulative arc length ``s`` (metres).
@@ -239,7 +243,10 @@ def segment_intersections(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.
 
 
 def junction_span(route: Route, road_map: RoadMap, radius_m: float) -> tuple[float, float]:
-    """Arc-length stretch ``(lo, hi)`` of the route inside the junction (metres)."""
+    """Arc-length stretch ``(lo, hi)`` of ``route`` inside the junction (metres): from the
+    first conflict zone's entry to the last one's exit, or, without zones, the route points
+    within ``radius_m`` (e.g. :data:`JUNCTION_RADIUS_M`) of the junction centre;
+    ``(inf, inf)`` when the route never enters it."""
     zones = road_map.conflict_zones
     if zones:
         return (

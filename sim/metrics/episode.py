@@ -14,7 +14,8 @@ ego's command; :meth:`EpisodeMetrics.finish` computes (names as in the returned 
   PET as SUMO's SSM device defines them (:mod:`sim.metrics.ssm`), against every road user.
 - ``hard_brakes``: onsets of ego deceleration below -4 m/s^2; ``max_jerk_mps3``: largest
   |change of the ego's acceleration| per second.
-- ``crossed`` (the ego's front passed the end of the junction), ``time_to_cross_s`` (from
+- ``crossed`` (the ego's front passed the end of the junction: its last conflict zone, or
+  ``JUNCTION_RADIUS_M`` from the centre without zones), ``time_to_cross_s`` (from
   the ego's first step, so a delayed insertion does not count; NaN when not crossed),
   ``route_completed`` (crossed, or reached the end of the route, or left the simulation at
   its route's end without a collision).
@@ -34,7 +35,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from predictors.base import KINDS
-from sim.geometry.route import Route, junction_span
+from sim.geometry.route import JUNCTION_RADIUS_M, Route, junction_span
 from sim.metrics.ssm import Encounter, Track, encounter
 from sim.metrics.ssm_lanes import LaneGraph, LanePath
 from sim.types import GateDecision, RoadMap, Snapshot
@@ -296,7 +297,7 @@ class EpisodeMetrics:
         # progress
         s, _, _ = self.route.project(ego.xy)
         front = s + 0.5 * ego.length_m
-        _, j_hi = junction_span(self.route, self.road_map, 20.0)
+        _, j_hi = junction_span(self.route, self.road_map, JUNCTION_RADIUS_M)
         exit_s = j_hi if np.isfinite(j_hi) else self.route.length_m
         passed = np.flatnonzero(front >= exit_s)
         m["crossed"] = bool(passed.size)

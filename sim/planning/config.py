@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from sim.geometry.route import JUNCTION_RADIUS_M
+
 
 @dataclass(frozen=True)
 class PlannerConfig:
@@ -35,5 +37,5 @@ class PlannerConfig:
     junction_speed_mps: float = 5.0  # speed cap inside the junction (the creep speed)
     yield_margin_m: float = 0.5  # along-route clearance an agent keeps from a zone
     zone_buffer_s: float = 1.0  # time kept between an agent's claim of a zone and the ego's
-    junction_radius_m: float = 20.0  # junction extent along the route when no zones exist
+    junction_radius_m: float = JUNCTION_RADIUS_M  # junction extent when no zones exist
     waiting_speed_mps: float = 0.5  # in the junction, vehicles slower than this wait for the ego
