@@ -1,15 +1,17 @@
-"""HighwayWorld: valid snapshots, determinism, frame convention, ego crashes, protocol."""
+"""HighwayWorld: vehicle classes, frame convention, ego command and crashes, unsupported networks.
+
+The checks every World passes (protocol, snapshot types and shapes, time, determinism, road
+map fields) are in ``tests/sim/worlds/test_conformance.py``; these are highway-env's own.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from predictors.base import MANEUVERS
 from scenarios.spec import Scenario
 from sim.errors import SimError
 from sim.types import KIND_INDEX
-from sim.worlds.base import World, make_world
 from sim.worlds.highway import EGO_ACCEL_LIMIT_MPS2, HighwayWorld
 
 
@@ -41,46 +43,29 @@ def _rollout(world: HighwayWorld, seed: int, accel: float = 0.0):
     return snaps
 
 
-def test_steps_return_valid_snapshots_within_the_radius():
-    scenario = _scenario()
-    with make_world(scenario) as world:
-        assert isinstance(world, World) and isinstance(world, HighwayWorld)
+def test_cars_and_trucks_with_their_sizes_and_no_stop_maneuver():
+    with HighwayWorld(_scenario()) as world:
         snaps = _rollout(world, seed=1)
-    assert len(snaps) == 1 + round(6.0 / 0.1)
-    assert snaps[0].t_s == pytest.approx(8.0) and snaps[-1].t_s == pytest.approx(14.0)
-    assert np.allclose(np.diff([s.t_s for s in snaps]), 0.1)
-    assert sum(s.num_agents for s in snaps) > 100  # there is traffic
     for snap in snaps:
-        snap.validate()
         assert snap.has_ego  # departs right after the warm-up
-        assert len(set(snap.ids.tolist())) == snap.num_agents
-        assert np.all(snap.speed >= 0.0)
-        assert np.all(np.abs(snap.heading) <= np.pi + 1e-9)
         assert set(snap.kind.tolist()) <= {KIND_INDEX["car"], KIND_INDEX["truck"]}
-        others = np.delete(snap.xy, snap.ego, axis=0)
-        assert np.all(np.linalg.norm(others, axis=1) <= scenario.episode.radius_m + 1e-9)
         assert set(snap.route_maneuver.tolist()) <= {0, 1, 2}
     trucks = np.concatenate([s.kind == KIND_INDEX["truck"] for s in snaps])
     sizes = np.concatenate([s.size for s in snaps])
     assert trucks.any() and np.all(sizes[trucks, 0] >= 7.5) and np.all(sizes[~trucks, 0] == 5.0)
 
 
-def test_same_seed_same_snapshots_different_seed_differs():
+def test_two_worlds_in_one_process_give_the_same_episode():
+    # unlike SUMO (one instance per process), two highway worlds can be open at once: neither
+    # may draw from state the other one changes
     scenario = _scenario()
     with HighwayWorld(scenario) as a, HighwayWorld(scenario) as b:
-        run_a, run_b = _rollout(a, 7, 0.5), _rollout(b, 7, 0.5)
-        run_c = _rollout(a, 8, 0.5)  # reset of the same world with another seed
-        run_a2 = _rollout(a, 7, 0.5)  # and back: no state leaks across resets
-    for sa, sb, sa2 in zip(run_a, run_b, run_a2, strict=True):
-        for other in (sb, sa2):
-            assert np.array_equal(sa.ids, other.ids)
-            assert np.array_equal(sa.xy, other.xy)
-            assert np.array_equal(sa.speed, other.speed)
-            assert np.array_equal(sa.heading, other.heading)
-    assert any(
-        sa.ids.shape != sc.ids.shape or not np.allclose(sa.xy, sc.xy)
-        for sa, sc in zip(run_a, run_c, strict=True)
-    )
+        run_a = _rollout(a, 7, 0.5)
+        _rollout(b, 8, 0.5)
+        run_b = _rollout(b, 7, 0.5)
+    for sa, sb in zip(run_a, run_b, strict=True):
+        assert np.array_equal(sa.ids, sb.ids) and np.array_equal(sa.xy, sb.xy)
+        assert np.array_equal(sa.speed, sb.speed) and np.array_equal(sa.heading, sb.heading)
 
 
 def test_ego_starts_on_its_approach_heading_north_and_left_turn_is_ccw():
@@ -96,7 +81,6 @@ def test_ego_starts_on_its_approach_heading_north_and_left_turn_is_ccw():
     e0 = first.ego
     assert first.xy[e0, 1] < -20.0 and first.xy[e0, 0] > 0.0  # south arm, right-hand lane
     assert first.heading[e0] == pytest.approx(np.pi / 2, abs=1e-3)
-    assert first.route_maneuver[e0] == MANEUVERS.index("left")
     headings = np.unwrap([s.heading[s.ego] for s in traj])
     assert headings[-1] - headings[0] == pytest.approx(np.pi / 2, abs=0.15)  # CCW quarter turn
     end = traj[-1].xy[traj[-1].ego]
@@ -155,36 +139,17 @@ def test_ego_driven_hard_into_the_priority_road_crashes_and_is_reported():
         )
 
 
-def test_ego_absent_until_departure_and_when_disabled():
+def test_ego_absent_until_departure():
     late = _scenario(ego={"depart_s": 1.0}, episode={"warmup_s": 2.0, "duration_s": 3.0})
     with HighwayWorld(late) as world:
         snaps = _rollout(world, 0)
     assert [s.has_ego for s in snaps[:10]] == [False] * 10
     assert all(s.has_ego for s in snaps[10:])  # from t = warm-up + depart_s = 3.0 s
     assert snaps[10].t_s == pytest.approx(3.0)
-    off = _scenario(ego={"enabled": False}, episode={"warmup_s": 2.0, "duration_s": 2.0})
-    with HighwayWorld(off) as world:
-        snaps = _rollout(world, 0)
-        assert world.road_map.ego_route.shape == (0, 2)
-    assert not any(s.has_ego for s in snaps) and sum(s.num_agents for s in snaps) > 0
 
 
-def test_unsupported_networks_and_misuse_are_one_line_errors():
+def test_unsupported_networks_are_one_line_errors():
     with pytest.raises(SimError, match="network.type = 'tee'"):
         HighwayWorld(Scenario(backend="highway", network={"type": "tee"}))
     with pytest.raises(SimError, match="network.lanes = 2"):
         HighwayWorld(Scenario(backend="highway", network={"lanes": 2}))
-    world = HighwayWorld(_scenario())
-    with pytest.raises(SimError, match="before reset"):
-        world.step(0.0)
-    short = HighwayWorld(_scenario(episode={"warmup_s": 0.0, "duration_s": 0.2}))
-    short.reset(0)
-    short.step(0.0), short.step(0.0)
-    assert short.done
-    with pytest.raises(SimError, match="episode is over"):
-        short.step(0.0)
-    short.close()
-    world.close()
-    world.close()  # idempotent
-    with pytest.raises(SimError, match="closed"):
-        world.reset(0)

@@ -1,24 +1,11 @@
-"""Shared fixtures of the SUMO backend tests: a private net cache and worlds that always close."""
+"""Shared fixtures of the SUMO backend tests: worlds that always close, small scenarios (the
+private net cache is in ``tests/sim/worlds/conftest.py``)."""
 
 from __future__ import annotations
-
-import os
-from collections.abc import Iterator
 
 import pytest
 
 from scenarios.spec import Demand, Ego, Episode, Mix, Network, Scenario, Signals, TurnRatios
-
-
-@pytest.fixture(scope="session", autouse=True)
-def _net_cache(tmp_path_factory: pytest.TempPathFactory) -> Iterator[None]:
-    old = os.environ.get("PREDGUARD_CACHE")
-    os.environ["PREDGUARD_CACHE"] = str(tmp_path_factory.mktemp("predguard_cache"))
-    yield
-    if old is None:
-        os.environ.pop("PREDGUARD_CACHE", None)
-    else:
-        os.environ["PREDGUARD_CACHE"] = old
 
 
 @pytest.fixture

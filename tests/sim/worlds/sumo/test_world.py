@@ -1,4 +1,8 @@
-"""SumoWorld end to end: determinism, collisions, road users, maneuvers, shapes, guards."""
+"""SumoWorld end to end: collisions, road users, maneuvers, signals, guards.
+
+The checks every World passes (protocol, snapshot types and shapes, time, determinism, road
+map fields) are in ``tests/sim/worlds/test_conformance.py``; these are SUMO's own.
+"""
 
 from __future__ import annotations
 
@@ -10,7 +14,6 @@ import pytest
 from predictors.base import KINDS
 from sim.errors import SimError
 from sim.types import KIND_INDEX, MANEUVER_INDEX, Snapshot
-from sim.worlds.base import World
 
 
 def _rollout(world, seed: int, steps: int, accel: float = 0.0) -> list[Snapshot]:
@@ -20,72 +23,23 @@ def _rollout(world, seed: int, steps: int, accel: float = 0.0) -> list[Snapshot]
     return snaps
 
 
-def _arc(poly: np.ndarray) -> np.ndarray:
-    return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(poly, axis=0), axis=1))])
-
-
-def _same(a: list[Snapshot], b: list[Snapshot]) -> bool:
-    for x, y in zip(a, b, strict=True):
-        if x.t_s != y.t_s or not np.array_equal(x.ids, y.ids):
-            return False
-        if not (np.array_equal(x.xy, y.xy) and np.array_equal(x.speed, y.speed)):
-            return False
-    return True
-
-
-def test_same_seed_same_snapshots_different_seed_differs(make_world, mixed_scenario) -> None:
-    world = make_world(mixed_scenario(warmup_s=10.0, duration_s=20.0))
-    assert isinstance(world, World)
-    first = _rollout(world, 7, 100, accel=0.3)
-    again = _rollout(world, 7, 100, accel=0.3)
-    other = _rollout(world, 8, 100, accel=0.3)
-    assert _same(first, again)
-    assert not _same(first, other)
-
-
-def test_snapshot_shapes_and_conventions(make_world, mixed_scenario) -> None:
-    world = make_world(mixed_scenario(warmup_s=15.0, duration_s=3.0))
+def test_the_ego_is_agent_0_and_sees_its_signal(make_world, mixed_scenario) -> None:
+    world = make_world(mixed_scenario(warmup_s=15.0, duration_s=1.0))
     snap = world.reset(1)
-    assert snap.t_s == pytest.approx(15.0)
-    steps = 0
-    while not world.done:
-        snap = world.step(0.0)
-        snap.validate()
-        steps += 1
-    assert steps == 30
-    assert snap.t_s == pytest.approx(18.0)
-    with pytest.raises(SimError, match="episode is over"):
-        world.step(0.0)
     assert snap.has_ego and snap.ego_id == 0
-    assert np.all((snap.heading >= -math.pi) & (snap.heading <= math.pi))
-    assert np.all(snap.speed >= 0)
-    others = np.arange(snap.num_agents) != snap.ego
-    dist = np.linalg.norm(snap.xy[others] - world.road_map.junction_center, axis=1)
-    assert np.all(dist <= 70.0 + 15.0)  # within the radius (SUMO measures to the front)
-    assert snap.signal_xy.shape == (snap.signal_state.shape[0], 2)
-    assert set(snap.signal_state) <= set("GgyrsuoO")
+    assert snap.signal_state.shape[0] > 0  # a signalised cross: every head is reported
     assert snap.ego_signal in ("G", "g", "y", "r")
-    assert snap.route_maneuver[snap.ego] == MANEUVER_INDEX["left"]
 
 
-def test_ego_heading_and_command(make_world, mixed_scenario) -> None:
+def test_hard_braking_stops_the_ego_without_reversing(make_world, mixed_scenario) -> None:
     world = make_world(mixed_scenario(warmup_s=5.0, duration_s=2.0))
     snap = world.reset(3)
-    v0 = snap.speed[snap.ego]
-    # the ego drives north from the south approach: heading +pi/2
-    assert snap.heading[snap.ego] == pytest.approx(math.pi / 2, abs=1e-6)
-    # its front is start_offset_m (40 m) before the stop line
-    rm = world.road_map
-    stop_point = rm.ego_route[np.argmin(np.abs(_arc(rm.ego_route) - rm.ego_stop_s_m))]
-    front = snap.xy[snap.ego] + 0.5 * snap.size[snap.ego, 0] * np.array([0.0, 1.0])
-    assert np.linalg.norm(stop_point - front) == pytest.approx(40.0, abs=0.05)
-    for _ in range(5):
-        snap = world.step(1.0)
-    assert snap.speed[snap.ego] == pytest.approx(v0 + 0.5, abs=1e-6)
+    assert snap.heading[snap.ego] == pytest.approx(math.pi / 2, abs=1e-6)  # north from the south
     for _ in range(200):
         if world.done:
             break
         snap = world.step(-9.0)
+        assert snap.speed[snap.ego] >= 0.0
     assert snap.speed[snap.ego] == 0.0
 
 
@@ -172,7 +126,7 @@ def test_route_maneuvers_match_turn_geometry(make_world, mixed_scenario) -> None
 def test_road_map_of_ego_route(make_world, mixed_scenario) -> None:
     world = make_world(mixed_scenario())
     rm = world.road_map
-    assert rm.ego_route.shape[1] == 2 and rm.ego_route.shape[0] >= 4
+    assert rm.ego_route.shape[0] >= 4
     # the ego route (south, left) starts south of the junction and ends west of it
     assert rm.ego_route[0, 1] < -50 and rm.ego_route[-1, 0] < -50
     seg = np.linalg.norm(np.diff(rm.ego_route, axis=0), axis=1).sum()
