@@ -150,7 +150,8 @@ class Demand(_Frozen):
 class Behavior(_Frozen):
     """Driver behaviour: SUMO vType knobs (Krauss car following, junction model).
 
-    The highway-env backend maps them to IDM/MOBIL parameters (docs/architecture.md).
+    The highway-env backend maps them to IDM/MOBIL parameters (the table is in
+    ``sim/worlds/highway/vehicles.py``).
     """
 
     sigma: Probability = 0.3

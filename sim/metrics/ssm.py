@@ -35,11 +35,10 @@ Conflict geometry, on ground truth known after the fact:
   (extended straight beyond its last position), conflict areas from the other's width.
 
 SUMO tracks only vehicles (bicycles included, pedestrians not); here every road user is
-measured, and the agreement check (``tests/sim/test_loop.py::test_ssm_agrees_with_sumo``,
-seeds 0-6 of the preset's 120 s episodes) compares only the foes SUMO reports. Figures
-(seeds 0-29, 120 s), the rules taken over from ``MSDevice_SSM`` with the case each fixed,
-and the cases left (foes beyond the radius, a foe crossing the second part of the ego's
-split left turn) are in ``docs/ssm_agreement.md``.
+measured, and the agreement check against SUMO's own output
+(``tests/sim/test_loop.py::test_ssm_agrees_with_sumo``) compares only the foes SUMO reports.
+``docs/ssm_agreement.md`` gives the rules taken over from ``MSDevice_SSM`` with the case each
+fixed, the agreement figures and the cases left.
 """
 
 from __future__ import annotations

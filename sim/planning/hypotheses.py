@@ -169,9 +169,9 @@ def build_hypotheses(
     ``committed`` (the ego is inside the junction): vehicles standing (slower than
     ``config.waiting_speed_mps``) outside the ego's lane are held where they are instead of
     their predicted start. They wait for the vehicle already in the junction (SUMO's junction
-    model, and the law); with their predicted start the ego waited for them in turn, and
-    both stood still (measured at shift 1: the ego crept 25-70 s inside the junction beside
-    cross traffic stopped 2-4 m away). Once one moves faster, its prediction counts again.
+    model, and the law), so an ego that also waited for their predicted start would deadlock
+    with them inside the junction (docs/results/design_notes.md). Once one moves faster, its
+    prediction counts again.
     """
     c = config
     e = observed.ego

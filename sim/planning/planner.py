@@ -168,7 +168,7 @@ class SpeedPlanner:
         a_lo = hs_t - ext_t - long_t  # (H', T)
         a_hi = hs_t + ext_t + long_t
         # agents behind the ego's rear are its followers: not the ego's to avoid; with the
-        # overlap's "a_hi >= rear": min(a_hi, hs) >= rear (NaN in either: False, as before)
+        # overlap's "a_hi >= rear": min(a_hi, hs) >= rear (NaN in either: False)
         rear_test = np.minimum(a_hi, hs_t)
         hit = (a_lo[None] <= ego_front[:, None, :]) & (rear_test[None] >= ego_rear[:, None, :])
         hit &= in_corridor[None]  # (C, H', T)

@@ -109,8 +109,8 @@ def zone_claims(
 
 def widen(hit: np.ndarray, k: int) -> np.ndarray:
     """``(Zn, T)`` True where ``hit (Zn, T)`` is True within ``k`` steps either side: the
-    number of hits in each window ``[t - k, t + k]``, from one running count (instead of
-    ``2 k`` shifted copies)."""
+    number of hits in each window ``[t - k, t + k]`` is positive (the difference of one
+    running count)."""
     n_z, n_t = hit.shape
     count = np.zeros((n_z, n_t + 1), dtype=np.int64)
     np.cumsum(hit, axis=1, out=count[:, 1:])  # count[:, i]: hits at steps < i

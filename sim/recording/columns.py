@@ -1,9 +1,10 @@
 """Per-step layers buffered in memory and sent to Rerun as columns.
 
-Logging one archetype per layer per step costs ~0.1-0.5 ms of Python each (archetype
-construction, Arrow conversion, one chunk per call). :class:`ColumnBuffer` instead keeps the
-raw numpy rows and, at :meth:`ColumnBuffer.flush`, builds one Arrow array per component with
-vectorised offsets and makes one ``send_columns`` call per entity and component group.
+Logging one archetype per layer per step spends its time in Python (archetype construction,
+Arrow conversion, one chunk per call; figures in docs/results/design_notes.md).
+:class:`ColumnBuffer` instead keeps the raw numpy rows and, at :meth:`ColumnBuffer.flush`,
+builds one Arrow array per component with vectorised offsets and makes one ``send_columns``
+call per entity and component group.
 
 Whatever is buffered is lost only if the process dies without a flush (SIGKILL); the
 recorder flushes every few simulated seconds, on close, on exceptions, on Ctrl-C and at exit.

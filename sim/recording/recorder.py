@@ -3,7 +3,7 @@
 :class:`Recorder` is the loop's interface, :class:`NullRecorder` its default (records
 nothing); :class:`~sim.recording.rerun_recorder.RerunRecorder` writes Rerun recordings. Kept apart
 from :mod:`sim.recording.rerun_recorder` so that the loop, and every process of a sweep, needs no
-``rerun`` import (a quarter of a second) unless it records.
+``rerun`` import (a noticeable part of a process start) unless it records.
 """
 
 from __future__ import annotations
