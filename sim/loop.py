@@ -10,12 +10,21 @@ Per step (``dt_s``, 0.1 s by default)::
     online.add(t, pred, ...)                       kept; all scores later, in batches
     gate  = policy.decide(...)                     nominal or fallback, and why
     plan  = (fallback if gate.fallback else nominal).plan(obs, road_map, pred, gate)
-    recorder.log_step(...); metrics.update(truth, gate)
+    sink.step(truth, obs); recorder.log_step(...); metrics.update(truth, gate)
 
-The detector computes only the score the policy watches every step (every score when
-recording: the recorder plots them all; and for policies other than the built-in ones, which
-may read any score); the online detection scores the kept predictions with the full set in
-batched passes (:mod:`sim.metrics.online_detection`), the same values as scoring every step.
+This one driver serves every rollout: ``run``, sweeps, the gate calibration and ``collect``.
+Two seams make that possible: a ``controller`` (any :class:`~sim.planning.planner.Planner`,
+e.g. the collection's :class:`~sim.planning.speed_keeper.SpeedKeeper`) drives the ego
+instead of the nominal/fallback pair, and a :class:`StepSink` sees every step's truth and
+observation (``collect`` cuts its scene windows there). Without a predictor (allowed for
+policies that read none) nothing is predicted or scored. Every random stream comes from the
+episode seed by the one rule of :mod:`sim.seeding`, so the same ``(scenario, seed)`` gives
+the same traffic and the same observation noise whichever command drives it.
+
+The detector computes only the scores the policy declares (``Policy.required_scores``;
+every score when recording: the recorder plots them all); the online detection scores the
+kept predictions with the full set in batched passes (:mod:`sim.metrics.online_detection`),
+the same values as scoring every step.
 
 When recording, the ego status passed to the recorder carries the ego's minimum TTC at the
 step (:func:`sim.metrics.step_ttc.min_ttc_now`, ground truth), which the recorder plots and turns
@@ -34,8 +43,10 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 
@@ -47,24 +58,17 @@ from predictors.base import Prediction, Predictor
 from scenarios.spec import Backend, Scenario
 from sim.errors import SimError
 from sim.gating.gate import relevant_agents
-from sim.gating.policies import (
-    AlwaysFallback,
-    Gated,
-    GateInput,
-    Oracle,
-    Policy,
-    RandomFallback,
-    Ungated,
-    make_policy,
-)
+from sim.gating.policies import GateInput, Policy, make_policy
 from sim.geometry.route import Route
 from sim.metrics.episode import EpisodeMetrics
 from sim.metrics.online_detection import OnlineDetection
 from sim.metrics.step_ttc import min_ttc_now
 from sim.perception.history import HistoryBuffer
 from sim.perception.sensing import SensingModel
-from sim.planning.planner import PlannerConfig, fallback_planner, nominal_planner
+from sim.planning.planner import Planner, PlannerConfig, fallback_planner, nominal_planner
 from sim.recording.recorder import NullRecorder, Recorder
+from sim.seeding import episode_rng, world_seed
+from sim.types import RoadMap, Snapshot
 from sim.worlds.base import World, make_world
 
 STAGES = ("world", "history", "predict", "detect", "plan", "record")
@@ -116,6 +120,20 @@ class EpisodeResult:
     interrupted: bool = False
 
 
+class StepSink(Protocol):
+    """Sees every step of an episode (``collect`` cuts its scene windows from it).
+
+    ``begin`` is called once after the world's reset with the road map and the step (s),
+    ``step`` once per step with the ground truth and the observed snapshot of that step
+    (the sensing model's output, as the predictor and the planners saw it), after the
+    step's plan. A sink must not modify either snapshot.
+    """
+
+    def begin(self, road_map: RoadMap, dt_s: float) -> None: ...
+
+    def step(self, truth: Snapshot, observed: Snapshot) -> None: ...
+
+
 class EpisodeInterrupted(KeyboardInterrupt):
     """Ctrl-C during an episode; ``result`` holds the metrics of what ran."""
 
@@ -128,17 +146,10 @@ def _finite(pred: Prediction) -> bool:
     return bool(np.isfinite(pred.probs).all() and np.isfinite(pred.traj).all())
 
 
-_READ_OWN_SCORE = (Ungated, AlwaysFallback, Gated, RandomFallback, Oracle)
-"""The built-in policies: each reads at most its own ``score_name`` from the scores."""
-
-
 def step_score_names(policy: Policy, recording: bool) -> tuple[str, ...] | None:
-    """The scores the loop computes every step: the policy's own (none for a policy without
-    one), or ``None`` (every applicable score) when recording or for any other policy (it
-    may read every score, e.g. the gate calibration's collector)."""
-    if recording or type(policy) not in _READ_OWN_SCORE:
-        return None
-    return (policy.score_name,) if policy.score_name else ()
+    """The scores the loop computes every step: those the policy declares
+    (:attr:`Policy.required_scores`), or ``None`` (every applicable score) when recording."""
+    return None if recording else policy.required_scores
 
 
 def resolve_policy(
@@ -162,36 +173,53 @@ def run_episode(
     scenario: Scenario,
     seed: int,
     policy: Policy | str,
-    predictor: Predictor,
-    detector: FailureDetector,
+    predictor: Predictor | None,
+    detector: FailureDetector | None = None,
     calibration: Calibration | None = None,
     recorder: Recorder | None = None,
     *,
     config: LoopConfig | None = None,
     world: World | None = None,
     ssm_output: Path | None = None,
+    controller: Planner | None = None,
+    sink: StepSink | None = None,
+    metadata: Mapping[str, object] | None = None,
 ) -> EpisodeResult:
     """Run one closed-loop episode of ``scenario`` with ``seed`` under ``policy``.
 
     Args:
         scenario: the resolved scenario (shift applied).
-        seed: the episode's seed (world, sensing and a random policy draw from it).
+        seed: the episode's seed (world, sensing and a random policy draw from it, by
+            :mod:`sim.seeding`).
         policy: a :class:`~sim.gating.policies.Policy` or its name (``gated:TE`` ...).
-        predictor, detector: the predictor and the failure detector.
+        predictor: the predictor; ``None`` predicts nothing (only for policies that need no
+            prediction, :attr:`Policy.needs_prediction`).
+        detector: the failure detector (default: :class:`FailureDetector` with every score).
         calibration: thresholds for ``gated:`` policies.
         recorder: optional Rerun recorder (closed when the episode ends, even on Ctrl-C).
         config: loop knobs.
         world: an open world of ``scenario`` to reuse (sweeps); otherwise one is made and
             closed here.
         ssm_output: SUMO only: write SUMO's SSM device output for the ego to this file.
+        controller: drives the ego instead of the nominal/fallback planners (it still gets
+            the policy's decision); reset at the episode's start.
+        sink: sees every step's truth and observation (:class:`StepSink`).
+        metadata: extra static properties for the recorder (e.g. provenance), merged into
+            the scenario, seed, policy and predictor it always gets.
 
     Raises:
+        SimError: a policy that needs predictions without a predictor.
         EpisodeInterrupted: on Ctrl-C, carrying the partial result.
     """
     cfg = config or LoopConfig()
     rec: Recorder = recorder if recorder is not None else NullRecorder()
     dt = scenario.episode.step_s
     pol = resolve_policy(policy, calibration, dt, cfg.hold_s)
+    if predictor is None and pol.needs_prediction:
+        raise SimError(f"policy {pol.name} needs a predictor")
+    if predictor is not None and detector is None:
+        detector = FailureDetector()
+    online_on = cfg.online_detection and predictor is not None
     own_world = world is None
     if own_world:
         if ssm_output is not None and scenario.backend is Backend.SUMO:
@@ -207,9 +235,9 @@ def run_episode(
     thresholds = dict(calibration.policy_thresholds()) if calibration is not None else {}
     plan_cfg = PlannerConfig(target_speed_mps=scenario.ego.target_speed_mps)
     nominal, fallback = nominal_planner(plan_cfg), fallback_planner(plan_cfg)
-    sensing = SensingModel(scenario.sensing, dt, seed)
+    sensing = SensingModel(scenario.sensing, dt)  # seeded at the reset below
     hist = HistoryBuffer(dt)
-    online = OnlineDetection(detector)
+    online = OnlineDetection(detector) if online_on else None
     step_scores = step_score_names(pol, recording=not isinstance(rec, NullRecorder))
     steps, interrupted, seen_ego = 0, False, False
     metrics: EpisodeMetrics | None = None
@@ -221,26 +249,29 @@ def run_episode(
     t_start = time.perf_counter()
     try:
         tic = time.perf_counter()
-        truth = world.reset(seed)
+        truth = world.reset(world_seed(seed))
         timings["reset"] = time.perf_counter() - tic  # start-up and warm-up, not a step
         road_map = world.road_map
         route = Route(road_map.ego_route) if road_map.ego_route.shape[0] >= 2 else None
         metrics = EpisodeMetrics(road_map, dt)
-        sensing.reset(seed)
+        sensing.reset(episode_rng(seed, "sensing"))
         pol.reset(seed)
         nominal.reset()
         fallback.reset()
-        rec.log_static(
-            road_map,
-            {
-                "scenario": scenario.name,
-                "shift_level": scenario.shift_level,
-                "shift_axes": ",".join(scenario.shift_axes),
-                "seed": seed,
-                "policy": pol.name,
-                "predictor": getattr(predictor, "name", ""),
-            },
-        )
+        if controller is not None:
+            controller.reset()
+        if sink is not None:
+            sink.begin(road_map, dt)
+        meta: dict[str, object] = {
+            "scenario": scenario.name,
+            "shift_level": scenario.shift_level,
+            "shift_axes": ",".join(scenario.shift_axes),
+            "seed": seed,
+            "policy": pol.name,
+            "predictor": getattr(predictor, "name", "") if predictor is not None else "",
+        }
+        meta.update(metadata or {})
+        rec.log_static(road_map, meta)
         pred: Prediction | None = None
         scores: Scores | None = None
         relevant: np.ndarray | None = None
@@ -251,7 +282,8 @@ def run_episode(
             timings["history"] += time.perf_counter() - tic
 
             fault = False
-            if steps % cfg.predict_every == 0:
+            if predictor is not None and steps % cfg.predict_every == 0:
+                assert detector is not None
                 pred, scores, relevant = None, None, None
                 if obs.has_ego and route is not None:
                     tic = time.perf_counter()
@@ -273,18 +305,23 @@ def run_episode(
                         tic = time.perf_counter()
                         scores = detector.score(pred, names=step_scores)
                         relevant = relevant_agents(obs, route, pred)
-                        if cfg.online_detection:  # scored in batches unless all are here
+                        if online is not None:  # scored in batches unless all are here
                             full = scores if step_scores is None else None
                             online.add(obs.t_s, pred, full, relevant)
                         timings["detect"] += time.perf_counter() - tic
 
             tic = time.perf_counter()
             gate = pol.decide(GateInput(obs.t_s, obs, pred, scores, relevant, fault))
-            planner = fallback if gate.fallback else nominal
+            if controller is not None:
+                planner = controller
+            else:
+                planner = fallback if gate.fallback else nominal
             plan = planner.plan(obs, road_map, pred, gate)
             timings["plan"] += time.perf_counter() - tic
 
             tic = time.perf_counter()
+            if sink is not None:
+                sink.step(truth, obs)
             metrics.update(truth, gate if truth.has_ego else None)
             if not isinstance(rec, NullRecorder):
                 ego_status = None
@@ -315,11 +352,11 @@ def run_episode(
         if own_world:
             world.close()
 
-    if cfg.online_detection:  # the predictions still waiting for their batched scores
+    if online is not None:  # the predictions still waiting for their batched scores
         tic = time.perf_counter()
         online.flush()
         timings["detect"] += time.perf_counter() - tic
-    result = _result(metrics, online, cfg, timings, steps, events, interrupted, t_start)
+    result = _result(metrics, online, timings, steps, events, interrupted, t_start)
     if interrupted:
         raise EpisodeInterrupted(result)
     return result
@@ -327,8 +364,7 @@ def run_episode(
 
 def _result(
     metrics: EpisodeMetrics | None,
-    online: OnlineDetection,
-    cfg: LoopConfig,
+    online: OnlineDetection | None,
     timings: dict[str, float],
     steps: int,
     events: list,
@@ -340,7 +376,7 @@ def _result(
             return EpisodeResult({}, timings, steps, events, True)
         raise SimError("the episode produced no steps")
     m = metrics.finish()
-    if cfg.online_detection:
+    if online is not None:
         m.update(online.finish(metrics.tracks(), metrics.dt_s))
     timings = {k: round(v, 6) for k, v in timings.items()}
     timings["total"] = round(time.perf_counter() - t_start, 6)

@@ -12,7 +12,8 @@ Every episode runs in its own worker process with its own world
 (:mod:`sim.experiments.episode_pool`:
 libsumo allows one instance per process, and SUMO's results depend on the episodes a process
 ran before). Episode ``i`` uses seed ``seed + i``.
-What one episode does is in :mod:`sim.experiments.collect_episode`.
+What one episode does is in :mod:`sim.experiments.collect_episode`: the closed loop
+(:func:`sim.loop.run_episode`) with the data-collection ego driver and a window-cutting sink.
 """
 
 from __future__ import annotations
@@ -36,7 +37,7 @@ from predictors.base import KINDS, MANEUVERS
 from predictors.data.dataset import MANIFEST, write_shard
 from scenarios.spec import Scenario
 from sim.errors import SimError
-from sim.experiments.collect_episode import run_episode, window_counts
+from sim.experiments.collect_episode import collect_windows, window_counts
 from sim.experiments.episode_pool import episode_pool
 from sim.metrics.maneuver_labels import DEFAULT_THRESHOLDS
 from sim.worlds.base import World, make_world
@@ -79,7 +80,7 @@ def _worker_episode(args: tuple) -> dict:
         if _WORLD is None:
             _WORLD = factory(scenario)
             mp_util.Finalize(None, _WORLD.close, exitpriority=10)
-        windows, stats = run_episode(_WORLD, episode, seed, stride_s)
+        windows, stats = collect_windows(_WORLD, episode, seed, stride_s)
     except SimError as exc:
         return _record_failure(out_dir, record, str(exc))
     except Exception as exc:  # a backend fault not (yet) wrapped in SimError: same treatment

@@ -1,4 +1,5 @@
-"""One episode of ``predguard collect``: roll it out and cut it into scene windows.
+"""One episode of ``predguard collect``: the closed loop with a data sink that cuts it into
+scene windows (:func:`collect_windows`).
 
 Per window (every ``stride_s`` from the first time a full 6-frame history exists, while 3 s of
 ground truth remain): every agent present in the *observed* snapshot (sensing applied), its
@@ -16,18 +17,13 @@ import numpy as np
 
 from predictors.base import FRAME_DT_S, KINDS, MANEUVERS, TF, TH, PredictionInput
 from predictors.data.dataset import SceneWindows
-from scenarios.spec import Behavior
 from sim.errors import SimError
+from sim.loop import LoopConfig, run_episode
 from sim.metrics.maneuver_labels import STOP, label_maneuvers
 from sim.perception.history import HistoryBuffer
-from sim.perception.sensing import SensingModel
-from sim.types import KIND_INDEX, Snapshot
+from sim.planning.speed_keeper import SpeedKeeper
+from sim.types import KIND_INDEX, RoadMap, Snapshot
 from sim.worlds.base import World
-
-
-def sensing_seed(episode_seed: int) -> int:
-    """The sensing model's seed of an episode, independent of the world's stream."""
-    return int(np.random.SeedSequence([episode_seed, 0x5E45]).generate_state(1)[0])
 
 
 @dataclass
@@ -47,63 +43,101 @@ class _Track:
         return snap, order[pos], hit
 
 
-class SpeedKeeper:
-    """A simple ego driver for data collection: IDM towards the target speed along its route.
+class WindowCutter:
+    """The closed loop's :class:`~sim.loop.StepSink` of ``collect``: keeps the ground truth
+    and the observed 2 Hz history, and marks a window every ``stride_s``.
 
-    It follows the nearest leader within ``lane_half_width_m`` of the route ahead and stops
-    at the stop line when its signal is red or yellow (and it can still stop comfortably);
-    it is not a planner and ignores crossing traffic.
+    Args:
+        stride_s: seconds between windows, a positive multiple of the episode step.
+
+    Raises:
+        SimError: (at :meth:`begin`) a stride that is not a multiple of the step.
     """
 
-    def __init__(self, target_speed_mps: float, behavior: Behavior, lane_half_width_m: float = 1.8):
-        self.v0 = target_speed_mps
-        self.a = behavior.accel_mps2
-        self.b = min(behavior.decel_mps2, 3.0)
-        self.s0 = max(behavior.min_gap_m, 2.0)
-        self.T = max(behavior.tau_s, 1.0)
-        self.half_width = lane_half_width_m
+    def __init__(self, stride_s: float) -> None:
+        self.stride_s = float(stride_s)
+        self.track = _Track(steps={})
+        self.cuts: list[tuple[int, PredictionInput, int]] = []  # (true step, window, ego id)
+        self.road_map: RoadMap | None = None
+        self.dt_s = 0.0
+        self.last_step = -1
+        self._step0: int | None = None
 
-    def _route_s(self, route: np.ndarray, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Arc length along ``route (P,2)`` and lateral distance of points ``xy (M,2)``."""
-        a, seg = route[:-1], np.diff(route, axis=0)  # (P-1, 2)
-        seg_len = np.maximum(np.linalg.norm(seg, axis=1), 1e-9)
-        s_start = np.concatenate([[0.0], np.cumsum(seg_len)[:-1]])
-        rel = xy[:, None, :] - a[None]  # (M, P-1, 2)
-        u = np.clip(np.einsum("mpk,pk->mp", rel, seg) / seg_len**2, 0.0, 1.0)
-        foot = a[None] + u[..., None] * seg[None]
-        dist = np.linalg.norm(xy[:, None, :] - foot, axis=2)  # (M, P-1)
-        best = np.argmin(dist, axis=1)
-        m = np.arange(xy.shape[0])
-        return s_start[best] + u[m, best] * seg_len[best], dist[m, best]
+    def begin(self, road_map: RoadMap, dt_s: float) -> None:
+        stride = int(round(self.stride_s / dt_s))
+        if stride < 1 or abs(stride * dt_s - self.stride_s) > 1e-6:
+            raise SimError(
+                f"--stride-s must be a positive multiple of the step {dt_s} s, got {self.stride_s}"
+            )
+        self.road_map, self.dt_s, self._stride = road_map, float(dt_s), stride
+        self._fs = int(round(FRAME_DT_S / dt_s))
+        self._hist = HistoryBuffer(dt_s)
+        self.track, self.cuts, self.last_step, self._step0 = _Track(steps={}), [], -1, None
 
-    def accel(self, truth: Snapshot, road_map) -> float:
-        """Longitudinal acceleration command, m/s^2."""
-        v = float(truth.speed[truth.ego])
-        free = self.a * (1.0 - (v / self.v0) ** 4)
-        route = np.asarray(road_map.ego_route, dtype=np.float64)
-        if route.shape[0] < 2:
-            return float(np.clip(free, -self.b, self.a))
-        s, d = self._route_s(route, truth.xy)
-        s_ego = s[truth.ego]
-        ahead = (d < self.half_width) & (s > s_ego) & (np.arange(truth.num_agents) != truth.ego)
-        gaps, speeds = list(s[ahead] - s_ego - truth.size[ahead, 0]), list(truth.speed[ahead])
-        stop_gap = road_map.ego_stop_s_m - s_ego
-        must_stop = truth.ego_signal == "r" or v * v / (2.0 * self.b) < stop_gap
-        if truth.ego_signal in ("r", "y", "u") and 0.0 < stop_gap < 80.0 and must_stop:
-            gaps.append(stop_gap)
-            speeds.append(0.0)
-        if not gaps:
-            return float(np.clip(free, -self.b, self.a))
-        i = int(np.argmin(gaps))
-        gap, dv = max(gaps[i], 0.1), v - speeds[i]
-        s_star = self.s0 + max(0.0, v * self.T + v * dv / (2.0 * np.sqrt(self.a * self.b)))
-        acc = self.a * (1.0 - (v / self.v0) ** 4 - (s_star / gap) ** 2)
-        return float(np.clip(acc, -2.0 * self.b, self.a))
+    def step(self, truth: Snapshot, observed: Snapshot) -> None:
+        step = int(round(truth.t_s / self.dt_s))
+        if self._step0 is None:
+            self._step0 = step
+        order = np.argsort(truth.ids, kind="stable")
+        self.track.steps[step] = (truth.ids[order].astype(np.int64), order, truth)
+        self._hist.push(observed)
+        k = step - self._step0 - (TH - 1) * self._fs
+        if k >= 0 and k % self._stride == 0:
+            self.cuts.append((step, self._hist.window(observed), truth.ego_id))
+        self.last_step = step
+
+    def windows(self, episode: int) -> tuple[SceneWindows | None, dict]:
+        """The episode's windows (``None`` when none has 3 s of ground truth after it) and
+        stats: ``agree``/``agree_total`` (labeler vs route on junction-crossing vehicle
+        samples), ``steps``."""
+        assert self.road_map is not None and self._step0 is not None, "no step was seen"
+        fs, dt_s = self._fs, self.dt_s
+        cuts = [c for c in self.cuts if c[0] + TF * fs <= self.last_step]
+        stats = {"steps": self.last_step - self._step0, "agree": 0, "agree_total": 0}
+        if not cuts:
+            return None, stats
+        center, radius = _junction_radius(self.road_map)
+        times = _crossing_times(self.track, center, radius, dt_s)
+        parts = [
+            _cut(self.track, step, inp, ego_id, fs, dt_s, episode, times, stats)
+            for step, inp, ego_id in cuts
+        ]
+        return SceneWindows.concatenate(parts), stats
 
 
-def _junction_radius(world: World) -> tuple[np.ndarray, float]:
+def collect_windows(
+    world: World, episode: int, seed: int, stride_s: float = 1.0
+) -> tuple[SceneWindows | None, dict]:
+    """Roll out one episode of ``world``'s scenario with the data-collection ego driver and
+    cut its scene windows.
+
+    The episode is the closed loop (:func:`sim.loop.run_episode`) with the
+    :class:`~sim.planning.speed_keeper.SpeedKeeper` as the ego's controller, no predictor,
+    the ``ungated`` policy and a :class:`WindowCutter` as its sink; it runs until the world
+    is done (also after the ego has left). Its seeds are the loop's (:mod:`sim.seeding`).
+
+    Returns:
+        The windows (None when none could be cut) and stats: ``agree``/``agree_total``
+        (labeler vs route on junction-crossing vehicle samples), ``steps``, and the ego's
+        ``collision`` (bool) from the loop's metrics.
+
+    Raises:
+        SimError: a bad stride or a failing world.
+    """
+    scenario = world.scenario
+    cutter = WindowCutter(stride_s)
+    driver = SpeedKeeper(scenario.ego.target_speed_mps, scenario.behavior)
+    cfg = LoopConfig(stop_when_ego_gone=False, online_detection=False)
+    result = run_episode(
+        scenario, seed, "ungated", None, world=world, config=cfg, controller=driver, sink=cutter
+    )
+    windows, stats = cutter.windows(episode)
+    stats["collision"] = bool(result.metrics.get("collision", False))
+    return windows, stats
+
+
+def _junction_radius(rm: RoadMap) -> tuple[np.ndarray, float]:
     """Centre and radius (metres) of the junction area: the stop lines' farthest midpoint."""
-    rm = world.road_map
     center = np.asarray(rm.junction_center, dtype=np.float64)
     if rm.stop_lines.size:
         mids = rm.stop_lines.mean(axis=1)
@@ -125,56 +159,6 @@ def _crossing_times(track: _Track, center: np.ndarray, radius: float, dt_s: floa
                 rec[1] = min(rec[1], t)
                 rec[2] = t
     return out
-
-
-def run_episode(
-    world: World, episode: int, seed: int, stride_s: float = 1.0
-) -> tuple[SceneWindows | None, dict]:
-    """Roll out one episode and cut its scene windows.
-
-    Returns:
-        The windows (None when none could be cut) and stats: ``agree``/``agree_total``
-        (labeler vs route on junction-crossing vehicle samples), ``steps``.
-    """
-    scenario, dt_s = world.scenario, world.dt_s
-    fs = int(round(FRAME_DT_S / dt_s))
-    stride = int(round(stride_s / dt_s))
-    if stride < 1 or abs(stride * dt_s - stride_s) > 1e-6:
-        raise SimError(
-            f"--stride-s must be a positive multiple of the step {dt_s} s, got {stride_s}"
-        )
-    sensing = SensingModel(scenario.sensing, dt_s, seed=sensing_seed(seed))
-    hist = HistoryBuffer(dt_s)
-    ego_ctl = SpeedKeeper(scenario.ego.target_speed_mps, scenario.behavior)
-    track = _Track(steps={})
-    cuts: list[tuple[int, PredictionInput, int]] = []  # (true step, observed window, ego id)
-
-    truth = world.reset(seed)
-    step0 = int(round(truth.t_s / dt_s))
-    while True:
-        step = int(round(truth.t_s / dt_s))
-        order = np.argsort(truth.ids, kind="stable")
-        track.steps[step] = (truth.ids[order].astype(np.int64), order, truth)
-        seen = sensing.observe(truth)
-        hist.push(seen)
-        k = step - step0 - (TH - 1) * fs
-        if k >= 0 and k % stride == 0:
-            cuts.append((step, hist.window(seen), truth.ego_id))
-        if world.done:
-            break
-        truth = world.step(ego_ctl.accel(truth, world.road_map) if truth.has_ego else None)
-    last_step = int(round(truth.t_s / dt_s))
-    cuts = [c for c in cuts if c[0] + TF * fs <= last_step]
-    stats = {"steps": last_step - step0, "agree": 0, "agree_total": 0}
-    if not cuts:
-        return None, stats
-    center, radius = _junction_radius(world)
-    times = _crossing_times(track, center, radius, dt_s)
-    parts = [
-        _cut(track, step, inp, ego_id, fs, dt_s, episode, times, stats)
-        for step, inp, ego_id in cuts
-    ]
-    return SceneWindows.concatenate(parts), stats
 
 
 def _cut(

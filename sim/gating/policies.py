@@ -27,6 +27,7 @@ from detectors.base import Scores
 from predictors.base import Prediction
 from sim.errors import SimError
 from sim.gating.gate import Gate
+from sim.seeding import episode_rng
 from sim.types import GateDecision, Snapshot
 
 POLICY_KINDS = ("ungated", "gated:SCORE", "fallback", "random:RATE", "oracle")
@@ -55,10 +56,21 @@ class GateInput:
 
 
 class Policy:
-    """Base: ``decide`` is called once per step; ``reset(seed)`` starts an episode."""
+    """Base: ``decide`` is called once per step; ``reset(seed)`` starts an episode.
+
+    Attributes:
+        name: the policy's name in outputs.
+        score_name: the score it watches (``""``: none).
+        required_scores: the scores ``decide`` reads from ``GateInput.scores``; the loop
+            computes only these every step (``()``: none, ``None``: every applicable score,
+            the safe default for a policy that may read any of them).
+        needs_prediction: ``decide`` reads predictions (or scores), so the loop must be
+            given a predictor.
+    """
 
     name = "policy"
     score_name = ""
+    required_scores: tuple[str, ...] | None = None
     needs_prediction = True
 
     def reset(self, seed: int) -> None:
@@ -75,6 +87,8 @@ class Policy:
 
 class Ungated(Policy):
     name = "ungated"
+    required_scores = ()
+    needs_prediction = False
 
     def _decide(self, inp: GateInput) -> GateDecision:
         return GateDecision(fallback=False, reason="nominal")
@@ -82,6 +96,8 @@ class Ungated(Policy):
 
 class AlwaysFallback(Policy):
     name = "fallback"
+    required_scores = ()
+    needs_prediction = False
 
     def _decide(self, inp: GateInput) -> GateDecision:
         return GateDecision(fallback=True, reason="always")
@@ -91,6 +107,7 @@ class Gated(Policy):
     def __init__(self, score_name: str, threshold: float, hold_s: float = DEFAULT_HOLD_S) -> None:
         self.name = f"gated:{score_name}"
         self.score_name = score_name
+        self.required_scores = (score_name,)
         self.gate = Gate(score_name, threshold, hold_s)
 
     def reset(self, seed: int) -> None:
@@ -106,8 +123,12 @@ class RandomFallback(Policy):
 
     With ``n = hold_s / dt_s`` steps per activation and a start probability ``p`` per nominal
     step, the expected share of fallback steps is ``n p / (1 + n p)``; so ``p = rate / (n (1 -
-    rate))`` (``rate = 1``: always).
+    rate))`` (``rate = 1``: always). Its coin is the episode's ``random_policy`` stream
+    (:func:`sim.seeding.episode_rng`).
     """
+
+    required_scores = ()
+    needs_prediction = False
 
     def __init__(self, rate: float, dt_s: float, hold_s: float = DEFAULT_HOLD_S) -> None:
         if not 0.0 <= rate <= 1.0:
@@ -117,13 +138,13 @@ class RandomFallback(Policy):
         self.hold_steps = max(1, round(hold_s / dt_s))
         n = self.hold_steps
         self.p_start = 1.0 if rate >= 1.0 else min(1.0, rate / (n * (1.0 - rate)))
-        self._rng = np.random.default_rng(0)
+        self._rng = episode_rng(0, "random_policy")
         self._left = 0
 
     def reset(self, seed: int) -> None:
         super().reset(seed)
         # its own stream, independent of the world's and the sensing model's
-        self._rng = np.random.default_rng([int(seed), 0x5EED])
+        self._rng = episode_rng(seed, "random_policy")
         self._left = 0
 
     def _decide(self, inp: GateInput) -> GateDecision:
@@ -139,6 +160,7 @@ class RandomFallback(Policy):
 
 class Oracle(Policy):
     name = "oracle"
+    required_scores = ()
 
     def _decide(self, inp: GateInput) -> GateDecision:
         if inp.fault:

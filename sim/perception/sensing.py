@@ -70,8 +70,10 @@ class SensingModel:
             and s.latency_steps == 0
         )
 
-    def reset(self, seed: int) -> None:
-        """Start a new episode: fresh generator from ``seed``, empty latency buffer."""
+    def reset(self, seed: int | np.random.Generator) -> None:
+        """Start a new episode: fresh generator from ``seed`` (a generator is used as it is,
+        e.g. the episode's sensing stream :func:`sim.seeding.episode_rng`), empty latency
+        buffer."""
         self._rng = np.random.default_rng(seed)
         self._delay.clear()
 

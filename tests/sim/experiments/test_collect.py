@@ -119,3 +119,62 @@ def test_failing_episode_is_recorded_and_the_rest_goes_on(tmp_path: Path) -> Non
     check_counts(out)
     saved = json.loads((out / "manifest.json").read_text())
     assert saved["failed"] == manifest["failed"]
+
+
+class ObservedLog:
+    """A step sink that keeps every step's time and observed snapshot."""
+
+    def __init__(self) -> None:
+        self.steps: list = []
+
+    def begin(self, road_map, dt_s: float) -> None:
+        self.steps = []
+
+    def step(self, truth, observed) -> None:
+        self.steps.append((truth.t_s, observed))
+
+
+def test_collect_rollout_is_the_loop_with_the_same_draws(tmp_path: Path) -> None:
+    """`collect` and `run` (with a predictor) driven by the same ego driver see the same
+    traffic and the same observation noise, dropout and latency: one driver, one seed rule."""
+    from scenarios.loader import load_scenario as load
+    from sim.experiments.collect_episode import WindowCutter
+    from sim.loop import LoopConfig, run_episode
+    from sim.planning.speed_keeper import SpeedKeeper
+    from tests.fakes.sim import ConstantVelocityPredictor
+
+    path = short_scenario_file(tmp_path)
+    scenario = load(path, shift_level=0.6, shift_axes=("sensing", "behavior"))
+    assert scenario.sensing.pos_noise_std_m > 0 and scenario.sensing.dropout_prob > 0
+    seed = 7
+    manifest = collect(scenario, tmp_path / "data", episodes=1, seed=seed, progress=False)
+    assert manifest["failed"] == []
+    collected, _ = load_dataset(tmp_path / "data")
+
+    def loop(predictor, sink):
+        driver = SpeedKeeper(scenario.ego.target_speed_mps, scenario.behavior)
+        cfg = LoopConfig(stop_when_ego_gone=False, online_detection=predictor is not None)
+        return run_episode(
+            scenario, seed, "ungated", predictor, config=cfg, controller=driver, sink=sink
+        )
+
+    cutter = WindowCutter(stride_s=1.0)
+    loop(ConstantVelocityPredictor(), cutter)
+    ran, _ = cutter.windows(episode=0)
+    assert ran is not None and ran.num_scenes == collected.num_scenes > 3
+    mask = collected.agent_mask
+    np.testing.assert_array_equal(ran.agent_mask, mask)
+    for name in ("hist", "valid", "ids", "future", "future_valid", "label", "target"):
+        np.testing.assert_array_equal(getattr(ran, name), getattr(collected, name), err_msg=name)
+
+    # every step's observation, not only the 2 Hz frames: with and without a predictor
+    with_pred, without = ObservedLog(), ObservedLog()
+    loop(ConstantVelocityPredictor(), with_pred)
+    loop(None, without)
+    assert len(with_pred.steps) == len(without.steps) > 100
+    for (t_a, a), (t_b, b) in zip(with_pred.steps, without.steps, strict=True):
+        assert t_a == t_b and a.t_s == b.t_s
+        np.testing.assert_array_equal(a.ids, b.ids)
+        np.testing.assert_array_equal(a.xy, b.xy)
+        np.testing.assert_array_equal(a.heading, b.heading)
+    assert any(a.t_s < t for t, a in with_pred.steps)  # latency: the observation lags

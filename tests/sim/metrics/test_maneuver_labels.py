@@ -121,7 +121,7 @@ def test_labels_agree_with_sumo_routes() -> None:
     """Labeler vs SUMO's route maneuver on vehicles whose junction crossing lies inside the
     3 s horizon (stop labels excluded): the issue asks for >= 95%."""
     from scenarios.loader import load_scenario
-    from sim.experiments.collect_episode import run_episode
+    from sim.experiments.collect_episode import collect_windows
     from sim.worlds.sumo.world import SumoWorld
 
     base = load_scenario("sumo_cross")
@@ -134,7 +134,7 @@ def test_labels_agree_with_sumo_routes() -> None:
     agree = total = 0
     with SumoWorld(scenario) as world:
         for seed in (11, 12):
-            _, stats = run_episode(world, episode=0, seed=seed, stride_s=0.5)
+            _, stats = collect_windows(world, episode=0, seed=seed, stride_s=0.5)
             agree += stats["agree"]
             total += stats["agree_total"]
     print(f"labeler vs SUMO route agreement: {agree}/{total} = {agree / max(total, 1):.3f}")
