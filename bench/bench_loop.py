@@ -56,18 +56,22 @@ def _fixed_calibration() -> Path:
 
 def _components(name: str):
     """``(predictor, detector, calibration, policy, spec)`` or ``None`` (weights missing)."""
-    from sim.experiments.sweep import SweepSpec, load_components
+    from sim.experiments.spec import RunSpec, build_components
+
+    def parts(spec: RunSpec, need: bool) -> tuple:
+        c = build_components(spec, need_calibration=need)
+        return c.predictor, c.detector, c.calibration
 
     if name == "kinematic":
-        spec = SweepSpec(SCENARIO, predictor="kinematic", calibration=str(_fixed_calibration()))
-        return (*load_components(spec, need_calibration=True), "gated:TE", spec)
-    spec = SweepSpec(SCENARIO, predictor="grip")
+        spec = RunSpec(SCENARIO, predictor="kinematic", calibration=str(_fixed_calibration()))
+        return (*parts(spec, True), "gated:TE", spec)
+    spec = RunSpec(SCENARIO, predictor="grip")
     try:
-        return (*load_components(spec, need_calibration=True), "gated:TE", spec)
+        return (*parts(spec, True), "gated:TE", spec)
     except Exception:
         pass
     try:
-        return (*load_components(spec, need_calibration=False), "ungated", spec)
+        return (*parts(spec, False), "ungated", spec)
     except Exception:
         return None
 
@@ -200,19 +204,22 @@ def _run(quick: bool) -> dict:
     # work each), as a real sweep runs them; quick mode: 4 short ones
     levels, seeds = [0.0, 1.0], 2 if quick else 6
     over = {"warmup_s": 10.0, "duration_s": 15.0} if quick else {}
-    kwargs = dict(
-        predictor=spec.predictor,
-        calibration=spec.calibration,
-        overrides=over,
-        progress=False,
-        report=False,
-    )
+    cell_spec = replace(spec, overrides=over)
     rates, steady, cell_s = {}, {}, {}
     load = os.getloadavg()[0]  # other work on the machine: 2 workers need 2 free cores
     for workers in (1, 2):
         with tempfile.TemporaryDirectory(prefix="bench_sweep_") as tmp:
             tic = time.perf_counter()
-            cells = run_sweep(SCENARIO, levels, seeds, [policy], tmp, workers=workers, **kwargs)
+            cells = run_sweep(
+                cell_spec,
+                levels,
+                seeds,
+                [policy],
+                tmp,
+                workers=workers,
+                progress=False,
+                report=False,
+            )
             rates[workers] = len(cells) / (time.perf_counter() - tic)
             # once the workers are up: first cell started to last cell finished (wall clock)
             span = max(c["finished_at"] for c in cells) - min(c["started_at"] for c in cells)

@@ -25,18 +25,18 @@ RECORDED = {"level": 1.0, "seed": 0, "policy": "gated:TE"}
 
 def record_episode(out: Path, level: float, seed: int, policy: str) -> tuple[Path, dict]:
     """Run one closed-loop episode with a Rerun recording; returns the file and its metrics."""
-    from scenarios.loader import load_scenario
-    from sim.experiments.sweep import SweepSpec, load_components
+    from sim.experiments.spec import RunSpec, build_components
     from sim.loop import run_episode
     from sim.recording.rerun_recorder import RerunRecorder
 
-    scenario = load_scenario(SCENARIO, shift_level=level)
-    predictor, detector, calibration = load_components(
-        SweepSpec(SCENARIO), need_calibration=policy.startswith("gated:")
-    )
+    spec = RunSpec(SCENARIO)
+    scenario = spec.scenario_at(level)
+    parts = build_components(spec, need_calibration=policy.startswith("gated:"))
     path = out / f"{SCENARIO}_shift{level:g}_seed{seed}_{policy.replace(':', '_')}.rrd"
     with RerunRecorder(path, detail="low") as recorder:
-        result = run_episode(scenario, seed, policy, predictor, detector, calibration, recorder)
+        result = run_episode(
+            scenario, seed, policy, parts.predictor, parts.detector, parts.calibration, recorder
+        )
     return path, result.metrics
 
 
@@ -47,6 +47,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args(argv)
 
+    from sim.experiments.spec import RunSpec
     from sim.experiments.sweep import run_sweep
 
     start = time.perf_counter()
@@ -57,7 +58,9 @@ def main(argv: list[str] | None = None) -> int:
         flush=True,
     )
     try:
-        records = run_sweep(SCENARIO, LEVELS, args.seeds, POLICIES, sweep_dir, workers=args.workers)
+        records = run_sweep(
+            RunSpec(SCENARIO), LEVELS, args.seeds, POLICIES, sweep_dir, workers=args.workers
+        )
         print(f"recording one shifted gated episode ({RECORDED}) ...", flush=True)
         rrd, metrics = record_episode(args.out, **RECORDED)
     except USER_ERRORS as exc:

@@ -35,7 +35,7 @@ import numpy as np
 from detectors.calibration import GateCalibration
 from sim.errors import SimError
 from sim.experiments.episode_pool import episode_pool
-from sim.experiments.sweep import SweepSpec, load_cell_scenario, load_components
+from sim.experiments.spec import RunSpec, build_components
 from sim.gating.gate import step_maximum
 from sim.gating.policies import GateInput, Policy
 from sim.types import GateDecision
@@ -89,22 +89,22 @@ class EpisodeMaxima:
     metrics: dict = field(default_factory=dict)
 
 
-def collect_episode(spec: SweepSpec, seed: int) -> EpisodeMaxima:
+def collect_episode(spec: RunSpec, seed: int) -> EpisodeMaxima:
     """Run one in-distribution (level 0) ungated episode of ``spec`` and collect its maxima."""
     from sim.loop import LoopConfig, run_episode
 
-    predictor, detector, _ = load_components(spec, need_calibration=False)
-    scenario = load_cell_scenario(spec, CALIBRATION_LEVEL)
+    parts = build_components(spec, need_calibration=False)
+    scenario = spec.scenario_at(CALIBRATION_LEVEL)
     collector = MaximaCollector()
     cfg = LoopConfig(predict_every=spec.predict_every, online_detection=False)
-    res = run_episode(scenario, seed, collector, predictor, detector, config=cfg)
+    res = run_episode(scenario, seed, collector, parts.predictor, parts.detector, config=cfg)
     maxima = {k: np.asarray(v, dtype=np.float64) for k, v in collector.maxima.items()}
     keep = ("collision", "gate_fallback_fraction", "duration_s", "faults")
     metrics = {k: res.metrics[k] for k in keep if k in res.metrics}
     return EpisodeMaxima(seed, maxima, collector.steps, collector.relevant_steps, metrics)
 
 
-def collect_maxima(spec: SweepSpec, seeds: Sequence[int], workers: int = 1) -> list[EpisodeMaxima]:
+def collect_maxima(spec: RunSpec, seeds: Sequence[int], workers: int = 1) -> list[EpisodeMaxima]:
     """:func:`collect_episode` for every seed, in seed order; ``workers > 1``: one
     process per episode, one thread each (:mod:`sim.experiments.episode_pool`, as sweeps)."""
     seeds = [int(s) for s in seeds]
@@ -137,7 +137,7 @@ def gate_thresholds(
 
 
 def calibrate_gate(
-    spec: SweepSpec, seeds: Sequence[int], rate: float = 0.05, workers: int = 1
+    spec: RunSpec, seeds: Sequence[int], rate: float = 0.05, workers: int = 1
 ) -> tuple[GateCalibration, list[EpisodeMaxima]]:
     """Run the calibration episodes and compute the gate thresholds of every score.
 

@@ -27,11 +27,12 @@ import re
 import time
 from collections.abc import Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, wait
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 from sim.errors import SimError
-from sim.experiments.episode_pool import THREAD_VARS, episode_pool, one_thread
+from sim.experiments.episode_pool import THREAD_VARS, episode_pool
+from sim.experiments.spec import RunSpec, build_components, check_policy
 
 CELLS_DIR = "cells"
 
@@ -50,94 +51,7 @@ class Cell:
         return f"L{self.level:g}_s{self.seed}_{safe}"
 
 
-@dataclass(frozen=True)
-class SweepSpec:
-    """Everything a worker needs to run a cell (picklable)."""
-
-    scenario: str
-    shift_axes: tuple[str, ...] | None = None
-    predictor: str = "grip"  # "grip" (from weights), "kinematic", or "module:attr"
-    weights: str | None = None
-    calibration: str | None = None  # a directory with calibration.json (default: weights)
-    predict_every: int = 1
-    overrides: dict = field(default_factory=dict)  # episode section overrides (tests, demo)
-
-
-# ---------------------------------------------------------------------------- components
-_CACHE: dict[tuple, tuple] = {}
-
-
-def _resolve_model_dir(weights: str | None) -> Path:
-    from predictors.checkpoint import default_weights_dir
-
-    root = Path(weights) if weights else default_weights_dir()
-    if not (root / "config.json").is_file() and (root / "ensemble").is_dir():
-        return root / "ensemble"
-    return root
-
-
-def load_components(spec: SweepSpec, need_calibration: bool) -> tuple:
-    """``(predictor, detector, calibration)`` for ``spec``, cached per process.
-
-    Loading the ``grip`` predictor also puts torch on one thread for this process: the loop
-    predicts one small scene per step, where intra-op threads only add synchronisation (on a
-    busy 2-core machine a step took ~160 ms with torch's default threads, ~3 ms with one).
-    """
-    key = (spec.predictor, spec.weights, spec.calibration, need_calibration)
-    if key in _CACHE:
-        return _CACHE[key]
-    from detectors.calibration import load_calibration
-    from detectors.detector import FailureDetector
-
-    if spec.predictor == "grip":
-        from predictors.checkpoint import load_predictor
-
-        one_thread()
-
-        model_dir = _resolve_model_dir(spec.weights)
-        predictor = load_predictor(model_dir)
-        # `predguard calibrate --weights ROOT` writes ROOT/calibration.json next to ROOT/ensemble
-        root = Path(spec.weights) if spec.weights else model_dir.parent
-        default_cal = root if (root / "calibration.json").is_file() else model_dir
-        cal_dir = Path(spec.calibration) if spec.calibration else default_cal
-    elif spec.predictor == "kinematic":
-        from predictors.baselines.kinematic import KinematicPredictor
-
-        predictor, cal_dir = KinematicPredictor(), Path(spec.calibration or "")
-    elif ":" in spec.predictor:
-        import importlib
-        import sys
-
-        mod, _, attr = spec.predictor.partition(":")
-        if os.getcwd() not in sys.path:
-            sys.path.append(os.getcwd())  # like `python -m`: modules of the working directory
-        try:
-            predictor = getattr(importlib.import_module(mod), attr)()
-        except (ImportError, AttributeError) as exc:
-            raise SimError(f"cannot load predictor {spec.predictor!r}: {exc}") from None
-        cal_dir = Path(spec.calibration or "")
-    else:
-        raise SimError(f"unknown predictor {spec.predictor!r}; use grip, kinematic or module:attr")
-    calibration = None
-    if need_calibration and spec.predictor != "grip" and not spec.calibration:
-        raise SimError(f"gated policies with predictor {spec.predictor!r} need --calibration DIR")
-    if need_calibration or spec.calibration:
-        calibration = load_calibration(cal_dir, check_hash=spec.predictor == "grip")
-    _CACHE[key] = (predictor, FailureDetector(), calibration)
-    return _CACHE[key]
-
-
-def load_cell_scenario(spec: SweepSpec, level: float):
-    from scenarios.loader import load_scenario
-
-    scenario = load_scenario(spec.scenario, shift_level=level, shift_axes=spec.shift_axes)
-    if spec.overrides:
-        episode = scenario.episode.model_copy(update=spec.overrides)
-        scenario = scenario.model_copy(update={"episode": episode})
-    return scenario
-
-
-def run_cell(spec: SweepSpec, cell: Cell, policy_name: str) -> dict:
+def run_cell(spec: RunSpec, cell: Cell, policy_name: str) -> dict:
     """Run one cell; returns its JSON record (errors are recorded, not raised)."""
     from sim.loop import LoopConfig, run_episode
 
@@ -150,15 +64,15 @@ def run_cell(spec: SweepSpec, cell: Cell, policy_name: str) -> dict:
         "started_at": time.time(),  # wall clock (s since the epoch): the sweep's timeline
     }
     try:
-        scenario = load_cell_scenario(spec, cell.level)
-        predictor, detector, calibration = load_components(spec, policy_name.startswith("gated:"))
+        scenario = spec.scenario_at(cell.level)
+        parts = build_components(spec, need_calibration=policy_name.startswith("gated:"))
         res = run_episode(
             scenario,
             cell.seed,
             policy_name,
-            predictor,
-            detector,
-            calibration,
+            parts.predictor,
+            parts.detector,
+            parts.calibration,
             config=LoopConfig(predict_every=spec.predict_every),
         )
         record.update(status="ok", metrics=res.metrics, timings=res.timings_s, steps=res.steps)
@@ -204,7 +118,7 @@ def read_cells(out: Path) -> dict[str, dict]:
 
 
 # ---------------------------------------------------------------------------- executors
-def _local_run(spec: SweepSpec, jobs: list[tuple[Cell, str]], workers: int, on_done) -> None:
+def _local_run(spec: RunSpec, jobs: list[tuple[Cell, str]], workers: int, on_done) -> None:
     # every cell in a fresh process, also with one worker (sim/experiments/episode_pool.py says why)
     with episode_pool(workers) as pool:
         pending: dict[Future, Cell] = {pool.submit(run_cell, spec, c, n): c for c, n in jobs}
@@ -262,35 +176,21 @@ def auto_rate(records: Sequence[dict], level: float, gated: str) -> float:
     return float(sum(fr) / len(fr)) if fr else 0.0
 
 
-def check_policy(name: str) -> None:
-    """Raise SimError for an unknown policy or score (thresholds are checked later)."""
-    from detectors.scores import score_names
-    from sim.gating.policies import make_policy
-
-    th = {name[6:]: 0.0} if name.startswith("gated:") else None
-    make_policy(name, thresholds=th, score_names=score_names(), dt_s=0.1)
-
-
 def run_sweep(
-    scenario: str | Path,
+    spec: RunSpec,
     levels: Sequence[float],
     seeds: int | Sequence[int],
     policies: Sequence[str],
     out: str | Path,
     *,
-    shift_axes: tuple[str, ...] | None = None,
     workers: int = 1,
     executor: str = "local",
     address: str | None = None,
-    predictor: str = "grip",
-    weights: str | Path | None = None,
-    calibration: str | Path | None = None,
-    predict_every: int = 1,
-    overrides: dict | None = None,
     progress: bool = True,
     report: bool = True,
 ) -> list[dict]:
-    """Run (or resume) a sweep into ``out``; returns every cell record (finished ones too).
+    """Run (or resume) the sweep of ``spec`` into ``out``; returns every cell record
+    (finished ones too).
 
     Every cell runs in a fresh worker process (see ``_local_run``), also with ``workers = 1``.
 
@@ -309,16 +209,7 @@ def run_sweep(
                 raise SimError("random:auto needs a gated:SCORE policy in the same sweep")
             continue
         check_policy(p)
-    spec = SweepSpec(
-        str(scenario),
-        shift_axes,
-        predictor,
-        None if weights is None else str(weights),
-        None if calibration is None else str(calibration),
-        predict_every,
-        dict(overrides or {}),
-    )
-    load_cell_scenario(spec, float(levels[0]))  # a bad scenario fails here, once
+    spec.scenario_at(float(levels[0]))  # a bad scenario fails here, once
     out.mkdir(parents=True, exist_ok=True)
     done = read_cells(out)
     records = [r for r in done.values() if r.get("status") == "ok"]

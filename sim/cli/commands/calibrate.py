@@ -1,9 +1,9 @@
 """``predguard calibrate``: alarm thresholds for every score from in-distribution data.
 
-Weights layout: ``DIR/ensemble/`` (the deep ensemble, K > 1) and ``DIR/edl/`` (the evidential
-model), each loadable with ``predictors.checkpoint.load_predictor``; or ``DIR`` itself holds
-one predictor. Writes ``DIR/calibration.json`` (see :mod:`detectors.calibration`), keeping
-the gate section of an existing file for the same weights (``predguard calibrate-gate``).
+Weights: a weights root (:mod:`predictors.registry`: the deep ensemble of family ``grip``
+and/or the evidential model of ``grip_edl``), or ``DIR`` itself holds one predictor. Writes
+``DIR/calibration.json`` (see :mod:`detectors.calibration`), keeping the gate section of an
+existing file for the same weights (``predguard calibrate-gate``).
 """
 
 from __future__ import annotations
@@ -19,21 +19,18 @@ EDL_SCORE_NAMES = ("TE_edl", "DE_edl", "MI_edl", "NMaP_edl", "u")
 
 
 def load_weights(weights: Path) -> tuple[object | None, object | None]:
-    """``(ensemble, edl)`` predictors under ``weights`` (either may be None, not both)."""
+    """``(ensemble, edl)`` predictors under ``weights`` (either may be None, not both): a
+    weights root with the ``grip`` and/or ``grip_edl`` families, or one model folder
+    (:func:`predictors.checkpoint.find_models`)."""
     root = Path(weights)
     if not root.is_dir():
         raise DetectorError(f"weights directory {root} does not exist")
-    from predictors.checkpoint import load_predictor
+    from predictors.checkpoint import find_models, load_predictor
 
-    ens_dir, edl_dir = root / "ensemble", root / "edl"
-    if ens_dir.is_dir() or edl_dir.is_dir():
-        ens = load_predictor(ens_dir) if ens_dir.is_dir() else None
-        edl = load_predictor(edl_dir) if edl_dir.is_dir() else None
-        return ens, edl
-    single = load_predictor(root)
-    if getattr(single, "evidential", False):
-        return None, single
-    return single, None
+    found = find_models(root)
+    ens = load_predictor(found["ensemble"]) if "ensemble" in found else None
+    edl = load_predictor(found["edl"]) if "edl" in found else None
+    return ens, edl
 
 
 def predict_fn(predictor: object):

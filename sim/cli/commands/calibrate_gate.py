@@ -49,7 +49,7 @@ def register(app: typer.Typer) -> None:
         from detectors.calibration import load_calibration
         from sim.errors import SimError
         from sim.experiments.gate_calibration import calibrate_gate
-        from sim.experiments.sweep import SweepSpec
+        from sim.experiments.spec import RunSpec
 
         if not 0.0 < rate < 1.0:
             raise SimError(f"--rate must be in (0, 1), got {rate}")
@@ -58,7 +58,7 @@ def register(app: typer.Typer) -> None:
         root = Path(weights)
         cal = load_calibration(root, check_hash=True)  # one clear line if missing or stale
         overrides = {} if duration_s is None else {"duration_s": float(duration_s)}
-        spec = SweepSpec(scenario, None, "grip", str(root), str(root), predict_every, overrides)
+        spec = RunSpec(scenario, None, "grip", str(root), str(root), predict_every, overrides)
         seeds = list(range(seed, seed + episodes))
         gate, runs = calibrate_gate(spec, seeds, rate=rate, workers=workers)
         path = cal.with_gate(gate).save(root)

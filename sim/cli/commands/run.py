@@ -9,11 +9,13 @@ from typing import Annotated
 
 import typer
 
-from sim.cli.commands.scenario import ScenarioArg, ShiftAxesOption, ShiftOption, load_from_options
+from sim.cli.commands.scenario import ScenarioArg, ShiftAxesOption, ShiftOption
 
 PredictorOption = Annotated[
     str,
-    typer.Option(help="Predictor: grip (the weights), kinematic, or module:attr (a class)."),
+    typer.Option(
+        help="Predictor: a registered family (grip, grip_edl, kinematic) or module:attr (a class)."
+    ),
 ]
 WeightsOption = Annotated[
     Path | None,
@@ -59,19 +61,22 @@ def register(app: typer.Typer) -> None:
         as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
     ) -> None:
         """Drive the ego through one episode and print the safety metrics."""
-        from sim.experiments.sweep import SweepSpec, check_policy, jsonable, load_components
+        from scenarios import parse_axes
+        from sim.experiments.spec import RunSpec, build_components, check_policy
+        from sim.experiments.sweep import jsonable
         from sim.loop import EpisodeInterrupted, LoopConfig, run_episode
 
         check_policy(policy)
-        sc = load_from_options(scenario, shift, shift_axes)
-        spec = SweepSpec(
+        spec = RunSpec(
             scenario,
-            None,
+            parse_axes(shift_axes),
             predictor,
             None if weights is None else str(weights),
             None if calibration is None else str(calibration),
+            predict_every,
         )
-        pred, det, cal = load_components(spec, need_calibration=policy.startswith("gated:"))
+        sc = spec.scenario_at(shift)
+        parts = build_components(spec, need_calibration=policy.startswith("gated:"))
         recorder = None
         if record is not None:
             from sim.recording.rerun_recorder import RerunRecorder
@@ -82,11 +87,11 @@ def register(app: typer.Typer) -> None:
                 sc,
                 seed,
                 policy,
-                pred,
-                det,
-                cal,
+                parts.predictor,
+                parts.detector,
+                parts.calibration,
                 recorder,
-                config=LoopConfig(predict_every=predict_every),
+                config=LoopConfig(predict_every=spec.predict_every),
             )
         except EpisodeInterrupted as exc:
             typer.echo(format_metrics(exc.result.metrics), err=True)

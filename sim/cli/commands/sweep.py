@@ -48,22 +48,26 @@ def register(app: typer.Typer) -> None:
         predict_every: Annotated[int, typer.Option(min=1, help="Predict every N steps.")] = 1,
     ) -> None:
         """Sweep the shift dial; finished cells are kept, so an interrupted sweep resumes."""
+        from sim.experiments.spec import RunSpec
         from sim.experiments.sweep import run_sweep
 
-        records = run_sweep(
+        spec = RunSpec(
             scenario,
+            parse_axes(shift_axes),
+            predictor,
+            None if weights is None else str(weights),
+            None if calibration is None else str(calibration),
+            predict_every,
+        )
+        records = run_sweep(
+            spec,
             _floats(levels),
             seeds,
             policies.split(","),
             out,
-            shift_axes=parse_axes(shift_axes),
             workers=workers,
             executor=executor,
             address=address,
-            predictor=predictor,
-            weights=weights,
-            calibration=calibration,
-            predict_every=predict_every,
         )
         failed = sum(r.get("status") != "ok" for r in records)
         typer.echo(f"{len(records)} cells ({failed} failed) -> {out}/report.md, cells.csv, *.png")

@@ -13,7 +13,7 @@ from detectors.base import Scores
 from detectors.calibration import load_calibration
 from sim.errors import SimError
 from sim.experiments.gate_calibration import MaximaCollector, collect_episode, gate_thresholds
-from sim.experiments.sweep import SweepSpec
+from sim.experiments.spec import RunSpec
 from sim.gating.policies import GateInput
 from tests.fakes.sim import scene
 
@@ -70,7 +70,7 @@ def test_calibrate_gate_on_a_short_real_episode(tmp_path):
     assert gate.episodes == 1 and gate.scenario == "sumo_cross@0" and gate.policy == "ungated"
     assert "TE" in gate.thresholds and gate.steps >= 25
     # the thresholds reproduce the target alarm rate on the collected per-step maxima
-    spec = SweepSpec("sumo_cross", None, "grip", str(weights), str(weights), 1, {"duration_s": 3.0})
+    spec = RunSpec("sumo_cross", None, "grip", str(weights), str(weights), 1, {"duration_s": 3.0})
     run = collect_episode(spec, 1000)  # deterministic: the same episode again
     assert run.steps == gate.steps and run.relevant_steps == gate.relevant_steps
     for name, t in gate.thresholds.items():

@@ -9,6 +9,7 @@ import pytest
 
 from detectors.calibration import Calibration
 from sim.errors import SimError
+from sim.experiments.spec import RunSpec
 from sim.experiments.sweep import read_cells, run_sweep
 from sim.experiments.sweep_report import t_interval, wilson
 
@@ -26,15 +27,20 @@ def cal_dir(tmp_path):
 
 
 def sweep(out, cal_dir, **kw):
-    args = dict(predictor=PRED, calibration=cal_dir, overrides=SHORT, progress=False)
-    args.update(kw)
-    return run_sweep(
+    spec = RunSpec(
         SCENARIO,
+        predictor=kw.pop("predictor", PRED),
+        calibration=str(cal_dir),
+        overrides=kw.pop("overrides", SHORT),
+    )
+    return run_sweep(
+        spec,
         kw.pop("levels", [0.0]),
         kw.pop("seeds", 1),
         kw.pop("policies", ["ungated", "gated:TE", "random:auto"]),
         out,
-        **{k: v for k, v in args.items() if k not in ("levels", "seeds", "policies")},
+        progress=False,
+        **kw,
     )
 
 
