@@ -25,6 +25,7 @@ RECORDED = {"level": 1.0, "seed": 0, "policy": "gated:TE"}
 
 def record_episode(out: Path, level: float, seed: int, policy: str) -> tuple[Path, dict]:
     """Run one closed-loop episode with a Rerun recording; returns the file and its metrics."""
+    from sim.experiments.provenance import provenance, recording_properties
     from sim.experiments.spec import RunSpec, build_components
     from sim.loop import run_episode
     from sim.recording.rerun_recorder import RerunRecorder
@@ -32,10 +33,18 @@ def record_episode(out: Path, level: float, seed: int, policy: str) -> tuple[Pat
     spec = RunSpec(SCENARIO)
     scenario = spec.scenario_at(level)
     parts = build_components(spec, need_calibration=policy.startswith("gated:"))
+    prov = provenance(scenario, parts.predictor, parts.model_dir, parts.calibration_dir)
     path = out / f"{SCENARIO}_shift{level:g}_seed{seed}_{policy.replace(':', '_')}.rrd"
     with RerunRecorder(path, detail="low") as recorder:
         result = run_episode(
-            scenario, seed, policy, parts.predictor, parts.detector, parts.calibration, recorder
+            scenario,
+            seed,
+            policy,
+            parts.predictor,
+            parts.detector,
+            parts.calibration,
+            recorder,
+            metadata=recording_properties(prov),
         )
     return path, result.metrics
 

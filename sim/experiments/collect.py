@@ -27,7 +27,6 @@ from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, wait
 from concurrent.futures.process import BrokenProcessPool
 from datetime import UTC, datetime
-from importlib import metadata
 from multiprocessing import util as mp_util
 from pathlib import Path
 
@@ -39,6 +38,7 @@ from scenarios.spec import Scenario
 from sim.errors import SimError
 from sim.experiments.collect_episode import collect_windows, window_counts
 from sim.experiments.episode_pool import episode_pool
+from sim.experiments.provenance import provenance
 from sim.metrics.maneuver_labels import DEFAULT_THRESHOLDS
 from sim.worlds.base import World, make_world
 
@@ -112,16 +112,6 @@ def _record_failure(out_dir: Path, record: dict, message: str) -> dict:
 # ---------------------------------------------------------------- manifest
 
 
-def software_versions() -> dict[str, str]:
-    out = {}
-    for name in ("predguard", "eclipse-sumo", "libsumo", "highway-env", "numpy", "torch"):
-        try:
-            out[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            out[name] = "not installed"
-    return out
-
-
 def collection_header(scenario: Scenario, episodes: int, seed: int, stride_s: float) -> dict:
     """What identifies a collection (a resume must match it) and how it was made."""
     return {
@@ -136,7 +126,7 @@ def collection_header(scenario: Scenario, episodes: int, seed: int, stride_s: fl
         "episode_seeds": {str(i): seed + i for i in range(episodes)},
         "stride_s": stride_s,
         "labeler_thresholds": DEFAULT_THRESHOLDS.as_dict(),
-        "versions": software_versions(),
+        "provenance": provenance(scenario),  # no predictor runs: inference "none"
     }
 
 

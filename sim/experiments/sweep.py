@@ -53,6 +53,7 @@ class Cell:
 
 def run_cell(spec: RunSpec, cell: Cell, policy_name: str) -> dict:
     """Run one cell; returns its JSON record (errors are recorded, not raised)."""
+    from sim.experiments.provenance import provenance
     from sim.loop import LoopConfig, run_episode
 
     record = {
@@ -66,6 +67,8 @@ def run_cell(spec: RunSpec, cell: Cell, policy_name: str) -> dict:
     try:
         scenario = spec.scenario_at(cell.level)
         parts = build_components(spec, need_calibration=policy_name.startswith("gated:"))
+        prov = provenance(scenario, parts.predictor, parts.model_dir, parts.calibration_dir)
+        record.update(inference=prov["inference"], provenance=prov)
         res = run_episode(
             scenario,
             cell.seed,

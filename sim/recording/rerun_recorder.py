@@ -43,7 +43,6 @@ import atexit
 import math
 import weakref
 from collections.abc import Mapping
-from importlib import metadata
 from pathlib import Path
 from types import TracebackType
 from typing import Any, Literal
@@ -66,15 +65,6 @@ TTC_CAP_S = 10.0
 """Minimum TTC is plotted capped at this value (``inf`` would break the plot), seconds."""
 GATE_ENTITIES = ("gate/fallback", "gate/value", "gate/threshold")
 EGO_ENTITIES = ("ego/speed_mps", "ego/accel_mps2", "ego/planned_speed_mps", "ego/min_ttc_s")
-
-
-def software_version() -> str:
-    """``"predguard <version>, rerun <version>"``."""
-    try:
-        ours = metadata.version("predguard")
-    except metadata.PackageNotFoundError:
-        ours = "unknown"
-    return f"predguard {ours}, rerun-sdk {rr.__version__}"
 
 
 class RerunRecorder:
@@ -158,7 +148,6 @@ class RerunRecorder:
     def log_static(self, road_map: RoadMap, meta: Mapping[str, object]) -> None:
         rec = self.rec
         info = {str(k): v for k, v in meta.items()}
-        info.setdefault("software", software_version())
         info["record_detail"] = self.detail_name
         rec.send_property("run", rr.AnyValues(**{k: _plain(v) for k, v in info.items()}))
         name = " ".join(

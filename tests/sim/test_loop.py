@@ -146,7 +146,24 @@ def test_ssm_agrees_with_sumo(tmp_path):
     assert counts["split"] <= MAX_SPLIT_LEFT_FOE, counts
 
 
-def test_cli_run_json_and_bad_policy(capsys):
+def run_properties(path) -> dict:
+    """The recording's static ``run`` properties, name -> value."""
+    import rerun.chunk as rrc
+
+    out = {}
+    for chunk in rrc.RrdReader(path).store().stream().to_chunks():
+        if chunk.entity_path == "/__properties/run" and chunk.is_static:
+            batch = chunk.to_record_batch()
+            for name in batch.schema.names:
+                values = [v for v in batch.column(name).to_pylist() if v is not None]
+                if values:  # one row; each value is a one-element list
+                    value = values[0]
+                    out[name.split(":")[-1]] = value[0] if isinstance(value, list) else value
+    return out
+
+
+def test_cli_run_json_and_bad_policy(capsys, tmp_path):
+    rrd = tmp_path / "run.rrd"
     args = [
         "run",
         "sumo_cross",
@@ -159,6 +176,8 @@ def test_cli_run_json_and_bad_policy(capsys):
         "--json",
         "--predict-every",
         "5",
+        "--record",
+        str(rrd),
     ]
     # a full 60 s episode would be slow: the run command takes the preset as is, so use
     # `--predict-every` to keep it light and check the JSON contract
@@ -166,6 +185,15 @@ def test_cli_run_json_and_bad_policy(capsys):
     out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert out["policy"] == "fallback" and out["seed"] == 1 and out["duration_s"] > 0
     assert {"collision", "min_ttc_s", "time_to_cross_s", "gate_fallback_fraction"} <= set(out)
+    # provenance: the fake predictor does not say how it infers; it has no weights
+    prov = out["provenance"]
+    assert out["inference"] == prov["inference"] == "unknown"
+    assert prov["weights_sha256"] == {} and prov["calibration_sha256"] is None
+    assert len(prov["scenario_sha256"]) == 64 and prov["versions"]["numpy"] == np.__version__
+    # ... and the recording carries the same record in its static properties
+    props = run_properties(rrd)
+    assert props["inference"] == "unknown"
+    assert json.loads(props["provenance"]) == prov
     assert main(["run", "sumo_cross", "--policy", "gated:NOPE"]) == 2
     assert "valid policies" in capsys.readouterr().err
 

@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from sim.cli.commands.scenario import ScenarioArg, ShiftAxesOption, ShiftOption, load_from_options
+from sim.cli.commands.scenario import ScenarioArg, ShiftAxesOption, ShiftOption
 
 
 def register(app: typer.Typer) -> None:
@@ -35,9 +35,11 @@ def register(app: typer.Typer) -> None:
         quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
     ) -> None:
         """Collect scene windows (observed history, true future, maneuver labels) from FILE."""
+        from scenarios import parse_axes
         from sim.experiments.collect import collect, summary_lines
+        from sim.experiments.spec import RunSpec
 
-        scenario = load_from_options(file, shift, shift_axes)
+        scenario = RunSpec(file, parse_axes(shift_axes)).scenario_at(shift)
         if ego is not None and ego != scenario.ego.enabled:
             scenario = scenario.model_copy(
                 update={"ego": scenario.ego.model_copy(update={"enabled": ego})}

@@ -62,6 +62,7 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Drive the ego through one episode and print the safety metrics."""
         from scenarios import parse_axes
+        from sim.experiments.provenance import provenance, recording_properties
         from sim.experiments.spec import RunSpec, build_components, check_policy
         from sim.experiments.sweep import jsonable
         from sim.loop import EpisodeInterrupted, LoopConfig, run_episode
@@ -77,6 +78,7 @@ def register(app: typer.Typer) -> None:
         )
         sc = spec.scenario_at(shift)
         parts = build_components(spec, need_calibration=policy.startswith("gated:"))
+        prov = provenance(sc, parts.predictor, parts.model_dir, parts.calibration_dir)
         recorder = None
         if record is not None:
             from sim.recording.rerun_recorder import RerunRecorder
@@ -92,6 +94,7 @@ def register(app: typer.Typer) -> None:
                 parts.calibration,
                 recorder,
                 config=LoopConfig(predict_every=spec.predict_every),
+                metadata=recording_properties(prov),
             )
         except EpisodeInterrupted as exc:
             typer.echo(format_metrics(exc.result.metrics), err=True)
@@ -104,7 +107,12 @@ def register(app: typer.Typer) -> None:
             **res.metrics,
         }
         if as_json:
-            out = {**metrics, "timings_s": res.timings_s}
+            out = {
+                **metrics,
+                "timings_s": res.timings_s,
+                "inference": prov["inference"],
+                "provenance": prov,
+            }
             typer.echo(json.dumps(jsonable(out), allow_nan=False))
         else:
             typer.echo(format_metrics(metrics))

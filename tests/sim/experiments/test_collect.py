@@ -80,7 +80,10 @@ def test_collect_cli_writes_loadable_shards_and_resumes(tmp_path: Path, capsys) 
     assert manifest["shift_axes"] == ["behavior", "sensing"]
     assert manifest["scenario"]["sensing"]["latency_steps"] > 0  # the shifted, resolved one
     assert manifest["failed"] == []
-    assert set(manifest["versions"]) >= {"predguard", "numpy", "highway-env"}
+    prov = manifest["provenance"]
+    assert set(prov["versions"]) >= {"predguard", "numpy", "highway-env", "libsumo"}
+    assert prov["inference"] == "none" and prov["weights_sha256"] == {}
+    assert len(prov["scenario_sha256"]) == 64
 
     # resume: finished episode 0 is kept as it is; episode 1 lost its sidecar (a kill between
     # the shard and its sidecar) so it runs again, and so does the new episode 2

@@ -51,6 +51,12 @@ def test_sweep_resume_skips_finished_cells_and_records_failures(tmp_path, cal_di
     # every cell carries its wall-clock span (the sweep's timeline), covering its run time
     for r in first:
         assert r["finished_at"] - r["started_at"] >= r["timings"]["total"] > 0
+        # provenance of every cell: the fake predictor has no weights and no inference tag
+        assert r["inference"] == r["provenance"]["inference"] == "unknown"
+        assert r["provenance"]["weights_sha256"] == {}
+        assert r["provenance"]["calibration_sha256"] is not None
+        assert "numpy" in r["provenance"]["versions"]
+    assert len({r["provenance"]["scenario_sha256"] for r in first}) == 1  # one level
     auto = next(r for r in first if r["policy"] == "random:auto")
     gated = next(r for r in first if r["policy"] == "gated:TE")
     assert auto["resolved_policy"] == f"random:{gated['metrics']['gate_fallback_fraction']:.6f}"
