@@ -10,7 +10,8 @@ Per step (``dt_s``, 0.1 s by default)::
     online.add(t, pred, ...)                       kept; all scores later, in batches
     gate  = policy.decide(...)                     nominal or fallback, and why
     plan  = (fallback if gate.fallback else nominal).plan(obs, road_map, pred, gate)
-    sink.step(truth, obs); recorder.log_step(...); metrics.update(truth, gate)
+    decisions.append(t, gate)                      the episode's one decision log
+    sink.step(truth, obs); recorder.log_step(...); metrics.update(truth)
 
 This one driver serves every rollout: ``run``, sweeps, the gate calibration and ``collect``.
 Two seams make that possible: a ``controller`` (any :class:`~sim.planning.planner.Planner`,
@@ -68,7 +69,7 @@ from sim.perception.sensing import SensingModel
 from sim.planning.planner import Planner, PlannerConfig, fallback_planner, nominal_planner
 from sim.recording.recorder import NullRecorder, Recorder
 from sim.seeding import episode_rng, world_seed
-from sim.types import RoadMap, Snapshot
+from sim.types import DecisionLog, RoadMap, Snapshot
 from sim.worlds.base import World, make_world
 
 STAGES = ("world", "history", "predict", "detect", "plan", "record")
@@ -111,6 +112,8 @@ class EpisodeResult:
         steps: simulated steps.
         events: ``(t_s, level, text)`` faults and other notable events.
         interrupted: the episode was cut short (Ctrl-C); metrics cover what ran.
+        decisions: the policy's decision at every step with an ego (the log the metrics
+            were computed from).
     """
 
     metrics: dict
@@ -118,6 +121,7 @@ class EpisodeResult:
     steps: int
     events: list[tuple[float, str, str]] = field(default_factory=list)
     interrupted: bool = False
+    decisions: DecisionLog = field(default_factory=DecisionLog)
 
 
 class StepSink(Protocol):
@@ -241,6 +245,7 @@ def run_episode(
     step_scores = step_score_names(pol, recording=not isinstance(rec, NullRecorder))
     steps, interrupted, seen_ego = 0, False, False
     metrics: EpisodeMetrics | None = None
+    decisions = DecisionLog()  # the one log of the episode's decisions (metrics read it)
 
     def event(t: float, level: str, text: str) -> None:
         events.append((t, level, text))
@@ -253,7 +258,7 @@ def run_episode(
         timings["reset"] = time.perf_counter() - tic  # start-up and warm-up, not a step
         road_map = world.road_map
         route = Route(road_map.ego_route) if road_map.ego_route.shape[0] >= 2 else None
-        metrics = EpisodeMetrics(road_map, dt)
+        metrics = EpisodeMetrics(road_map, dt, decisions)
         sensing.reset(episode_rng(seed, "sensing"))
         pol.reset(seed)
         nominal.reset()
@@ -322,7 +327,9 @@ def run_episode(
             tic = time.perf_counter()
             if sink is not None:
                 sink.step(truth, obs)
-            metrics.update(truth, gate if truth.has_ego else None)
+            if truth.has_ego:  # the gate decides about an ego: steps without one do not count
+                decisions.append(truth.t_s, gate)
+            metrics.update(truth)
             if not isinstance(rec, NullRecorder):
                 ego_status = None
                 if truth.has_ego:
@@ -356,7 +363,7 @@ def run_episode(
         tic = time.perf_counter()
         online.flush()
         timings["detect"] += time.perf_counter() - tic
-    result = _result(metrics, online, timings, steps, events, interrupted, t_start)
+    result = _result(metrics, decisions, online, timings, steps, events, interrupted, t_start)
     if interrupted:
         raise EpisodeInterrupted(result)
     return result
@@ -364,6 +371,7 @@ def run_episode(
 
 def _result(
     metrics: EpisodeMetrics | None,
+    decisions: DecisionLog,
     online: OnlineDetection | None,
     timings: dict[str, float],
     steps: int,
@@ -373,7 +381,7 @@ def _result(
 ) -> EpisodeResult:
     if metrics is None or not metrics.steps:
         if interrupted:
-            return EpisodeResult({}, timings, steps, events, True)
+            return EpisodeResult({}, timings, steps, events, True, decisions)
         raise SimError("the episode produced no steps")
     m = metrics.finish()
     if online is not None:
@@ -384,4 +392,4 @@ def _result(
     m["steps"] = steps
     m["interrupted"] = interrupted
     m["faults"] = sum(1 for _, lvl, txt in events if txt.startswith("predictor fault"))
-    return EpisodeResult(m, timings, steps, events, interrupted)
+    return EpisodeResult(m, timings, steps, events, interrupted, decisions)

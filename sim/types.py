@@ -6,7 +6,7 @@ World frame, metres, radians (heading 0 along +x, counter-clockwise), seconds. K
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -195,6 +195,49 @@ class GateDecision:
     threshold: float = float("nan")
     agent_id: int = -1
     reason: str = "nominal"
+
+
+class DecisionLog:
+    """The episode's one record of decisions: ``(t_s, GateDecision)`` per step with an ego,
+    in step order. The loop appends to it; the metrics and the recorder read it.
+
+    ``t_s`` is the ground-truth time of the step (with sensing latency the policy decided on
+    an older observation).
+    """
+
+    def __init__(self) -> None:
+        self._times: list[float] = []
+        self._decisions: list[GateDecision] = []
+
+    def append(self, t_s: float, decision: GateDecision) -> None:
+        """Add the decision of the step at ``t_s`` (seconds, not before the last one).
+
+        Raises:
+            ValueError: a time before the last entry's (the log is in step order).
+        """
+        if self._times and t_s < self._times[-1]:
+            raise ValueError(f"decision at {t_s} s after one at {self._times[-1]} s")
+        self._times.append(float(t_s))
+        self._decisions.append(decision)
+
+    def __len__(self) -> int:
+        return len(self._decisions)
+
+    def __iter__(self) -> Iterator[tuple[float, GateDecision]]:
+        return zip(self._times, self._decisions, strict=True)
+
+    @property
+    def latest(self) -> GateDecision | None:
+        """The last decision, ``None`` while the log is empty."""
+        return self._decisions[-1] if self._decisions else None
+
+    def fallback(self) -> np.ndarray:
+        """``(M,)`` bool: the fallback flag of every entry."""
+        return np.array([d.fallback for d in self._decisions], dtype=bool)
+
+    def reasons(self) -> list[str]:
+        """The reason of every entry."""
+        return [d.reason for d in self._decisions]
 
 
 MANEUVER_INDEX: dict[str, int] = {m: i for i, m in enumerate(MANEUVERS)}

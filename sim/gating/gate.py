@@ -110,7 +110,8 @@ def step_maximum(values: np.ndarray, relevant: np.ndarray | None) -> tuple[float
 class Gate:
     """Alarm when ``score_name`` of a relevant agent exceeds ``threshold``; hold ``hold_s``.
 
-    Every decision is kept in :attr:`decisions` as ``(t_s, GateDecision)``.
+    The loop keeps the decisions (:class:`~sim.types.DecisionLog`); the gate keeps only its
+    hold state.
     """
 
     def __init__(self, score_name: str, threshold: float, hold_s: float = 1.0) -> None:
@@ -119,11 +120,9 @@ class Gate:
         self.score_name = score_name
         self.threshold = float(threshold)
         self.hold_s = float(hold_s)
-        self.decisions: list[tuple[float, GateDecision]] = []
         self._hold_until = -math.inf
 
     def reset(self) -> None:
-        self.decisions = []
         self._hold_until = -math.inf
 
     def update(
@@ -152,7 +151,6 @@ class Gate:
             decision = self._decide(True, value, agent, "hold")
         else:
             decision = self._decide(False, value, agent, "nominal")
-        self.decisions.append((t_s, decision))
         return decision
 
     def _decide(self, fallback: bool, value: float, agent: int, reason: str) -> GateDecision:

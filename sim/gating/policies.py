@@ -74,12 +74,10 @@ class Policy:
     needs_prediction = True
 
     def reset(self, seed: int) -> None:
-        self.decisions: list[tuple[float, GateDecision]] = []
+        """Start an episode (the loop keeps the decisions, :class:`~sim.types.DecisionLog`)."""
 
     def decide(self, inp: GateInput) -> GateDecision:
-        d = self._decide(inp)
-        self.decisions.append((inp.t_s, d))
-        return d
+        return self._decide(inp)
 
     def _decide(self, inp: GateInput) -> GateDecision:
         raise NotImplementedError

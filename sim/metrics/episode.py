@@ -1,7 +1,8 @@
 """Per-episode safety and efficiency metrics, on ground truth.
 
-:class:`EpisodeMetrics` is fed every ground-truth snapshot, the gate's decision and the
-ego's command; :meth:`EpisodeMetrics.finish` computes (names as in the returned dict):
+:class:`EpisodeMetrics` is fed every ground-truth snapshot and reads the episode's
+:class:`~sim.types.DecisionLog` (the loop's); :meth:`EpisodeMetrics.finish` computes (names
+as in the returned dict):
 
 - ``collision`` (bool), ``collision_time_s``, ``collision_with`` (the other party's kind,
   ``""`` when none); ``collision_ego_speed_mps``: the ego's ground-truth speed at the step of
@@ -37,7 +38,7 @@ from predictors.base import KINDS
 from sim.geometry.route import Route, junction_span
 from sim.metrics.ssm import Encounter, Track, encounter
 from sim.metrics.ssm_lanes import LaneGraph, LanePath
-from sim.types import GateDecision, RoadMap, Snapshot
+from sim.types import DecisionLog, RoadMap, Snapshot
 
 ALARM_REASONS = ("alarm", "oracle", "random")
 
@@ -99,6 +100,7 @@ class EpisodeMetrics:
         self,
         road_map: RoadMap,
         dt_s: float,
+        decisions: DecisionLog | None = None,
         *,
         ttc_breach_s: float = 1.5,
         hard_brake_mps2: float = -4.0,
@@ -114,15 +116,16 @@ class EpisodeMetrics:
         self.route = Route(road_map.ego_route) if road_map.ego_route.shape[0] >= 2 else None
         self.lane_graph = LaneGraph.of(road_map)  # SUMO-style SSM geometry where lanes exist
         self.steps: list[_Step] = []
-        self.decisions: list[tuple[float, GateDecision]] = []
+        # the episode's decision log, read at finish(); the loop passes (and fills) its own
+        self.decisions = decisions if decisions is not None else DecisionLog()
         self.ego_id = -1
         self.collision: tuple[float, str] | None = None
         self.collision_ego_speed = math.nan
         self.encounters: list[Encounter] = []
         self._tracks: dict[int, Track] | None = None  # built once per set of steps
 
-    def update(self, truth: Snapshot, gate: GateDecision | None = None) -> None:
-        """Add one ground-truth step (and the gate's decision that step, if any)."""
+    def update(self, truth: Snapshot) -> None:
+        """Add one ground-truth step (the decisions are read from :attr:`decisions`)."""
         self._tracks = None
         if truth.has_ego and self.ego_id < 0:
             self.ego_id = truth.ego_id
@@ -141,8 +144,6 @@ class EpisodeMetrics:
                 truth.route_maneuver,
             )
         )
-        if gate is not None:
-            self.decisions.append((truth.t_s, gate))
         if self.collision is None and self.ego_id >= 0:
             for col in truth.collisions:
                 if col.involves(self.ego_id):
@@ -308,7 +309,7 @@ class EpisodeMetrics:
         return m
 
     def _gate_metrics(self) -> dict[str, float | int]:
-        fb = np.array([d.fallback for _, d in self.decisions], dtype=bool)
+        fb = self.decisions.fallback()
         if fb.size == 0:
             return dict(
                 gate_fallback_fraction=0.0, gate_activations=0, gate_switches=0, gate_faults=0
@@ -318,7 +319,7 @@ class EpisodeMetrics:
             gate_fallback_fraction=float(fb.mean()),
             gate_activations=int(np.sum(change == 1) + int(fb[0])),
             gate_switches=int(np.sum(change != 0)),
-            gate_faults=int(sum(d.reason == "fault" for _, d in self.decisions)),
+            gate_faults=int(sum(r == "fault" for r in self.decisions.reasons())),
         )
 
     def _lead_time(self, ttc: np.ndarray, ttc_t: np.ndarray, gaps_t: list, gaps: list) -> float:

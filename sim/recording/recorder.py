@@ -84,7 +84,8 @@ class Recorder(Protocol):
         relevant_agent_id: int = -1,
         thresholds: Mapping[str, float] | None = None,
     ) -> None:
-        """Log one step at ``truth.t_s``."""
+        """Log one step at ``truth.t_s``; ``gate`` is the step's decision, the record the loop
+        appends to the episode's :class:`~sim.types.DecisionLog`."""
         ...
 
     def log_event(self, t_s: float, level: str, text: str) -> None:

@@ -42,6 +42,11 @@ def test_same_seed_same_metrics():
     for k, (x, y) in same.items():
         assert x == y or (isinstance(x, float) and math.isnan(x) and math.isnan(y)), k
     assert set(a.timings_s) >= {"world", "history", "predict", "detect", "plan", "record"}
+    # one decision log: one entry per step with an ego, the metrics computed from it
+    times = [t for t, _ in a.decisions]
+    assert 0 < len(times) <= a.steps + 1 and times == sorted(times)
+    assert a.metrics["gate_fallback_fraction"] == pytest.approx(a.decisions.fallback().mean())
+    assert [d for _, d in a.decisions] == [d for _, d in b.decisions]
 
 
 class FlakyPredictor(ConstantVelocityPredictor):
@@ -89,7 +94,8 @@ def _ssm_episode(seed: int, out):
     metrics.update(snap)
     while not world.done:
         snap = world.step(planner.plan(snap, world.road_map, None, GateDecision(False)).accel_mps2)
-        metrics.update(snap, GateDecision(False))
+        metrics.decisions.append(snap.t_s, GateDecision(False))
+        metrics.update(snap)
     ids = world.sumo_ids
     world.close()
     metrics.finish()

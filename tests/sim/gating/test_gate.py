@@ -30,7 +30,6 @@ def test_gate_switches_at_threshold_and_holds():
     held = [gate.update(0.1 + k * dt, scores(0.1, 0.1), rel) for k in range(1, 11)]
     assert all(h.fallback and h.reason == "hold" for h in held[:9])  # up to 1.0 s after
     assert not held[9].fallback and held[9].reason == "nominal"  # 1.1 s: released
-    assert len(gate.decisions) == 12
 
 
 def test_gate_ignores_irrelevant_agents():

@@ -115,7 +115,8 @@ def test_episode_metrics_known_values():
         v = max(0.0, v + a * 0.1)
         x += v * 0.1
         gate = GateDecision(fallback=15 <= i < 30, reason="alarm" if i == 15 else "hold")
-        m.update(snap(t, x, v, a, [(x, 5.0, 0.0, v, 0.0)]), gate)
+        m.decisions.append(t, gate)
+        m.update(snap(t, x, v, a, [(x, 5.0, 0.0, v, 0.0)]))
     res = m.finish()
     assert res["hard_brakes"] == 1
     assert res["max_jerk_mps3"] == pytest.approx(50.0)
@@ -136,7 +137,8 @@ def test_collision_and_lead_time():
         t = i * 0.1
         cols = (Collision(0, 1, "vehicle", "car", "bicycle"),) if i == 25 else ()
         gate = GateDecision(fallback=i >= 10, reason="alarm" if i == 10 else "hold")
-        m.update(snap(t, 20.0 + i, 10.0, 0.0, [(60.0, 0.0, 0.0, 0.0, 0.0)], cols), gate)
+        m.decisions.append(t, gate)
+        m.update(snap(t, 20.0 + i, 10.0, 0.0, [(60.0, 0.0, 0.0, 0.0, 0.0)], cols))
     res = m.finish()
     assert res["collision"] and res["collision_with"] == "bicycle"
     assert res["collision_time_s"] == pytest.approx(2.5)
@@ -189,3 +191,17 @@ def test_step_ttc_following_and_crossing_known_answers():
     assert min_ttc_now(snap, ROUTE) == pytest.approx(float(expected))
     # a crosser that has already passed the route: no crossing ahead
     assert min_ttc_now(scene(0.0, 50.0, 10.0, [(80.0, 10.0, np.pi / 2, 8.0)]), ROUTE) == math.inf
+
+
+def test_decision_log_is_in_step_order():
+    from sim.types import DecisionLog
+
+    log = DecisionLog()
+    assert log.latest is None and len(log) == 0 and log.fallback().shape == (0,)
+    log.append(0.0, GateDecision(False))
+    log.append(0.1, GateDecision(True, reason="alarm"))
+    assert log.latest == GateDecision(True, reason="alarm")
+    assert log.reasons() == ["nominal", "alarm"]
+    assert log.fallback().tolist() == [False, True]
+    with pytest.raises(ValueError, match="after one at 0.1"):
+        log.append(0.05, GateDecision(False))
