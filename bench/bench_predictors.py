@@ -5,23 +5,25 @@ machine is shared and noisy, so every variant is timed in the SAME repetition lo
 (interleaved: a load spike hits all of them alike) and ratios use medians of that loop; min,
 median and p95 are reported.
 
-- ``latency_ms[N]``: end-to-end ``GripPredictor.predict`` (features, stacked inference pass
-  ``predictors.grip.fast.stacked.StackedForward``, probabilities, world frame, numpy) for one scene
-  of ``N`` agents (on the C kernels of ``predictors.grip.fast.native`` where they build:
-  ``native_kernels``);
-- ``forward_ms[N]``: the stacked inference pass alone on prebuilt features (one C call);
-  ``forward_torch_ops_ms[N]``: the same pass on torch ops only, and ``native_speedup`` the
-  ratio of the two;
+- ``inference``: the path the predictor runs (``GripPredictor.inference``);
+- ``latency_ms[N]``: end-to-end ``GripPredictor.predict`` (features, network, probabilities,
+  world frame, numpy) for one scene of ``N`` agents, on the C library where it builds;
+- ``forward_ms[N]``: the network alone on prebuilt features (the C pass,
+  ``predictors.grip.fast.stacked.NativePass``, one C call); ``forward_torch_ops_ms[N]``: the
+  torch path's network (``predictors.grip.predictor.torch_forward``: ``GripNet.forward`` and
+  the world frame), and ``native_speedup`` the ratio of the two;
   ``train_pass_ms[N]``: the differentiable stacked pass of training (``GripNet.forward``);
 - ``loop_reference_ms[N]``: the same K members evaluated one after another with stock torch
-  ops (``F.linear``, ``F.conv1d``, ``torch.gru_cell``; ``ensemble.reference_forward``),
-  features built once: the honest member-loop baseline of ``forward_ms``;
-- ``loop_members_ms[N]``: K separate ``K = 1`` predictors (each the fast stacked pass with one
+  ops (``F.linear``, ``F.conv1d``, ``torch.gru_cell``; ``member_loop_forward`` of
+  ``tests/predictors/grip/reference.py``, the tests' reference, imported from there so that
+  the package keeps one torch forward), features built once: the member-loop baseline of
+  ``forward_ms``;
+- ``loop_members_ms[N]``: K separate ``K = 1`` predictors (each the same path with one
   member) one after another, end to end: the baseline of ``latency_ms``;
 - ``speedup_vs_*``: loop time / batched time (target >= 3);
-- ``gflops``: analytic FLOPs of the forward (``grip.count_flops``) over its median time, and
-  ``ratio_to_matmul``: a 1024^3 float32 matmul's GFLOP/s (timed inside the same loop) over it
-  (target <= 3);
+- ``gflops``: analytic FLOPs of the forward (``predictors.grip.model.count_flops``) over its
+  median time, and ``ratio_to_matmul``: a 1024^3 float32 matmul's GFLOP/s (timed inside the
+  same loop) over it (target <= 3);
 - ``train_samples_per_s``: member-samples per second of the two-stage trainer (2 threads);
 - ``size_tradeoff``: at N = 50, the shipped architecture against the same network at half
   the widths (untrained; speed does not depend on the weights), in one interleaved loop:
@@ -33,18 +35,17 @@ from __future__ import annotations
 
 import os
 import time
+from collections.abc import Callable
 
 import numpy as np
 import torch
 
-from predictors.base import TF
 from predictors.data.synthetic import make_windows
-from predictors.grip.fast import native
-from predictors.grip.fast.stacked import StackedForward
-from predictors.grip.features import build_batch
+from predictors.grip.features import SceneBatch, build_batch
 from predictors.grip.model import GripConfig, GripNet, count_flops
-from predictors.grip.predictor import GripPredictor, member_loop_forward
+from predictors.grip.predictor import GripPredictor, torch_forward
 from predictors.grip.train import TrainConfig, _Data, _losses
+from tests.predictors.grip.reference import member_loop_forward
 
 MATMUL_N = 1024
 
@@ -64,6 +65,13 @@ def _interleaved(fns: dict, reps: int, every: dict | None = None, warmup: int = 
             fn()
             out[name].append(time.perf_counter() - t0)
     return {name: np.asarray(v) * 1e3 for name, v in out.items()}
+
+
+def _network(pred: GripPredictor) -> Callable[[SceneBatch], object]:
+    """The network pass ``pred`` runs on prebuilt features: the C pass, else the torch path."""
+    if pred._native is not None:
+        return pred._native
+    return lambda batch: torch_forward(pred.net, batch)
 
 
 def _stats(ms: np.ndarray) -> dict:
@@ -112,7 +120,7 @@ def _size_tradeoff(reps: int, mm: tuple[torch.Tensor, torch.Tensor]) -> dict:
     for name, cfg in cfgs.items():
         net = GripNet(cfg, 5, seeds=[0, 1, 2, 3, 4])
         pred = GripPredictor(net)
-        fns[f"{name}.forward"] = lambda p=pred: p._forward(batch)
+        fns[f"{name}.forward"] = lambda f=_network(pred): f(batch)
         fns[f"{name}.latency"] = lambda p=pred: p.predict(inp)
         fns[f"{name}.loop"] = lambda m=net: member_loop_forward(m, batch)
     fns["matmul"] = lambda: mm[0] @ mm[1]
@@ -142,11 +150,12 @@ def run(quick: bool = False) -> dict:
         cfg = GripConfig()
         net = GripNet(cfg, 5, seeds=[0, 1, 2, 3, 4])
         pred = GripPredictor(net)
-        torch_ops = StackedForward(net, use_native=False)
+        network = _network(pred)
         singles = [GripPredictor(net.member(k)) for k in range(5)]
         a, b = torch.randn(MATMUL_N, MATMUL_N), torch.randn(MATMUL_N, MATMUL_N)
         out: dict = {"members": 5, "threads": 1, "load_avg_1min": os.getloadavg()[0]}
-        out["native_kernels"] = native.kernels(cfg.decoder_hidden, TF) is not None
+        out["native_kernels"] = pred._native is not None
+        out["inference"] = pred.inference
         out["by_agents"] = {}
         matmul_ms: list[np.ndarray] = []
         for n in (10, 50, 100):
@@ -155,8 +164,8 @@ def run(quick: bool = False) -> dict:
             with torch.inference_mode():
                 ms = _interleaved(
                     {
-                        "forward": lambda b=batch: pred._forward(b),
-                        "forward_torch_ops": lambda b=batch: torch_ops(b),
+                        "forward": lambda b=batch: network(b),
+                        "forward_torch_ops": lambda b=batch: torch_forward(net, b),
                         "train_pass": lambda b=batch: net(b),
                         "loop_reference": lambda b=batch: member_loop_forward(net, b),
                         "latency": lambda i=inp: pred.predict(i),

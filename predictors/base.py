@@ -202,7 +202,12 @@ class Prediction:
 
 @runtime_checkable
 class Predictor(Protocol):
-    """Anything that turns a scene's observed past into a :class:`Prediction`."""
+    """Anything that turns a scene's observed past into a :class:`Prediction`.
+
+    Every predictor of this package also has ``inference: str``, what its predictions ran on
+    (``native/<vector ISA>-vw<floats per vector>/<compiler>-<version>``, ``torch/<version>``,
+    ``numpy/<version>``), for manifests and results to record; it is not required here.
+    """
 
     name: str
 

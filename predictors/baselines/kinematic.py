@@ -44,9 +44,16 @@ def _kind_table(table: dict[str, float]) -> np.ndarray:
 
 
 class KinematicPredictor:
-    """Constant velocity / constant turn rate / constant deceleration per maneuver."""
+    """Constant velocity / constant turn rate / constant deceleration per maneuver.
+
+    Attributes:
+        name: ``kinematic``, the ``Prediction.source``.
+        inference: ``numpy/<version>``: every prediction is numpy float64 arithmetic, cast to
+            float32 at the end.
+    """
 
     name = "kinematic"
+    inference = f"numpy/{np.__version__}"
 
     def predict_scenes(
         self,

@@ -29,7 +29,6 @@ adjacencies per frame.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -200,95 +199,6 @@ def build_batch(
         heading=yaw[:, -1].contiguous(),
         agent_ok=torch.from_numpy(ok_np),
     )
-
-
-@dataclass(frozen=True)
-class NativeFeatures:
-    """The :class:`SceneBatch` fields of ``bsz`` scenes of ``n`` agents as numpy arrays in
-    one buffer, and their addresses, for the C pass (``features.c``, ``forward.c``).
-
-    Attributes:
-        bsz, n: scenes and (padded) agents.
-        buffer: the memory of every field (keeps the addresses alive).
-        addr: field name -> address of its first byte (layouts as in :class:`SceneBatch`).
-    """
-
-    bsz: int
-    n: int
-    buffer: np.ndarray
-    addr: dict[str, int]
-
-    def arrays(self) -> dict[str, np.ndarray]:
-        """Every field as a numpy view of ``buffer``."""
-        fields, _ = _native_layout(self.bsz, self.n)
-        return {
-            name: self.buffer[off : off + np.dtype(dt).itemsize * int(np.prod(shape))]
-            .view(dt)
-            .reshape(shape)
-            for name, dt, shape, off in fields
-        }
-
-
-# the outputs of grip_features, in its order; bytes are 0 or 1
-_NATIVE_FIELDS = ("node", "frame_valid", "xv", "rot", "edge", "dist_m", "pair_valid")
-_NATIVE_FIELDS += ("speed", "origin", "heading", "agent_ok")
-_FLAGS = {"frame_valid", "pair_valid", "agent_ok"}
-_layouts: dict[tuple[int, int], tuple[list, int]] = {}
-
-
-def _native_layout(bsz: int, n: int) -> tuple[list[tuple[str, type, tuple, int]], int]:
-    """``[(name, dtype, shape, byte offset)]`` of every field in one buffer, and its size."""
-    if (bsz, n) not in _layouts:
-        shapes = {
-            "node": (bsz, TH, n, C_IN),
-            "frame_valid": (bsz, TH, n),
-            "xv": (bsz, TH, n, 4),
-            "rot": (bsz, n, 2),
-            "edge": (C_EDGE, bsz, TH, n, n),
-            "dist_m": (bsz, TH, n, n),
-            "pair_valid": (bsz, TH, n, n),
-            "speed": (bsz, n),
-            "origin": (bsz, n, 2),
-            "heading": (bsz, n),
-            "agent_ok": (bsz, n),
-        }
-        fields, off = [], 0
-        for name in _NATIVE_FIELDS:
-            dt = np.bool_ if name in _FLAGS else np.float32
-            fields.append((name, dt, shapes[name], off))
-            size = np.dtype(dt).itemsize * int(np.prod(shapes[name]))
-            off += -(-size // 64) * 64  # each field on a cache line of its own
-        if len(_layouts) > 256:  # scene sizes vary; keep the table small
-            _layouts.clear()
-        _layouts[bsz, n] = (fields, off)
-    return _layouts[bsz, n]
-
-
-def native_features(
-    hist: np.ndarray,
-    valid: np.ndarray,
-    kind: np.ndarray,
-    agent_mask: np.ndarray | None,
-    features: Callable,
-) -> NativeFeatures:
-    """:func:`build_batch` in one C call (``features`` is ``predictors.grip.fast.native`` ``Kernels
-    .features``): the same fields to float32 rounding, in one numpy buffer, for inference
-    without a torch op."""
-    hist = np.ascontiguousarray(hist, dtype=np.float32)  # non-finite after the cast: dropped
-    bsz, n = hist.shape[:2]
-    valid = np.ascontiguousarray(valid, dtype=bool)
-    kind = np.ascontiguousarray(kind, dtype=np.int64)
-    mask = None if agent_mask is None else np.ascontiguousarray(agent_mask, dtype=bool)
-    fields, size = _native_layout(bsz, n)
-    buffer = np.empty(size, dtype=np.uint8)
-    base = buffer.ctypes.data
-    addr = {name: base + off for name, _, _, off in fields}
-    features(
-        bsz, n, TH, NUM_KINDS, POS_SCALE_M, SPEED_SCALE_MPS, hist.ctypes.data,
-        valid.ctypes.data, kind.ctypes.data, None if mask is None else mask.ctypes.data,
-        *addr.values(),
-    )  # fmt: skip
-    return NativeFeatures(bsz, n, buffer, addr)
 
 
 def split_members(batch: SceneBatch, members: int) -> SceneBatch:

@@ -1,16 +1,18 @@
-"""Deep ensemble of GRIP+++ members evaluated together, and a per-member reference.
+"""The GRIP+++ predictor: a deep ensemble (or a single or EDL model) behind the Predictor protocol.
 
-:class:`GripPredictor` implements the :class:`~predictors.base.Predictor` protocol for a
-stacked :class:`~predictors.grip.model.GripNet` of ``K`` members (the ensemble; members differ by
-initialisation seed and data shuffling) or ``K = 1`` (a single model, or the EDL model with
-``evidential=True``). All members run in one batched pass: the inference-only
-:class:`~predictors.grip.fast.stacked.StackedForward` (same function as ``GripNet.forward``, which
-training differentiates, with re-laid-out weights and far fewer ops).
+:class:`GripPredictor` evaluates a stacked :class:`~predictors.grip.model.GripNet` of ``K``
+members (the ensemble; members differ by initialisation seed and data shuffling) or ``K = 1``
+(a single model, or the EDL model with ``evidential=True``), all members in one batched pass,
+on one of two paths that compute the same function to float32 rounding (tested to 1e-5):
 
-:func:`reference_forward` evaluates ONE member with stock torch ops (``F.linear``,
-``F.conv1d``, ``torch.gru_cell``); the tests check that the stacked pass equals the loop over
-members to 1e-5 (both the training pass and the inference pass), and the benchmark times the
-loop as the baseline.
+- ``native``: the C library of :mod:`predictors.grip.fast` (features, network and
+  :func:`finalize` in three C calls on numpy buffers), where it builds;
+- ``torch``: :func:`~predictors.grip.features.build_batch`, ``GripNet.forward`` (the
+  function training differentiates), :func:`~predictors.grip.features.to_world` and
+  :func:`finalize`; the reference the C path is tested against.
+
+Which path runs is decided when the predictor is built and recorded in
+:attr:`GripPredictor.inference`.
 """
 
 from __future__ import annotations
@@ -19,12 +21,12 @@ import numpy as np
 import torch
 import torch.nn.functional as fn
 
-from predictors.base import FRAME_DT_S, TF, TH, Prediction, PredictionInput, Z
-from predictors.grip.fast import native
+from predictors.base import TF, Prediction, PredictionInput, Z
 from predictors.grip.fast.allocator import keep_inference_buffers
-from predictors.grip.fast.stacked import StackedForward, finite_agents
-from predictors.grip.features import SceneBatch, build_batch, native_features
-from predictors.grip.model import OUT_SCALE_M, GripNet
+from predictors.grip.fast.scene import native_features
+from predictors.grip.fast.stacked import NativePass, native_kernels
+from predictors.grip.features import SceneBatch, build_batch, to_world
+from predictors.grip.model import GripNet
 
 
 def evidence(logits: torch.Tensor) -> torch.Tensor:
@@ -39,13 +41,28 @@ class GripPredictor:
         net: the stacked network (``K`` members).
         evidential: the maneuver head outputs Dirichlet evidence (EDL) instead of logits.
         name: short name used as ``Prediction.source``.
+        use_native: run on the C library where it builds (and ``PREDGUARD_NATIVE`` is not
+            ``0``); False: the torch path.
+
+    Attributes:
+        inference: the path every prediction of this predictor runs: ``native/<vector ISA>-
+            vw<floats per vector>/<compiler>-<version>`` (e.g. ``native/avx512-vw16/gcc-12.2``)
+            or ``torch/<torch version>``.
+
+    Raises:
+        PredictorError: the C library's tables or constants differ from the Python model's,
+            or ``PREDGUARD_NATIVE_ARCH`` is invalid (:mod:`predictors.grip.fast.native`).
     """
 
-    def __init__(self, net: GripNet, evidential: bool = False, name: str = "") -> None:
+    def __init__(
+        self, net: GripNet, evidential: bool = False, name: str = "", use_native: bool = True
+    ) -> None:
         self.net = net.eval()
         self.evidential = evidential
         self.name = name or ("grip_edl" if evidential else f"grip_ens{net.members}")
-        self._forward = StackedForward(net)  # inference-only pass, weights re-laid out once
+        lib = native_kernels(net.cfg) if use_native else None
+        self._native = NativePass(net, lib) if lib is not None else None
+        self.inference = self._native.inference if self._native else f"torch/{torch.__version__}"
         keep_inference_buffers()  # no fresh mmaps and page faults on every pass
 
     @property
@@ -66,17 +83,33 @@ class GripPredictor:
             agent_mask: ``(B, N)`` real agents.
 
         Returns:
-            ``probs (K, B, N, Z)``, ``traj (K, B, N, Z, TF, 2)`` world frame, ``valid (B, N)``
-            and, for the evidential model, ``alpha (K, B, N, Z)``.
+            ``probs (K, B, N, Z)``, ``traj (K, B, N, Z, TF, 2)`` world frame, metres,
+            ``valid (B, N)`` and, for the evidential model, ``alpha (K, B, N, Z)``; float32
+            and bool. An invalid agent (non-finite input or output) has uniform
+            probabilities and its trajectory at its current position (:func:`finalize`).
         """
-        lib = self._forward.native_kernels()
-        if lib is not None and hist.shape[0] * hist.shape[1] > 0:
-            return self._predict_native(hist, valid, kind, agent_mask, lib)
+        bsz, n = hist.shape[:2]
+        if bsz * n == 0:
+            return self._empty(bsz, n)
+        if self._native is not None:
+            return self._predict_native(hist, valid, kind, agent_mask)
         batch = build_batch(hist, valid, kind, agent_mask)
+        logits, world, finite = torch_forward(self.net, batch)
         with torch.inference_mode():
-            logits, world, finite = self._forward.checked(batch)
             out = finalize(logits, world, batch, self.evidential, finite)
         return {key: val.numpy() for key, val in out.items()}
+
+    def _empty(self, bsz: int, n: int) -> dict[str, np.ndarray]:
+        """:meth:`predict_scenes` of scenes without agents."""
+        k = self.members
+        out = {
+            "probs": np.full((k, bsz, n, Z), 1.0 / Z, np.float32),
+            "traj": np.zeros((k, bsz, n, Z, TF, 2), np.float32),
+            "valid": np.zeros((bsz, n), np.bool_),
+        }
+        if self.evidential:
+            out["alpha"] = np.ones((k, bsz, n, Z), np.float32)
+        return out
 
     def _predict_native(
         self,
@@ -84,19 +117,20 @@ class GripPredictor:
         valid: np.ndarray,
         kind: np.ndarray,
         agent_mask: np.ndarray | None,
-        lib: native.Kernels,
     ) -> dict[str, np.ndarray]:
         """:meth:`predict_scenes` in three C calls on numpy buffers: features, the pass,
-        :func:`finalize`. No torch op: each costs a dispatch, and the more so with cold
-        caches, as between two steps of the closed loop."""
+        :func:`finalize`; no torch op (each would cost a dispatch, the more so with the cold
+        caches between two steps of the closed loop)."""
+        assert self._native is not None
+        lib = self._native.lib
         feats = native_features(hist, valid, kind, agent_mask, lib.features)
         k, bsz, n = self.members, feats.bsz, feats.n
         logits, probs = np.empty((k, bsz, n, Z), np.float32), np.empty((k, bsz, n, Z), np.float32)
         traj = np.empty((k, bsz, n, Z, TF, 2), np.float32)
         finite, ok = np.empty((bsz, n), np.bool_), np.empty((bsz, n), np.bool_)
         alpha = np.empty((k, bsz, n, Z), np.float32) if self.evidential else None
-        self._forward.run_native(
-            lib, feats.addr, bsz, n, logits.ctypes.data, traj.ctypes.data, finite.ctypes.data
+        self._native.run(
+            feats.addr, bsz, n, logits.ctypes.data, traj.ctypes.data, finite.ctypes.data
         )
         lib.finalize(
             k, bsz * n, Z, int(self.evidential), logits.ctypes.data, finite.ctypes.data,
@@ -132,7 +166,7 @@ def finalize(
     """Probabilities, validity and finite placeholders from raw network outputs.
 
     An agent is invalid if its input was non-finite (``batch.agent_ok`` False) or any of its
-    outputs is (``finite (B, N)`` from :meth:`StackedForward.checked`, else computed here);
+    outputs is (``finite (B, N)`` from :func:`torch_forward`, else computed here);
     its probabilities are then uniform and its trajectory stays at its last (finite)
     position, so nothing non-finite leaves the predictor. Finite logits give finite
     probabilities (softmax subtracts the maximum; softplus evidence does not overflow).
@@ -159,67 +193,25 @@ def finalize(
     return out
 
 
-def reference_forward(net: GripNet, k: int, batch: SceneBatch) -> tuple[torch.Tensor, torch.Tensor]:
-    """Member ``k`` of ``net`` computed with stock torch ops (the check for the stacked code).
+def torch_forward(
+    net: GripNet, batch: SceneBatch
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """The torch path's network: ``GripNet.forward`` for every maneuver, in the world frame.
 
     Returns:
-        ``logits (B, N, Z)`` and local trajectories ``(B, N, Z, TF, 2)`` for every maneuver.
+        ``logits (K, B, N, Z)``, ``traj (K, B, N, Z, TF, 2)`` float32 in metres, world frame,
+        and ``finite (B, N)`` bool (:func:`finite_agents`).
     """
-    cfg = net.cfg
-    p = {name: t[k] for name, t in net.state().items()}
-
-    def lin(x: torch.Tensor, name: str) -> torch.Tensor:
-        return fn.linear(x, p[name + ".w"].T, p[name + ".b"])
-
-    bsz, _, n, _ = batch.node.shape
-    c, d, hd = cfg.hidden, cfg.graph_feature, cfg.decoder_hidden
-    fv = batch.frame_valid.to(torch.float32)[..., None]
-    h = torch.relu(lin(batch.node, "in")) * fv
-    near = (batch.pair_valid & (batch.dist_m < cfg.radius_m)).to(torch.float32)
-    a_fix = near / near.sum(-1, keepdim=True).clamp_min(1e-6)
-    edge = batch.edge.movedim(0, -1)  # (B, TH, N, N, C_EDGE)
-    rel = edge[..., :4]  # offset and relative velocity of j in i's frame
-    g_fix = torch.einsum("btij,btijc->btic", a_fix, rel)
-    for b in range(cfg.blocks):
-        w_tr = torch.sigmoid(lin(edge, f"blk{b}.edge")[..., 0]) * near
-        a_tr = w_tr / w_tr.sum(-1, keepdim=True).clamp_min(1e-6)
-        u = torch.cat(
-            (
-                h,
-                torch.einsum("btij,btjc->btic", a_fix, h),
-                torch.einsum("btij,btjc->btic", a_tr, h),
-                g_fix,
-                torch.einsum("btij,btijc->btic", a_tr, rel),
-            ),
-            -1,
-        )
-        u = torch.relu(lin(u, f"blk{b}.graph")) * fv
-        x = u.permute(0, 2, 3, 1).reshape(bsz * n, c, TH)
-        weight = p[f"blk{b}.tconv.w"].reshape(c, 3, c).permute(2, 0, 1)  # (out, in, tap)
-        t = torch.relu(fn.conv1d(x, weight, p[f"blk{b}.tconv.b"], padding=1))
-        h = (h + t.reshape(bsz, n, c, TH).permute(0, 3, 1, 2)) * fv
-    g = torch.relu(lin(h.permute(0, 2, 1, 3).reshape(bsz, n, TH * c), "g"))
-    logits = lin(torch.relu(lin(g, "man1")), "man2")
-    x_in = torch.cat(
-        (g[:, :, None].expand(-1, -1, Z, -1), p["zemb"][None, None].expand(bsz, n, -1, -1)), -1
-    ).reshape(-1, d + cfg.maneuver_embed)
-    hx = torch.tanh(lin(x_in, "dec0"))
-    states = []
-    for _ in range(TF):
-        hx = torch.gru_cell(
-            x_in, hx, p["gru.w_ih"].T, p["gru.w_hh"].T, p["gru.b_ih"], p["gru.b_hh"]
-        )
-        states.append(hx)
-    delta = lin(torch.stack(states, 1), "out").reshape(bsz, n, Z, TF, 2)
-    steps = torch.arange(1, TF + 1, dtype=torch.float32) * FRAME_DT_S
-    prior = torch.stack(
-        (batch.speed[:, :, None, None] * steps, torch.zeros(bsz, n, 1, TF)), -1
-    ).expand(-1, -1, Z, -1, -1)
-    assert hd == hx.shape[-1]
-    return logits, prior + OUT_SCALE_M * torch.cumsum(delta, 3)
+    with torch.inference_mode():
+        logits, local = net(batch)
+        world = to_world(local, batch.origin, batch.heading)
+        return logits, world, finite_agents(logits, world)
 
 
-def member_loop_forward(net: GripNet, batch: SceneBatch) -> tuple[torch.Tensor, torch.Tensor]:
-    """All members one after another with :func:`reference_forward`, stacked on a K axis."""
-    outs = [reference_forward(net, k, batch) for k in range(net.members)]
-    return torch.stack([o[0] for o in outs]), torch.stack([o[1] for o in outs])
+def finite_agents(logits: torch.Tensor, world: torch.Tensor) -> torch.Tensor:
+    """``(B, N)`` bool: all of an agent's ``logits (K, B, N, Z)`` and ``world (K, B, N, Z, TF,
+    2)`` are finite (a sum is non-finite iff a term is, or it overflows: no trustworthy
+    output either)."""
+    k, bsz, n = logits.shape[:3]
+    total = logits.sum(-1) + world.reshape(k, bsz, n, -1).sum(-1)
+    return torch.isfinite(total).all(0)

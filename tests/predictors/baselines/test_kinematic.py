@@ -44,3 +44,9 @@ def test_nan_input_is_invalid_and_finite():
         PredictionInput(hist=hist, valid=inp.valid, kind=inp.kind, ids=inp.ids)
     )
     assert not out.valid[0] and np.isfinite(out.traj).all() and np.isfinite(out.probs).all()
+
+
+def test_inference_says_numpy_and_its_version():
+    pred = KinematicPredictor()
+    assert pred.inference == f"numpy/{np.__version__}"
+    assert pred.predict(_straight()).traj.dtype == np.float32  # float64 maths, cast at the end

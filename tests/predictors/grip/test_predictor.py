@@ -4,8 +4,9 @@ import torch
 from predictors.base import PredictionInput, Predictor
 from predictors.grip.features import build_batch
 from predictors.grip.model import GripConfig, GripNet
-from predictors.grip.predictor import GripPredictor, member_loop_forward
+from predictors.grip.predictor import GripPredictor
 from tests.fakes.predictors import scene_input
+from tests.predictors.grip.reference import member_loop_forward
 
 
 def test_batched_ensemble_equals_member_loop():

@@ -1,8 +1,9 @@
 /* GRIP+++ maneuver-conditioned GRU decoder of every member, agent and maneuver in one call.
  *
- * The same function as the decoder loop of predictors/stacked.py (StackedForward._heads), in
+ * The same function as GripNet.decode (predictors/grip/model.py) for every maneuver, in
  * its "q-space" form: the state q = (h + 1) / 2, so tanh(x) = 2 sigmoid(2x) - 1 and every gate
- * is a sigmoid; the weights arrive already re-laid out (prepare_weights):
+ * is a sigmoid; the weights arrive already re-laid out (prepare_weights in
+ * predictors/grip/fast/stacked.py):
  *
  *   q_0      = sigmoid(pre_h0[a] + z_h0[z])                           (H)
  *   gi       = pre_gi[a] + z_gi[z]                                    (3H: r | u | n)
@@ -16,9 +17,9 @@
  * here one row's state and gate products stay in registers for all TF steps and W (13 kB at
  * H = 32) stays in L1, so the decoder is one pass of fused multiply-adds.
  *
- * Sizes known at compile time (predictors/native.py builds one library per size):
- *   HID  decoder hidden size H;  TFS  future steps TF;  VW  floats per vector (divides H).
- * Build: see vec.h and predictors/native.py.
+ * Sizes known at compile time (predictors/grip/fast/native.py builds one library per size and
+ * layout.c reports them): HID decoder hidden size H; TFS future steps TF; VW floats per vector
+ * (divides H).
  */
 #include "kernels.h"
 #include "vec.h"

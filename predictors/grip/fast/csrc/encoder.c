@@ -1,8 +1,9 @@
 /* GRIP+++ graph encoder of every member in one call: the graph feature G of every agent.
  *
- * The same function as StackedForward._encode (predictors/stacked.py), which documents the
- * model; this is its loop structure in C. Per member k, with h_k (rows, C) the hidden state of
- * every (scene, frame, agent) row and xv the agents' positions and velocities:
+ * The same function as GripNet.encode (predictors/grip/model.py), which documents the model,
+ * on the weights re-laid out by predictors/grip/fast/stacked.py. Per member k, with h_k
+ * (rows, C) the hidden state of every (scene, frame, agent) row and xv the agents' positions
+ * and velocities:
  *
  *   h_k   = relu(node W_in + b_in) * fv
  *   per block:
@@ -15,15 +16,16 @@
  * where const_b = rot(f_k,xv - own) W_geo + b (block 0's fixed-graph geometry, the same for
  * every block and member). The hidden states of all members live side by side in one matrix
  * H = [h_1 .. h_K | xv | 0], so one product per frame gives the fixed-graph aggregate of every
- * member at once, as the torch code does.
+ * member at once.
  */
 #include <stdlib.h>
 
 #include "gemm.h"
 #include "kernels.h"
+#include "layout.h"
 #include "vec.h"
 
-#define GEO 4
+#define GEO GRIP_GEO
 #define XP (VW >= 4 ? VW : 4) /* x, y, vx, vy padded with zeros to a multiple of VW */
 
 /* (x, y) and (vx, vy) of v - own, rotated into the frame of heading (cos, sin) = cs. */
@@ -109,8 +111,9 @@ static inline void relu_mask(float *x, int64_t rows, int cols, int64_t ld, const
  *   edge (ce, rows, n) pair features, edge_w (nb * K, ce), edge_b (nb * K) (the trainable
  *   graphs); rot (B, n, 2) cos, sin of each agent's heading;
  *   in_w (K, c_in, C), in_b (K, C); geo_w (4, nb * K * C), geo_b (nb * K * C);
- *   blk: per block 6 pointers w_h (K, C, C), w_f (K, C, C), w_t (K, C, C), w_gt (K, 4, C),
- *   tconv_w (K, C, 3C), tconv_b (K, C); g_w (K, T * C, D), g_b (K, D).
+ *   blk: per block BW_COUNT pointers (enum grip_block_weight of layout.h): w_h (K, C, C),
+ *   w_f (K, C, C), w_t (K, C, C), w_gt (K, 4, C), tconv_w (K, C, 3C), tconv_b (K, C);
+ *   g_w (K, T * C, D), g_b (K, D).
  * Out: G (K, B * n, D). Returns 0, -1 when out of memory, -2 when C or D is not a multiple
  * of grip_vector_width(). */
 int grip_encode(int K, int B, int T, int n, int C, int D, int nb, int c_in, int ce,
@@ -157,7 +160,7 @@ int grip_encode(int K, int B, int T, int n, int C, int D, int nb, int c_in, int 
     }
 
     for (int b = 0; b < nb; ++b) {
-        const float *const *wb = blk + 6 * b; /* w_h, w_f, w_t, w_gt, tconv_w, tconv_b */
+        const float *const *wb = blk + BW_COUNT * b; /* enum grip_block_weight */
         for (int64_t f = 0; f < frames; ++f) /* every member's fixed-graph aggregate */
             gemm(n, ldh, n, afix + f * nn, n, H + f * n * ldh, ldh, agg + f * n * ldh, ldh,
                  GEMM_ZERO, 0);
@@ -185,14 +188,14 @@ int grip_encode(int K, int B, int T, int n, int C, int D, int nb, int c_in, int 
             const int64_t cc = (int64_t)C * C;
             /* const_b = geo W_geo + b for this block and member, computed where it is used */
             gemm(rows, C, GEO, geo, GEO, geo_w + l * C, ncst, u, C, GEMM_BIAS, geo_b + l * C);
-            gemm(rows, C, C, H + k * C, ldh, wb[0] + k * cc, C, u, C, GEMM_ACCUMULATE, 0);
-            gemm(rows, C, C, agg + k * C, ldh, wb[1] + k * cc, C, u, C, GEMM_ACCUMULATE, 0);
-            gemm(rows, C, C, at_h, C, wb[2] + k * cc, C, u, C, GEMM_ACCUMULATE, 0);
-            gemm(rows, C, GEO, geo_t, GEO, wb[3] + (int64_t)k * GEO * C, C, u, C,
+            gemm(rows, C, C, H + k * C, ldh, wb[BW_W_H] + k * cc, C, u, C, GEMM_ACCUMULATE, 0);
+            gemm(rows, C, C, agg + k * C, ldh, wb[BW_W_F] + k * cc, C, u, C, GEMM_ACCUMULATE, 0);
+            gemm(rows, C, C, at_h, C, wb[BW_W_T] + k * cc, C, u, C, GEMM_ACCUMULATE, 0);
+            gemm(rows, C, GEO, geo_t, GEO, wb[BW_W_GT] + (int64_t)k * GEO * C, C, u, C,
                  GEMM_ACCUMULATE, 0);
             relu_mask(u, rows, C, C, fv);
-            gemm(rows, 3 * C, C, u, C, wb[4] + 3 * k * cc, 3 * C, y, 3 * C, GEMM_ZERO, 0);
-            tconv_residual(B, T, n, C, ldh, y, wb[5] + (int64_t)k * C, H + k * C, fv);
+            gemm(rows, 3 * C, C, u, C, wb[BW_TCONV_W] + 3 * k * cc, 3 * C, y, 3 * C, GEMM_ZERO, 0);
+            tconv_residual(B, T, n, C, ldh, y, wb[BW_TCONV_B] + (int64_t)k * C, H + k * C, fv);
         }
     }
 

@@ -1,26 +1,32 @@
-/* Scene features of GRIP+++: the same function as build_batch (predictors/features.py), which
- * documents the frames and scales; this is one pass over each scene instead of some forty
+/* Scene features of GRIP+++: the same function as build_batch (predictors/grip/features.py),
+ * which documents the frames and scales; this is one pass over each scene instead of some forty
  * numpy calls. Float32 throughout; cos, sin and sqrt from the C library. */
 #include <math.h>
 
 #include "kernels.h"
+#include "layout.h"
 
-#define F 4 /* history features: x, y, heading, speed */
+#define F GRIP_HIST_FEATURES /* history features: x, y, heading, speed */
+_Static_assert(GRIP_NODE_BASE == 8, "the node features written below");
+_Static_assert(GRIP_EDGE_CHANNELS == 5, "the pair features written below");
 
-/* Sizes: B scenes, n agents, T history frames, nk kinds; node features 8 + nk.
+/* Sizes: B scenes, n agents, T history frames, nk kinds; node features GRIP_NODE_BASE + nk.
  *   hist (B, n, T, 4) world frame, valid (B, n, T) bytes, kind (B, n), mask (B, n) or NULL.
- * Out (layouts of SceneBatch): node (B, T, n, 8 + nk), fv (B, T, n), xv (B, T, n, 4),
- *   rot (B, n, 2), edge (5, B, T, n, n), dist (B, T, n, n) metres, pair (B, T, n, n),
- *   speed (B, n), origin (B, n, 2), heading (B, n), ok (B, n); bytes are 0 or 1.
+ * out[] (FO_COUNT pointers, enum grip_feature of layout.h; layouts of SceneBatch):
+ *   node (B, T, n, 8 + nk), frame_valid (B, T, n), xv (B, T, n, 4), rot (B, n, 2),
+ *   edge (5, B, T, n, n), dist_m (B, T, n, n) metres, pair_valid (B, T, n, n), speed (B, n),
+ *   origin (B, n, 2), heading (B, n), agent_ok (B, n); bytes are 0 or 1.
  * An agent is ok when real, observed now and finite in every observed frame; frames of other
  * agents count as unobserved (zero features), so a bad input never reaches a neighbour. */
 void grip_features(int B, int n, int T, int nk, float pos_scale, float speed_scale,
                    const float *hist, const uint8_t *valid, const int64_t *kind,
-                   const uint8_t *mask, float *node, uint8_t *fv, float *xv, float *rot,
-                   float *edge, float *dist, uint8_t *pair, float *speed, float *origin,
-                   float *heading, uint8_t *ok)
+                   const uint8_t *mask, void *const *out)
 {
-    const int cin = 8 + nk;
+    float *node = out[FO_NODE], *xv = out[FO_XV], *rot = out[FO_ROT], *edge = out[FO_EDGE];
+    float *dist = out[FO_DIST], *speed = out[FO_SPEED], *origin = out[FO_ORIGIN];
+    float *heading = out[FO_HEADING];
+    uint8_t *fv = out[FO_FRAME_VALID], *pair = out[FO_PAIR_VALID], *ok = out[FO_AGENT_OK];
+    const int cin = GRIP_NODE_BASE + nk;
     const int64_t pairs = (int64_t)B * T * n * n; /* one edge channel */
     for (int s = 0; s < B; ++s) {
         /* sanitize: ok agents, their observed frames; the scene centre of their positions */

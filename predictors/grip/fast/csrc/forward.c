@@ -1,8 +1,8 @@
 /* The whole inference pass of GRIP+++ in one call: encoder, maneuver head, decoder.
  *
- * StackedForward._forward_native (predictors/stacked.py) calls this once per scene batch, so
- * the pass costs one ctypes call instead of a few dozen Python-level steps (about 50-90 us
- * per call at ten agents, a fifth of the pass). The steps are those of the torch path:
+ * NativePass (predictors/grip/fast/stacked.py) calls this once per scene batch: one ctypes
+ * call for the whole network. The steps compute GripNet.forward (predictors/grip/model.py)
+ * followed by to_world, to float32 rounding:
  *
  *   G      = encoder (encoder.c)                                  (K, A, D), A = B * n agents
  *   pre    = G W_head + b_head = [m | gru input | initial state]  (K, A, M + 4H)
@@ -15,14 +15,17 @@
 
 #include "gemm.h"
 #include "kernels.h"
+#include "layout.h"
 #include "vec.h"
 
-/* size[]: K, B, T, n, C, D, nb, c_in, ce, M, H, Z (see grip_encode and grip_gru_decode).
- * w[]: edge_w, edge_b, in_w, in_b, geo_w, geo_b, g_w, g_b, head_w (K, D, M + 4H),
- *   head_b (K, M + 4H), man2_w (K, M, Z), man2_b (K, Z), z_gi, z_h0, gru_w, out_wt, then 6 per
- *   block (w_h, w_f, w_t, w_gt, tconv_w, tconv_b).
- * in[]: node, xv, frame_valid (B, T, n) bytes, pair_valid, dist, edge, rot, speed, origin
- *   (the batch of predictors/features.py).
+/* size[] (S_COUNT ints, enum grip_size of layout.h): K members, B scenes, T history frames,
+ *   n agents, C hidden, D graph feature, nb blocks, c_in node features, ce pair features,
+ *   M maneuver hidden, H decoder hidden, Z maneuvers.
+ * w[] (W_COUNT + BW_COUNT * nb pointers, enum grip_weight, then enum grip_block_weight per
+ *   block): the re-laid-out weights of predictors/grip/fast/stacked.py prepare_weights, among
+ *   them head_w (K, D, M + 4H), head_b (K, M + 4H), man2_w (K, M, Z), man2_b (K, Z).
+ * in[] (IN_COUNT pointers, enum grip_input): SceneBatch fields (predictors/grip/features.py);
+ *   frame_valid (B, T, n) and pair_valid bytes, the rest float32.
  * Out: logits (K, A, Z); traj (K, A, Z, TF, 2) metres, world frame; finite (A) 1 where every
  *   output of the agent is finite, else 0.
  * Returns 0, -1 when out of memory, -2 when a width is not a multiple of the vector width,
@@ -30,9 +33,9 @@
 int grip_forward(const int *size, float radius, float dt, const float *const *w,
                  const void *const *in, float *logits, float *traj, uint8_t *finite)
 {
-    const int K = size[0], B = size[1], T = size[2], n = size[3], C = size[4], D = size[5];
-    const int nb = size[6], c_in = size[7], ce = size[8], M = size[9], H = size[10];
-    const int Z = size[11], P = M + 4 * H;
+    const int K = size[S_K], B = size[S_B], T = size[S_T], n = size[S_N], C = size[S_C];
+    const int D = size[S_D], nb = size[S_NB], c_in = size[S_C_IN], ce = size[S_CE];
+    const int M = size[S_M], H = size[S_H], Z = size[S_Z], P = M + 4 * H;
     const int64_t A = (int64_t)B * n;
     if (P % VW) return -2;
     const int64_t rows = A * T;
@@ -40,19 +43,20 @@ int grip_forward(const int *size, float radius, float dt, const float *const *w,
     if (!G) return -1;
     float *pre = G + K * A * D, *fv = pre + K * A * P;
     /* the frame mask as floats, or NULL when every frame is observed (the same results) */
-    const uint8_t *frame_valid = in[2];
+    const uint8_t *frame_valid = in[IN_FRAME_VALID];
     int all_observed = 1;
     for (int64_t r = 0; r < rows; ++r) all_observed &= frame_valid[r] != 0;
     for (int64_t r = 0; r < rows && !all_observed; ++r) fv[r] = frame_valid[r] ? 1.0f : 0.0f;
-    int status = grip_encode(K, B, T, n, C, D, nb, c_in, ce, radius, in[0], in[1],
-                             all_observed ? NULL : fv, in[3],
-                             in[4], in[5], w[0], w[1], in[6], w[2], w[3], w[4], w[5], w + 16,
-                             w[6], w[7], G);
+    int status = grip_encode(K, B, T, n, C, D, nb, c_in, ce, radius, in[IN_NODE], in[IN_XV],
+                             all_observed ? NULL : fv, in[IN_PAIR_VALID], in[IN_DIST],
+                             in[IN_EDGE], w[W_EDGE_W], w[W_EDGE_B], in[IN_ROT], w[W_IN_W],
+                             w[W_IN_B], w[W_GEO_W], w[W_GEO_B], w + W_COUNT, w[W_G_W],
+                             w[W_G_B], G);
     for (int k = 0; status == 0 && k < K; ++k) {
         float *pk = pre + k * A * P;
-        gemm(A, P, D, G + k * A * D, D, w[8] + (int64_t)k * D * P, P, pk, P, GEMM_BIAS,
-             w[9] + (int64_t)k * P);
-        const float *wm = w[10] + (int64_t)k * M * Z, *bm = w[11] + (int64_t)k * Z;
+        gemm(A, P, D, G + k * A * D, D, w[W_HEAD_W] + (int64_t)k * D * P, P, pk, P, GEMM_BIAS,
+             w[W_HEAD_B] + (int64_t)k * P);
+        const float *wm = w[W_MAN2_W] + (int64_t)k * M * Z, *bm = w[W_MAN2_B] + (int64_t)k * Z;
         for (int64_t a = 0; a < A; ++a) {
             float *out = logits + (k * A + a) * Z;
             for (int z = 0; z < Z; ++z) out[z] = bm[z];
@@ -62,9 +66,11 @@ int grip_forward(const int *size, float radius, float dt, const float *const *w,
             }
         }
     }
+    /* pre's columns: man1 (M) | GRU input (3H) | initial state (H), GRIP_HEAD_COLUMNS */
     if (status == 0)
-        status = grip_gru_decode(K, A, Z, P, pre + M, pre + M + 3 * H, w[12], w[13], w[14],
-                                 w[15], in[7], in[6], in[8], dt, traj);
+        status = grip_gru_decode(K, A, Z, P, pre + M, pre + M + 3 * H, w[W_Z_GI], w[W_Z_H0],
+                                 w[W_GRU_W], w[W_OUT_WT], in[IN_SPEED], in[IN_ROT],
+                                 in[IN_ORIGIN], dt, traj);
     free(G);
     if (status != 0) return status;
     const int64_t per_agent = (int64_t)Z * TFS * 2; /* trajectory floats of one agent */
@@ -80,7 +86,7 @@ int grip_forward(const int *size, float radius, float dt, const float *const *w,
     return 0;
 }
 
-/* Probabilities, validity and finite placeholders (predictors.ensemble.finalize, which
+/* Probabilities, validity and finite placeholders (predictors.grip.predictor.finalize, which
  * documents them) from grip_forward's outputs, for A agents of K members and Z maneuvers:
  *   probs = softmax(logits), or with evidential != 0 the Dirichlet mean of
  *   alpha = softplus(logits) + 1 (alpha written too; softplus as torch: x above 20);

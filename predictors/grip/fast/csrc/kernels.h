@@ -1,6 +1,7 @@
-/* The functions of predguard's native library (predictors/native.py loads them by ctypes and
- * names their argument types in SIGNATURES). Arrays are float32, C-contiguous unless a stride
- * is given; sizes in the comments of each definition. */
+/* The functions of predguard's native library (predictors/grip/fast/native.py loads them by
+ * ctypes and names their argument types in SIGNATURES; the order of their pointer tables is
+ * in layout.h). Arrays are float32, C-contiguous unless a stride is given; sizes in the
+ * comments of each definition. */
 #ifndef PREDGUARD_KERNELS_H
 #define PREDGUARD_KERNELS_H
 
@@ -25,8 +26,8 @@ int grip_encode(int K, int B, int T, int n, int C, int D, int nb, int c_in, int 
                 const float *g_w, const float *g_b, float *G);
 void grip_features(int B, int n, int T, int nk, float pos_scale, float speed_scale,
                    const float *hist, const uint8_t *valid, const int64_t *kind,
-                   const uint8_t *mask, float *node, uint8_t *fv, float *xv, float *rot,
-                   float *edge, float *dist, uint8_t *pair, float *speed, float *origin,
-                   float *heading, uint8_t *ok);
+                   const uint8_t *mask, void *const *out);
+const char *grip_layout(void);
+const char *grip_build_info(void);
 
 #endif

@@ -1,8 +1,10 @@
 /* Vector helpers of predguard's native kernels: GCC vector extensions of VW floats.
  *
- * VW (floats per vector) is a compile-time constant chosen by predictors/native.py: 16 with
- * AVX-512, else the widest of 8, 4, 2, 1 that divides the decoder's hidden size. Built with
- * -std=gnu11, which contracts a * b + c into fused multiply-adds.
+ * VW (floats per vector) is a compile-time constant chosen by predictors/grip/fast/native.py:
+ * with -march=native 16 with AVX-512, else the widest of 8, 4, 2, 1 that divides the decoder's
+ * hidden size; the portable build caps it at 4. Built with -std=gnu11, which contracts
+ * a * b + c into fused multiply-adds where the ISA has them (the portable build turns that
+ * off with -ffp-contract=off).
  */
 #ifndef PREDGUARD_VEC_H
 #define PREDGUARD_VEC_H

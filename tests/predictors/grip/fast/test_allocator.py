@@ -24,10 +24,10 @@ for n in (50, 100):  # growing scenes: the heap must grow, then stay
     inp = make_windows(episodes=1, scenes_per_episode=1, agents=(n, n), seed=n).scene(0)
     batch = build_batch(inp.hist[None], inp.valid[None], inp.kind[None])
     for _ in range(30):  # warm-up: the heap grows to the pass's working set once
-        pred._forward(batch)
+        pred._native(batch)
     before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
-    for _ in range(10):  # the tensor pass only: Python's own small-object arenas aside
-        pred._forward(batch)
+    for _ in range(10):  # the C pass only: Python's own small-object arenas aside
+        pred._native(batch)
     faults[n] = (resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before) / 10
 print(json.dumps(faults))
 """

@@ -1,18 +1,21 @@
-"""The native kernels: equal to the torch ops they replace, built per size, and optional."""
+"""The native kernels: equal to the torch path, built per size and target, and optional."""
 
 import math
+import platform
+import re
 
 import numpy as np
 import pytest
 import torch
 
-from predictors.base import TF
+from predictors.base import TF, PredictorError
 from predictors.data.synthetic import make_windows
 from predictors.grip.fast import native
-from predictors.grip.fast.stacked import StackedForward
-from predictors.grip.features import build_batch, native_features
+from predictors.grip.fast.scene import native_features
+from predictors.grip.fast.stacked import NativePass, native_kernels
+from predictors.grip.features import build_batch
 from predictors.grip.model import GripConfig, GripNet
-from predictors.grip.predictor import GripPredictor
+from predictors.grip.predictor import GripPredictor, torch_forward
 
 
 def _batch(agents: tuple[int, int], seed: int, nan_agent: bool = False):
@@ -25,7 +28,10 @@ def _batch(agents: tuple[int, int], seed: int, nan_agent: bool = False):
 
 
 def _both_paths(net: GripNet, batch):
-    return StackedForward(net)(batch), StackedForward(net, use_native=False)(batch)
+    """(logits, traj) of the C pass and of the torch path."""
+    lib = native_kernels(net.cfg)
+    assert lib is not None  # the C pass runs for this architecture
+    return NativePass(net, lib)(batch)[:2], torch_forward(net, batch)[:2]
 
 
 def test_the_kernel_builds_on_this_machine():
@@ -71,13 +77,17 @@ def test_saturated_gates_stay_finite_and_match():
     torch.testing.assert_close(traj[:, ok], ref_traj[:, ok], atol=1e-4, rtol=1e-5)
 
 
-def test_predguard_native_0_selects_torch_ops(monkeypatch):
+def test_predguard_native_0_selects_the_torch_path(monkeypatch):
     net = GripNet(GripConfig(decoder_hidden=16), members=2, seeds=[1, 2])
-    batch = _batch((3, 6), seed=5)
-    torch_traj = StackedForward(net, use_native=False)(batch)[1]
+    w = make_windows(episodes=1, scenes_per_episode=2, agents=(3, 6), seed=5)
+    want = GripPredictor(net, use_native=False).predict_scenes(w.hist, w.valid, w.kind)
+    assert GripPredictor(net).inference.startswith("native/")
     monkeypatch.setenv("PREDGUARD_NATIVE", "0")
     assert native.kernels(16, TF) is None
-    assert torch.equal(StackedForward(net)(batch)[1], torch_traj)
+    pred = GripPredictor(net)
+    assert pred.inference == f"torch/{torch.__version__}"
+    got = pred.predict_scenes(w.hist, w.valid, w.kind)
+    assert all(np.array_equal(got[key], want[key]) for key in want)
 
 
 def test_vector_width_divides_the_hidden_size():
@@ -96,9 +106,10 @@ def test_without_a_compiler_torch_ops_run_and_say_so(monkeypatch, tmp_path, caps
     monkeypatch.setattr(native, "_loaded", {})
     assert native.kernels(32, TF) is None
     assert "native kernels unavailable" in capsys.readouterr().err
-    net = GripNet(GripConfig(), members=2, seeds=[1, 2])
-    logits, traj = StackedForward(net)(_batch((2, 5), seed=1))  # still predicts
-    assert math.isfinite(float(traj[:, 0].sum()))
+    pred = GripPredictor(GripNet(GripConfig(), members=2, seeds=[1, 2]))  # still predicts
+    assert pred.inference.startswith("torch/")
+    w = make_windows(episodes=1, scenes_per_episode=1, agents=(2, 5), seed=1)
+    assert math.isfinite(float(pred.predict_scenes(w.hist, w.valid, w.kind)["traj"].sum()))
     assert list(tmp_path.iterdir()) == []  # nothing half-built left behind
 
 
@@ -136,7 +147,7 @@ def test_libraries_are_cached_per_size(monkeypatch, tmp_path):
 )
 def test_native_pass_equals_torch_pass_per_architecture(cfg):
     net = GripNet(cfg, members=3, seeds=[5, 6, 7])
-    lib = StackedForward(net).kernels()
+    lib = native_kernels(cfg)
     assert lib is not None and cfg.hidden % lib.vector_width == 0  # the C pass runs
     full = make_windows(episodes=1, scenes_per_episode=1, agents=(13, 13), seed=4).scene(0)
     batches = [
@@ -178,8 +189,8 @@ def test_a_non_finite_output_marks_its_agents_invalid(use_native):
     net = GripNet(GripConfig(), members=2, seeds=[3, 4])
     with torch.no_grad():
         net.p("out.b")[1, 0] = float("nan")  # member 1's trajectories: NaN for every agent
-    pred = GripPredictor(net)
-    pred._forward.use_native = use_native
+    pred = GripPredictor(net, use_native=use_native)
+    assert pred.inference.startswith("native/" if use_native else "torch/")
     w = make_windows(episodes=1, scenes_per_episode=2, agents=(3, 5), seed=2)
     out = pred.predict_scenes(w.hist, w.valid, w.kind, w.agent_mask)
     assert not out["valid"].any()
@@ -192,8 +203,8 @@ def test_native_predict_scenes_equals_the_torch_path(evidential):
     # features, pass and finalize on numpy buffers against build_batch, torch pass, finalize
     members = 1 if evidential else 3
     net = GripNet(GripConfig(), members=members, seeds=list(range(members)))
-    fast, ref = GripPredictor(net, evidential=evidential), GripPredictor(net, evidential)
-    ref._forward.use_native = False
+    fast = GripPredictor(net, evidential=evidential)
+    ref = GripPredictor(net, evidential=evidential, use_native=False)
     w = make_windows(episodes=1, scenes_per_episode=3, agents=(2, 11), seed=6)
     hist, valid = w.hist.copy(), w.valid.copy()
     valid[:, :2, :2] = False  # partial histories
@@ -207,3 +218,41 @@ def test_native_predict_scenes_equals_the_torch_path(evidential):
     for key in got.keys() - {"valid"}:
         assert got[key].dtype == want[key].dtype == np.float32, key
         np.testing.assert_allclose(got[key], want[key], atol=1e-5, rtol=1e-5, err_msg=key)
+
+
+def test_inference_names_the_path_the_vector_isa_and_the_compiler():
+    pred = GripPredictor(GripNet(GripConfig(), members=1))
+    lib = native_kernels(GripConfig())
+    assert pred.inference == f"native/{lib.isa}-vw{lib.vector_width}/{lib.compiler}"
+    assert re.fullmatch(r"native/[a-z0-9.-]+-vw\d+/(gcc|clang)-\d+\.\d+", pred.inference)
+    if "avx512f" in native._cpu_flags().split():  # -march=native compiled for AVX-512 here
+        assert pred.inference.startswith("native/avx512-vw16/")
+
+
+def test_the_portable_build_is_another_library_of_the_same_function(monkeypatch):
+    net = GripNet(GripConfig(), members=2, seeds=[1, 2])
+    w = make_windows(episodes=1, scenes_per_episode=2, agents=(3, 17), seed=12)
+    fast, ref = GripPredictor(net), GripPredictor(net, use_native=False)
+    monkeypatch.setenv(native.ARCH_ENV, "portable")
+    portable = GripPredictor(net)
+    lib = native_kernels(net.cfg)
+    assert lib.arch == "portable" and lib.vector_width == native.PORTABLE_WIDTH
+    assert lib.path != fast._native.lib.path  # its own cache entry
+    if platform.machine() == "x86_64":
+        assert lib.isa == "sse4.2"  # x86-64-v2: no AVX, no FMA
+    assert portable.inference.startswith(f"native/{lib.isa}-vw4/")
+    got = portable.predict_scenes(w.hist, w.valid, w.kind, w.agent_mask)
+    for other in (fast, ref):
+        want = other.predict_scenes(w.hist, w.valid, w.kind, w.agent_mask)
+        np.testing.assert_array_equal(got["valid"], want["valid"])
+        for key in ("probs", "traj"):
+            np.testing.assert_allclose(got[key], want[key], atol=1e-5, rtol=1e-5, err_msg=key)
+
+
+def test_an_unknown_build_target_is_refused(monkeypatch):
+    monkeypatch.setenv(native.ARCH_ENV, "fastest")
+    with pytest.raises(PredictorError, match="PREDGUARD_NATIVE_ARCH must be one of"):
+        GripPredictor(GripNet(GripConfig(), members=1))
+    assert native.vector_width(32, "avx512f", "portable") == 4
+    assert "-march=x86-64-v2" in native.arch_flags("portable", "x86_64")
+    assert "-ffp-contract=off" in native.arch_flags("portable", "aarch64")
