@@ -1,1 +1,1 @@
-"""predictors.grip.model."""
+"""GRIP+++: model, features, predictor (torch and C paths), EDL head, training."""

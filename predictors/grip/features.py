@@ -169,9 +169,9 @@ def build_batch(
     node *= fvf[..., None]
 
     # Pair geometry, channel-first: j's offset and relative velocity in i's current frame.
-    # numpy is about twice as fast as torch on these (B, TH, N, N) arrays at the loop's
-    # N ~ 30; the square root stays torch's (its vectorised sqrt rounds differently), so
-    # the values are bit-identical to the torch version the shipped weights were trained on.
+    # numpy is faster than torch ops on these (B, TH, N, N) arrays at the loop's sizes; the
+    # square root stays torch's (its vectorised sqrt rounds differently), so the values are
+    # bit-identical to the torch features the shipped weights were trained on.
     diff = xv_c[..., None, :] - xv_c[..., :, None]  # (4, B, TH, i, j) = x_j - x_i
     dist_t = torch.from_numpy(np.square(diff[0]) + np.square(diff[1])).sqrt_()
     dist = dist_t.numpy()  # the same memory: scaling it in place puts dist_t in metres

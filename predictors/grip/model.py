@@ -2,9 +2,11 @@
 
 Every parameter carries a leading member axis ``K`` (a single model has ``K = 1``), and the
 forward pass evaluates all members at once with batched matrix products and a hand-written GRU
-cell; there is no Python loop over members. Member ``k`` alone is ``net.member(k)``, and
-:func:`predictors.grip.predictor.reference_forward` re-implements one member with stock torch
-functional ops to check the stacked code.
+cell; there is no Python loop over members. Member ``k`` alone is ``net.member(k)``.
+``GripNet.forward`` is the function training differentiates and the torch inference path
+(:mod:`predictors.grip.predictor`); the C accelerator (:mod:`predictors.grip.fast`) computes
+it to float32 rounding, and the tests check both against a member-by-member re-implementation
+with stock torch ops (``tests/predictors/grip/reference.py``).
 
 Architecture (per member; ``C`` hidden, ``D`` graph feature, ``H`` decoder hidden):
 
@@ -108,7 +110,7 @@ def _lin_rows(hx: torch.Tensor, net: GripNet) -> torch.Tensor:
 
 
 def _tanh(x: torch.Tensor) -> torch.Tensor:
-    """tanh via sigmoid: identical maths, ~4x faster than torch.tanh on this CPU build."""
+    """tanh via sigmoid: identical maths; torch's CPU sigmoid is the faster kernel."""
     return 2.0 * torch.sigmoid(2.0 * x) - 1.0
 
 

@@ -1,13 +1,12 @@
 """Keep the C allocator from returning the inference buffers to the kernel after every call.
 
-One ensemble pass allocates and frees a few dozen tensors of 0.1-3 MB. glibc's defaults hand
+One ensemble pass allocates and frees a few dozen buffers of 0.1-3 MB. glibc's defaults hand
 blocks above its mmap threshold (128 kB, adapted upwards only when such a block is freed) to
-``mmap`` and trim the heap top above 128 kB, so the next pass maps the same memory again and
-touches it page by page: measured on this 2-core machine for ``N = 50`` agents in fresh
-processes, 77-525 minor page faults per warm pass, and ``GripPredictor.predict`` took 4.9-5.6
-ms against 4.2-4.3 ms with this setting. Raising the thresholds keeps those blocks in the
-heap: after warm-up a pass faults 0-15 pages (``tests/predictors/test_allocator.py``) and the
-process keeps at most ``TRIM_BYTES`` of free heap.
+``mmap`` and trim the heap top above 128 kB, so the next pass would map the same memory again
+and fault it in page by page. :func:`keep_inference_buffers` raises the thresholds so that
+those blocks stay in the heap: after warm-up a pass faults in almost no pages
+(``tests/predictors/grip/fast/test_allocator.py``), and the process keeps at most
+``TRIM_BYTES`` of free heap.
 
 This is process-wide and only ever raises limits (it never lowers memory usage below what
 the process used), so it is safe to call from any entry point; it does nothing where the C
