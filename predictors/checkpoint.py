@@ -149,6 +149,13 @@ def load_predictor(model_dir: Path | str) -> GripPredictor:
     return GripPredictor(net, evidential=False, name=f"grip_ens{net.members}")
 
 
+def load_model(model_dir: Path | None) -> GripPredictor:
+    """The registry's entry point of the ``grip`` and ``grip_edl`` families."""
+    if model_dir is None:
+        raise PredictorError("the GRIP+++ families need a model folder")
+    return load_predictor(model_dir)
+
+
 MODEL_FAMILIES = {"ensemble": "grip", "edl": "grip_edl"}
 """The key :func:`find_models` gives each GRIP family's model folder."""
 

@@ -7,13 +7,16 @@ A weights *root* holds one sub-folder per trained model family and the calibrati
     ROOT/<family>/        any other registered family with weights (e.g. "trajectron", "pgp")
     ROOT/calibration.json thresholds of the failure detector (``predguard calibrate``)
 
-A family registers a loader, ``load(model_dir | None) -> Predictor``, and the sub-folder its
-weights live in (``None`` for families without weights, such as the kinematic baseline).
-Loaders import their model code lazily, so naming a family costs nothing until it is loaded.
+A family registers its loader as an entry point, ``"module:function"`` with ``function(model_dir
+| None) -> Predictor`` (as gymnasium registers environments), and the sub-folder its weights
+live in (``None`` for families without weights, such as the kinematic baseline). The module is
+imported only when the family is loaded: naming a family costs nothing, and this module
+imports no family (a family's own code may read the layout from here).
 """
 
 from __future__ import annotations
 
+import importlib
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,22 +33,37 @@ class Family:
 
     Attributes:
         name: what users type (``--predictor NAME``).
-        load: builds the predictor from its model folder (``None`` when ``subdir`` is None).
+        load: builds the predictor from its model folder (``None`` when ``subdir`` is None):
+            a callable, or its entry point ``"module:function"``.
         subdir: the family's folder under a weights root, or ``None`` (no weights).
         summary: one line for help texts.
     """
 
     name: str
-    load: Callable[[Path | None], Predictor]
+    load: Callable[[Path | None], Predictor] | str
     subdir: str | None
     summary: str = ""
+
+    def loader(self) -> Callable[[Path | None], Predictor]:
+        """The loader itself (the entry point's module imported on first use)."""
+        if callable(self.load):
+            return self.load
+        module, _, attr = self.load.partition(":")
+        try:
+            return getattr(importlib.import_module(module), attr)
+        except (ImportError, AttributeError) as exc:
+            msg = f"predictor {self.name!r}: cannot load {self.load}: {exc}"
+            raise PredictorError(msg) from None
 
 
 _FAMILIES: dict[str, Family] = {}
 
 
 def register(
-    name: str, load: Callable[[Path | None], Predictor], subdir: str | None, summary: str = ""
+    name: str,
+    load: Callable[[Path | None], Predictor] | str,
+    subdir: str | None,
+    summary: str = "",
 ) -> None:
     """Register a family (a second registration under one name replaces the first)."""
     _FAMILIES[name] = Family(name, load, subdir, summary)
@@ -104,22 +122,14 @@ def weights_root(model: Path | str) -> Path:
 
 def load(name: str, weights: Path | str | None = None) -> Predictor:
     """Family ``name``'s predictor from ``weights`` (see :func:`model_dir`)."""
-    return family(name).load(model_dir(name, weights))
+    return family(name).loader()(model_dir(name, weights))
 
 
-def _load_grip(path: Path | None) -> Predictor:
-    from predictors.checkpoint import load_predictor
-
-    assert path is not None
-    return load_predictor(path)
-
-
-def _load_kinematic(path: Path | None) -> Predictor:
-    from predictors.baselines.kinematic import KinematicPredictor
-
-    return KinematicPredictor()
-
-
-register("grip", _load_grip, "ensemble", "GRIP+++ deep ensemble (K = 5)")
-register("grip_edl", _load_grip, "edl", "GRIP+++ with an evidential (EDL) maneuver head")
-register("kinematic", _load_kinematic, None, "constant velocity / turn rate per maneuver")
+register("grip", "predictors.checkpoint:load_model", "ensemble", "GRIP+++ deep ensemble (K = 5)")
+register("grip_edl", "predictors.checkpoint:load_model", "edl", "GRIP+++ with an EDL head")
+register(
+    "kinematic",
+    "predictors.baselines.kinematic:load_model",
+    None,
+    "constant velocity / turn rate per maneuver",
+)

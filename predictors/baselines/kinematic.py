@@ -12,6 +12,8 @@ to stop). No training; used for comparison and by the fallback planner.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from predictors.base import FRAME_DT_S, KINDS, TF, Prediction, PredictionInput
@@ -133,3 +135,8 @@ def _stop(
     tt = np.minimum(t, t_stop)
     s = v * tt - 0.5 * a * tt**2
     return xy[..., None, :] + s[..., None] * np.stack((np.cos(yaw), np.sin(yaw)), -1)[..., None, :]
+
+
+def load_model(model_dir: Path | None) -> KinematicPredictor:
+    """The registry's entry point of the ``kinematic`` family (it has no weights)."""
+    return KinematicPredictor()
