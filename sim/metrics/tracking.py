@@ -2,9 +2,10 @@
 
 Per step, every ground-truth agent but the ego is matched to at most one reported track whose
 centre is within ``match_m`` of it (Bernardin and Stiefelhagen, "Evaluating Multiple Object
-Tracking Performance: The CLEAR MOT Metrics", 2008): a truth agent stays paired with the track it
-was last matched to while that track is within ``match_m``; the rest are matched by minimum total squared
-distance (:func:`scipy.optimize.linear_sum_assignment`, as py-motmetrics does). Then
+Tracking Performance: The CLEAR MOT Metrics", 2008): a truth agent stays paired with the
+track it was last matched to while that track is within ``match_m``; the rest are matched by
+minimum total squared distance (:func:`scipy.optimize.linear_sum_assignment`, as
+py-motmetrics does). Then
 
 - a *miss* is an unmatched truth agent, a *false positive* an unmatched track;
 - an *id switch* is a truth agent matched to another track than the one it was last matched to;
