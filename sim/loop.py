@@ -45,7 +45,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Protocol
 
@@ -64,12 +64,20 @@ from sim.geometry.route import Route
 from sim.metrics.episode import EpisodeMetrics
 from sim.metrics.online_detection import OnlineDetection
 from sim.metrics.step_ttc import min_ttc_now
+from sim.metrics.tracking import TrackingMetrics
 from sim.perception.history import HistoryBuffer
 from sim.perception.sensing import SensingModel
-from sim.planning.planner import Planner, PlannerConfig, fallback_planner, nominal_planner
+from sim.perception.tracker import Tracker, TrackerConfig
+from sim.planning.planner import (
+    Planner,
+    PlannerConfig,
+    PlanResult,
+    fallback_planner,
+    nominal_planner,
+)
 from sim.recording.recorder import NullRecorder, Recorder
 from sim.seeding import episode_rng, world_seed
-from sim.types import DecisionLog, RoadMap, Snapshot
+from sim.types import DecisionLog, GateDecision, RoadMap, Snapshot
 from sim.worlds.base import World, make_world
 
 STAGES = ("world", "history", "predict", "detect", "plan", "record")
@@ -91,6 +99,10 @@ class LoopConfig:
         hold_s: the gate's minimum fallback time per activation.
         stop_when_ego_gone: end the episode once the ego has left the simulation.
         online_detection: evaluate predictions against the realized future.
+        tracking: the predictor and the planners see the tracker's tracks
+            (:mod:`sim.perception.tracker`) instead of the raw detections; the episode's
+            metrics then include ``mota``, ``id_switches`` and ``track_rmse_m``
+            (:mod:`sim.metrics.tracking`).
     """
 
     predict_every: int = 1
@@ -99,6 +111,7 @@ class LoopConfig:
     hold_s: float = 1.0
     stop_when_ego_gone: bool = True
     online_detection: bool = True
+    tracking: bool = False
 
 
 @dataclass
@@ -173,6 +186,308 @@ def resolve_policy(
     )
 
 
+@dataclass(frozen=True)
+class StepView:
+    """What the loop perceived and decided at one step.
+
+    Attributes:
+        t_s: simulation time of the step's ground truth, seconds.
+        truth: the ground truth (for metrics and evaluation only).
+        observed: what the ego perceives (sensing, then the tracker when it runs): what the
+            predictor, the gate and the planners saw.
+        prediction: this step's prediction (the last one between ``predict_every`` steps),
+            ``None`` when nothing was predicted.
+        scores: its uncertainty scores (``None`` without a prediction).
+        relevant: ``(N,)`` bool over the prediction's agents, the gate's relevance.
+        gate: the policy's decision.
+        plan: the plan of the planner in charge (the controller, else the fallback when the
+            gate fell back, else the nominal planner); ``plan.accel_mps2`` is what the ego is
+            commanded next unless :meth:`ClosedLoop.step` is given another command.
+        truth_ids: ``(N,)`` int64 world id behind each row of ``observed`` (the tracker's
+            association; equal to ``observed.ids`` without a tracker). Evaluation only.
+    """
+
+    t_s: float
+    truth: Snapshot
+    observed: Snapshot
+    prediction: Prediction | None
+    scores: Scores | None
+    relevant: np.ndarray | None
+    gate: GateDecision
+    plan: PlanResult
+    truth_ids: np.ndarray
+
+
+class ClosedLoop:
+    """One closed-loop episode, step by step (:func:`run_episode` drives it to the end; the
+    gymnasium environments drive it one command at a time).
+
+    ``reset()`` starts the world and returns the first step's view; each ``step(accel)``
+    advances the world by one step with the ego's command (default: the plan's) and returns
+    the next view; ``done`` says when the episode is over; ``finish()`` closes the world and
+    the recorder and returns the :class:`EpisodeResult`. The arguments are those of
+    :func:`run_episode`.
+
+    Raises:
+        SimError: a policy that needs predictions without a predictor; ``step`` before
+            ``reset`` or after ``done``.
+    """
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        seed: int,
+        policy: Policy | str,
+        predictor: Predictor | None,
+        detector: FailureDetector | None = None,
+        calibration: Calibration | None = None,
+        recorder: Recorder | None = None,
+        *,
+        config: LoopConfig | None = None,
+        world: World | None = None,
+        ssm_output: Path | None = None,
+        controller: Planner | None = None,
+        sink: StepSink | None = None,
+        metadata: Mapping[str, object] | None = None,
+    ) -> None:
+        self.cfg = cfg = config or LoopConfig()
+        self.scenario, self.seed = scenario, seed
+        self.rec: Recorder = recorder if recorder is not None else NullRecorder()
+        self.dt_s = dt = scenario.episode.step_s
+        self.policy = pol = resolve_policy(policy, calibration, dt, cfg.hold_s)
+        if predictor is None and pol.needs_prediction:
+            raise SimError(f"policy {pol.name} needs a predictor")
+        if predictor is not None and detector is None:
+            detector = FailureDetector()
+        self.predictor, self.detector = predictor, detector
+        self.controller, self.sink, self.metadata = controller, sink, metadata
+        self._own_world = world is None
+        if world is None:
+            if ssm_output is not None and scenario.backend is Backend.SUMO:
+                from sim.worlds.sumo.world import SumoWorld
+
+                world = SumoWorld(scenario, ssm_output=ssm_output)
+            else:
+                world = make_world(scenario)
+        self.world: World = world
+        self.timings = dict.fromkeys(STAGES, 0.0)
+        self.events: list[tuple[float, str, str]] = []
+        # the recorder plots each score against the threshold the gate would use
+        self._thresholds = dict(calibration.policy_thresholds()) if calibration else {}
+        plan_cfg = PlannerConfig(target_speed_mps=scenario.ego.target_speed_mps)
+        self.nominal, self.fallback = nominal_planner(plan_cfg), fallback_planner(plan_cfg)
+        self.sensing = SensingModel(scenario.sensing, dt)  # seeded at the reset
+        self.tracker = (
+            Tracker(dt, TrackerConfig.for_sensing(scenario.sensing)) if cfg.tracking else None
+        )
+        self.tracking = TrackingMetrics() if cfg.tracking else None
+        self.hist = HistoryBuffer(dt)
+        online_on = cfg.online_detection and predictor is not None
+        self.online = OnlineDetection(detector) if online_on else None
+        recording = not isinstance(self.rec, NullRecorder)
+        self._step_scores = step_score_names(pol, recording=recording)
+        self.steps = 0
+        self.interrupted = False
+        self._seen_ego = False
+        self._done = False
+        self._closed = False
+        self._view: StepView | None = None
+        self.metrics: EpisodeMetrics | None = None
+        self.decisions = DecisionLog()  # the one log of the episode's decisions
+        self._t_start = time.perf_counter()
+        self._pred: Prediction | None = None
+        self._scores: Scores | None = None
+        self._relevant: np.ndarray | None = None
+
+    # ------------------------------------------------------------------------ lifecycle
+    def reset(self) -> StepView:
+        """Start the world and return the first step's view."""
+        self._t_start = time.perf_counter()
+        tic = time.perf_counter()
+        truth = self.world.reset(world_seed(self.seed))
+        self.timings["reset"] = time.perf_counter() - tic  # start-up and warm-up, not a step
+        self.road_map = road_map = self.world.road_map
+        self.route = Route(road_map.ego_route) if road_map.ego_route.shape[0] >= 2 else None
+        self.metrics = EpisodeMetrics(road_map, self.dt_s, self.decisions)
+        self.sensing.reset(episode_rng(self.seed, "sensing"))
+        if self.tracker is not None:
+            self.tracker.reset()
+        self.policy.reset(self.seed)
+        self.nominal.reset()
+        self.fallback.reset()
+        if self.controller is not None:
+            self.controller.reset()
+        if self.sink is not None:
+            self.sink.begin(road_map, self.dt_s)
+        meta: dict[str, object] = {
+            "scenario": self.scenario.name,
+            "shift_level": self.scenario.shift_level,
+            "shift_axes": ",".join(self.scenario.shift_axes),
+            "seed": self.seed,
+            "policy": self.policy.name,
+            "predictor": getattr(self.predictor, "name", "") if self.predictor else "",
+        }
+        meta.update(self.metadata or {})
+        self.rec.log_static(road_map, meta)
+        return self._perceive_decide_record(truth)
+
+    @property
+    def done(self) -> bool:
+        """The episode is over (the world is done, or the ego has left)."""
+        return self._done
+
+    @property
+    def view(self) -> StepView | None:
+        """The last step's view (``None`` before :meth:`reset`)."""
+        return self._view
+
+    def step(self, accel_mps2: float | None = None) -> StepView:
+        """Advance the world one step with the ego's command ``accel_mps2`` (m/s^2; default:
+        the last plan's) and return the new step's view."""
+        if self._view is None or self._done:
+            raise SimError("step() needs a reset() first and an episode that is not done")
+        view = self._view
+        command = view.plan.accel_mps2 if accel_mps2 is None else float(accel_mps2)
+        tic = time.perf_counter()
+        truth = self.world.step(command if view.truth.has_ego else None)
+        self.timings["world"] += time.perf_counter() - tic
+        self.steps += 1
+        return self._perceive_decide_record(truth)
+
+    def close(self) -> None:
+        """Close the recorder and the world if the loop opened it (idempotent)."""
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self.rec.close()
+        finally:
+            if self._own_world:
+                self.world.close()
+
+    def finish(self) -> EpisodeResult:
+        """Close (:meth:`close`), score the predictions that wait, return the result."""
+        self.close()
+        if self.online is not None:  # the predictions still waiting for their batched scores
+            tic = time.perf_counter()
+            self.online.flush()
+            self.timings["detect"] += time.perf_counter() - tic
+        result = _result(
+            self.metrics,
+            self.decisions,
+            self.online,
+            self.timings,
+            self.steps,
+            self.events,
+            self.interrupted,
+            self._t_start,
+        )
+        if self.tracking is not None and result.metrics:
+            result.metrics.update(self.tracking.finish())
+        return result
+
+    # ----------------------------------------------------------------------------- step
+    def _event(self, t: float, level: str, text: str) -> None:
+        self.events.append((t, level, text))
+        self.rec.log_event(t, level, text)
+
+    def _perceive_decide_record(self, truth: Snapshot) -> StepView:
+        cfg, timings = self.cfg, self.timings
+        tic = time.perf_counter()
+        obs = self.sensing.observe(truth)
+        truth_ids = obs.ids
+        if self.tracker is not None:
+            tracks = self.tracker.update(obs)
+            obs, truth_ids = tracks.snapshot, tracks.truth_ids
+        self.hist.push(obs)
+        timings["history"] += time.perf_counter() - tic
+
+        fault = False
+        route = self.route
+        if self.predictor is not None and self.steps % cfg.predict_every == 0:
+            assert self.detector is not None
+            self._pred, self._scores, self._relevant = None, None, None
+            if obs.has_ego and route is not None:
+                tic = time.perf_counter()
+                ids = None
+                if cfg.predict_radius_m is not None:
+                    d_ego = np.hypot(*(obs.xy - obs.xy[obs.ego]).T)
+                    ids = obs.ids[d_ego <= cfg.predict_radius_m]
+                inp = self.hist.window(obs, agent_ids=ids, max_agents=cfg.max_agents)
+                try:
+                    out = self.predictor.predict(inp)
+                    if not _finite(out):
+                        raise ValueError("non-finite prediction")
+                    self._pred = out
+                except Exception as exc:  # a faulty predictor must not end the run
+                    fault = True
+                    self._event(obs.t_s, "WARN", f"predictor fault: {type(exc).__name__}: {exc}")
+                timings["predict"] += time.perf_counter() - tic
+                if self._pred is not None:
+                    tic = time.perf_counter()
+                    pred = self._pred
+                    self._scores = self.detector.score(pred, names=self._step_scores)
+                    self._relevant = relevant_agents(obs, route, pred)
+                    if self.online is not None:  # scored in batches unless all are here
+                        full = self._scores if self._step_scores is None else None
+                        judged = pred
+                        if self.tracker is not None:  # judged against the agents it tracked
+                            judged = replace(pred, ids=_truth_ids(obs, truth_ids, pred.ids))
+                        self.online.add(obs.t_s, judged, full, self._relevant)
+                    timings["detect"] += time.perf_counter() - tic
+        pred, scores, relevant = self._pred, self._scores, self._relevant
+
+        tic = time.perf_counter()
+        gate = self.policy.decide(GateInput(obs.t_s, obs, pred, scores, relevant, fault))
+        if self.controller is not None:
+            planner = self.controller
+        else:
+            planner = self.fallback if gate.fallback else self.nominal
+        plan = planner.plan(obs, self.road_map, pred, gate)
+        timings["plan"] += time.perf_counter() - tic
+
+        tic = time.perf_counter()
+        if self.sink is not None:
+            self.sink.step(truth, obs)
+        if truth.has_ego:  # the gate decides about an ego: steps without one do not count
+            self.decisions.append(truth.t_s, gate)
+        assert self.metrics is not None
+        self.metrics.update(truth)
+        if self.tracking is not None:
+            self.tracking.update(truth, obs)
+        rec = self.rec
+        if not isinstance(rec, NullRecorder):
+            ego_status = None
+            if truth.has_ego:
+                e = truth.ego
+                ego_status = {
+                    "speed_mps": float(truth.speed[e]),
+                    "accel_mps2": float(truth.accel[e]),
+                    "planned_speed_mps": plan.planned_speed_mps,
+                    # the recorder plots it and logs a TTC-breach event below 1.5 s
+                    "min_ttc_s": min_ttc_now(truth, route) if route is not None else math.inf,
+                }
+            rec.log_step(truth, obs, pred, scores, gate, ego_status, gate.agent_id,
+                         self._thresholds)  # fmt: skip
+        timings["record"] += time.perf_counter() - tic
+
+        self._seen_ego = self._seen_ego or truth.has_ego
+        self._done = self.world.done or (
+            cfg.stop_when_ego_gone and self._seen_ego and not truth.has_ego
+        )
+        self._view = StepView(
+            truth.t_s, truth, obs, pred, scores, relevant, gate, plan, np.asarray(truth_ids)
+        )
+        return self._view
+
+
+def _truth_ids(observed: Snapshot, truth_ids: np.ndarray, ids: np.ndarray) -> np.ndarray:
+    """``(len(ids),)`` the world id behind each of ``ids`` (rows of ``observed``)."""
+    order = observed.ids.argsort()
+    pos = np.minimum(observed.ids[order].searchsorted(ids), order.size - 1)
+    return np.asarray(truth_ids)[order[pos]].astype(np.int64)
+
+
 def run_episode(
     scenario: Scenario,
     seed: int,
@@ -215,156 +530,32 @@ def run_episode(
         SimError: a policy that needs predictions without a predictor.
         EpisodeInterrupted: on Ctrl-C, carrying the partial result.
     """
-    cfg = config or LoopConfig()
-    rec: Recorder = recorder if recorder is not None else NullRecorder()
-    dt = scenario.episode.step_s
-    pol = resolve_policy(policy, calibration, dt, cfg.hold_s)
-    if predictor is None and pol.needs_prediction:
-        raise SimError(f"policy {pol.name} needs a predictor")
-    if predictor is not None and detector is None:
-        detector = FailureDetector()
-    online_on = cfg.online_detection and predictor is not None
-    own_world = world is None
-    if own_world:
-        if ssm_output is not None and scenario.backend is Backend.SUMO:
-            from sim.worlds.sumo.world import SumoWorld
-
-            world = SumoWorld(scenario, ssm_output=ssm_output)
-        else:
-            world = make_world(scenario)
-    assert world is not None
-    timings = dict.fromkeys(STAGES, 0.0)
-    events: list[tuple[float, str, str]] = []
-    # the recorder plots each score against the threshold the gate would use (gate level first)
-    thresholds = dict(calibration.policy_thresholds()) if calibration is not None else {}
-    plan_cfg = PlannerConfig(target_speed_mps=scenario.ego.target_speed_mps)
-    nominal, fallback = nominal_planner(plan_cfg), fallback_planner(plan_cfg)
-    sensing = SensingModel(scenario.sensing, dt)  # seeded at the reset below
-    hist = HistoryBuffer(dt)
-    online = OnlineDetection(detector) if online_on else None
-    step_scores = step_score_names(pol, recording=not isinstance(rec, NullRecorder))
-    steps, interrupted, seen_ego = 0, False, False
-    metrics: EpisodeMetrics | None = None
-    decisions = DecisionLog()  # the one log of the episode's decisions (metrics read it)
-
-    def event(t: float, level: str, text: str) -> None:
-        events.append((t, level, text))
-        rec.log_event(t, level, text)
-
-    t_start = time.perf_counter()
+    loop = ClosedLoop(
+        scenario,
+        seed,
+        policy,
+        predictor,
+        detector,
+        calibration,
+        recorder,
+        config=config,
+        world=world,
+        ssm_output=ssm_output,
+        controller=controller,
+        sink=sink,
+        metadata=metadata,
+    )
     try:
-        tic = time.perf_counter()
-        truth = world.reset(world_seed(seed))
-        timings["reset"] = time.perf_counter() - tic  # start-up and warm-up, not a step
-        road_map = world.road_map
-        route = Route(road_map.ego_route) if road_map.ego_route.shape[0] >= 2 else None
-        metrics = EpisodeMetrics(road_map, dt, decisions)
-        sensing.reset(episode_rng(seed, "sensing"))
-        pol.reset(seed)
-        nominal.reset()
-        fallback.reset()
-        if controller is not None:
-            controller.reset()
-        if sink is not None:
-            sink.begin(road_map, dt)
-        meta: dict[str, object] = {
-            "scenario": scenario.name,
-            "shift_level": scenario.shift_level,
-            "shift_axes": ",".join(scenario.shift_axes),
-            "seed": seed,
-            "policy": pol.name,
-            "predictor": getattr(predictor, "name", "") if predictor is not None else "",
-        }
-        meta.update(metadata or {})
-        rec.log_static(road_map, meta)
-        pred: Prediction | None = None
-        scores: Scores | None = None
-        relevant: np.ndarray | None = None
-        while True:
-            tic = time.perf_counter()
-            obs = sensing.observe(truth)
-            hist.push(obs)
-            timings["history"] += time.perf_counter() - tic
-
-            fault = False
-            if predictor is not None and steps % cfg.predict_every == 0:
-                assert detector is not None
-                pred, scores, relevant = None, None, None
-                if obs.has_ego and route is not None:
-                    tic = time.perf_counter()
-                    ids = None
-                    if cfg.predict_radius_m is not None:
-                        d_ego = np.hypot(*(obs.xy - obs.xy[obs.ego]).T)
-                        ids = obs.ids[d_ego <= cfg.predict_radius_m]
-                    inp = hist.window(obs, agent_ids=ids, max_agents=cfg.max_agents)
-                    try:
-                        out = predictor.predict(inp)
-                        if not _finite(out):
-                            raise ValueError("non-finite prediction")
-                        pred = out
-                    except Exception as exc:  # a faulty predictor must not end the run
-                        fault = True
-                        event(obs.t_s, "WARN", f"predictor fault: {type(exc).__name__}: {exc}")
-                    timings["predict"] += time.perf_counter() - tic
-                    if pred is not None:
-                        tic = time.perf_counter()
-                        scores = detector.score(pred, names=step_scores)
-                        relevant = relevant_agents(obs, route, pred)
-                        if online is not None:  # scored in batches unless all are here
-                            full = scores if step_scores is None else None
-                            online.add(obs.t_s, pred, full, relevant)
-                        timings["detect"] += time.perf_counter() - tic
-
-            tic = time.perf_counter()
-            gate = pol.decide(GateInput(obs.t_s, obs, pred, scores, relevant, fault))
-            if controller is not None:
-                planner = controller
-            else:
-                planner = fallback if gate.fallback else nominal
-            plan = planner.plan(obs, road_map, pred, gate)
-            timings["plan"] += time.perf_counter() - tic
-
-            tic = time.perf_counter()
-            if sink is not None:
-                sink.step(truth, obs)
-            if truth.has_ego:  # the gate decides about an ego: steps without one do not count
-                decisions.append(truth.t_s, gate)
-            metrics.update(truth)
-            if not isinstance(rec, NullRecorder):
-                ego_status = None
-                if truth.has_ego:
-                    e = truth.ego
-                    ego_status = {
-                        "speed_mps": float(truth.speed[e]),
-                        "accel_mps2": float(truth.accel[e]),
-                        "planned_speed_mps": plan.planned_speed_mps,
-                        # the recorder plots it and logs a TTC-breach event below 1.5 s
-                        "min_ttc_s": min_ttc_now(truth, route) if route is not None else math.inf,
-                    }
-                rel_id = gate.agent_id
-                rec.log_step(truth, obs, pred, scores, gate, ego_status, rel_id, thresholds)
-            timings["record"] += time.perf_counter() - tic
-
-            seen_ego = seen_ego or truth.has_ego
-            if world.done or (cfg.stop_when_ego_gone and seen_ego and not truth.has_ego):
-                break
-            tic = time.perf_counter()
-            truth = world.step(plan.accel_mps2 if truth.has_ego else None)
-            timings["world"] += time.perf_counter() - tic
-            steps += 1
+        loop.reset()
+        while not loop.done:
+            loop.step()
     except KeyboardInterrupt:
-        interrupted = True
-    finally:
-        rec.close()
-        if own_world:
-            world.close()
-
-    if online is not None:  # the predictions still waiting for their batched scores
-        tic = time.perf_counter()
-        online.flush()
-        timings["detect"] += time.perf_counter() - tic
-    result = _result(metrics, decisions, online, timings, steps, events, interrupted, t_start)
-    if interrupted:
+        loop.interrupted = True
+    except BaseException:
+        loop.close()
+        raise
+    result = loop.finish()
+    if loop.interrupted:
         raise EpisodeInterrupted(result)
     return result
 

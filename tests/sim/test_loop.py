@@ -13,6 +13,7 @@ from detectors.calibration import Calibration
 from detectors.detector import FailureDetector
 from scenarios.loader import load_scenario
 from sim.cli.app import main
+from sim.errors import SimError
 from sim.loop import LoopConfig, run_episode
 from sim.metrics.episode import EpisodeMetrics
 from sim.planning.planner import PlannerConfig, nominal_planner
@@ -244,3 +245,58 @@ def test_closed_loop_recording_verifies_and_reads_back(tmp_path):
     assert data["/pred/mean"]["times"]  # predictions drawn
     props = data["/__properties/run"]
     assert props["static_rows"] == 1
+
+
+def test_the_stepper_equals_run_episode_and_takes_an_external_command():
+    """ClosedLoop driven step by step with the plan's own command gives run_episode's
+    metrics; a command of its own moves the ego as commanded."""
+    from sim.loop import ClosedLoop
+
+    sc = short(duration_s=4.0)
+    ref = run_episode(sc, 3, "gated:TE", ConstantVelocityPredictor(), FailureDetector(), cal())
+    loop = ClosedLoop(sc, 3, "gated:TE", ConstantVelocityPredictor(), FailureDetector(), cal())
+    view = loop.reset()
+    while not loop.done:
+        view = loop.step(view.plan.accel_mps2)
+    res = loop.finish()
+
+    def plain(m: dict) -> dict:  # NaN as None, so that equal metrics compare equal
+        return {k: None if isinstance(v, float) and math.isnan(v) else v for k, v in m.items()}
+
+    assert plain(res.metrics) == plain(ref.metrics)
+    # a constant command of our own: the ego's speed follows it once it is in
+    loop = ClosedLoop(sc, 3, "ungated", ConstantVelocityPredictor())
+    view = loop.reset()
+    speeds = []
+    while not loop.done and len(speeds) < 25:
+        view = loop.step(1.0)
+        if view.truth.has_ego:
+            speeds.append(float(view.truth.speed[view.truth.ego]))
+    loop.finish()
+    assert len(speeds) >= 10 and speeds[-1] - speeds[-10] == pytest.approx(0.9, abs=0.05)
+    with pytest.raises(SimError):
+        loop.step()
+
+
+def test_tracking_feeds_tracks_and_reports_clear_mot_metrics():
+    from sim.loop import ClosedLoop
+    from sim.perception.tracker import TRACK_ID_BASE
+
+    sc = short(duration_s=5.0)
+    loop = ClosedLoop(
+        sc, 1, "gated:TE", ConstantVelocityPredictor(), FailureDetector(), cal(),
+        config=LoopConfig(tracking=True),
+    )  # fmt: skip
+    view = loop.reset()
+    track_ids = set()
+    while not loop.done:
+        view = loop.step()
+        if view.prediction is not None:
+            track_ids |= set(view.prediction.ids.tolist())
+            # every predicted row maps back to a world agent of the same step
+            assert set(view.truth_ids.tolist()) <= set(view.truth.ids.tolist()) | {-1}
+    m = loop.finish().metrics
+    others = track_ids - {int(view.truth.ids[view.truth.ego])} if view.truth.has_ego else track_ids
+    assert others and min(others) >= TRACK_ID_BASE
+    assert 0.8 < m["mota"] <= 1.0 and m["id_switches"] >= 0 and 0.0 < m["track_rmse_m"] < 0.3
+    assert m["online_samples"] > 0  # judged against the world agents behind the tracks
