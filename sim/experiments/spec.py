@@ -125,7 +125,7 @@ def build_components(spec: RunSpec, need_calibration: bool) -> Components:
             assert model_dir is not None
             if cal_dir is None:  # `predguard calibrate --weights ROOT` writes it at the root
                 cal_dir = registry.weights_root(model_dir)
-        predictor = family.load(model_dir)
+        predictor = family.loader()(model_dir)
     if need_calibration and cal_dir is None:
         raise SimError(f"gated policies with predictor {spec.predictor!r} need --calibration DIR")
     calibration = None
