@@ -7,8 +7,8 @@ holds ``format_version``, ``model`` (``grip_ensemble`` or ``grip_edl``), ``membe
 ``data_manifest_hash`` (:func:`predictors.data.dataset.manifest_hash` of the training data),
 ``training`` (the :class:`~predictors.grip.train.TrainConfig`) and ``metrics``.
 
-Shipped layout (``default_weights_dir()`` = ``predictors/weights``; the layout of a weights
-root is defined in :mod:`predictors.registry`)::
+Shipped layout (``predictors.registry.default_weights_root()`` = ``predictors/weights``; the
+layout of a weights root is defined in :mod:`predictors.registry` alone)::
 
     predictors/weights/ensemble/   config.json, weights.safetensors   (GRIP+++, K = 5)
     predictors/weights/edl/        config.json, weights.safetensors   (EDL, K = 1)
@@ -25,7 +25,6 @@ import torch
 from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
 
-from predictors import registry
 from predictors.base import FRAME_DT_S, KINDS, MANEUVERS, TF, TH, PredictorError
 from predictors.grip.features import POS_SCALE_M, SPEED_SCALE_MPS
 from predictors.grip.model import GripConfig, GripNet, param_shapes
@@ -40,11 +39,6 @@ NORMALISATION = {
     "pos_scale_m": POS_SCALE_M,
     "speed_scale_mps": SPEED_SCALE_MPS,
 }
-
-
-def default_weights_dir() -> Path:
-    """The shipped weights root (:func:`predictors.registry.default_weights_root`)."""
-    return registry.default_weights_root()
 
 
 def save_checkpoint(
@@ -147,30 +141,3 @@ def load_predictor(model_dir: Path | str) -> GripPredictor:
             raise PredictorError(f"{model_dir}: an EDL checkpoint must have members = 1")
         return GripPredictor(net, evidential=True, name="grip_edl")
     return GripPredictor(net, evidential=False, name=f"grip_ens{net.members}")
-
-
-MODEL_FAMILIES = {"ensemble": "grip", "edl": "grip_edl"}
-"""The key :func:`find_models` gives each GRIP family's model folder."""
-
-
-def find_models(weights: Path | str) -> dict[str, Path]:
-    """Model directories under ``weights``: itself if it is a checkpoint, else the folders of
-    the ``grip`` and ``grip_edl`` families (:func:`predictors.registry.model_dir`, whichever
-    exist), keyed by ``ensemble`` / ``edl``."""
-    root = Path(weights)
-    if (root / CONFIG).is_file():
-        kind = "edl" if read_config(root)["model"] == "grip_edl" else "ensemble"
-        return {kind: root}
-    found: dict[str, Path] = {}
-    for key, family in MODEL_FAMILIES.items():
-        try:
-            path = registry.model_dir(family, root)
-        except PredictorError:
-            continue  # this family has no checkpoint here
-        assert path is not None  # both families have weights
-        found[key] = path
-    if not found:
-        raise PredictorError(
-            f"{root}: no checkpoint here; expected {CONFIG} or ensemble/ and/or edl/ subdirectories"
-        )
-    return found

@@ -107,6 +107,33 @@ def load(name: str, weights: Path | str | None = None) -> Predictor:
     return family(name).load(model_dir(name, weights))
 
 
+def find_models(weights: Path | str) -> dict[str, Path]:
+    """The GRIP model folders of ``weights``, keyed ``ensemble`` (family ``grip``) and
+    ``edl`` (family ``grip_edl``): ``weights`` itself when it is one checkpoint (keyed by its
+    ``config.json`` model), else each family folder that holds a checkpoint.
+
+    Raises:
+        PredictorError: no checkpoint at all.
+    """
+    from predictors.checkpoint import read_config
+
+    root = Path(weights)
+    if (root / CONFIG_FILE).is_file():
+        kind = "edl" if read_config(root)["model"] == "grip_edl" else "ensemble"
+        return {kind: root}
+    found = {}
+    for key, name in (("ensemble", "grip"), ("edl", "grip_edl")):
+        subdir = family(name).subdir
+        if subdir is not None and (root / subdir / CONFIG_FILE).is_file():
+            found[key] = root / subdir
+    if not found:
+        raise PredictorError(
+            f"{root}: no checkpoint here; expected {CONFIG_FILE} or ensemble/ and/or edl/ "
+            "subdirectories"
+        )
+    return found
+
+
 def _load_grip(path: Path | None) -> Predictor:
     from predictors.checkpoint import load_predictor
 

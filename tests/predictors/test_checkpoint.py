@@ -5,14 +5,10 @@ import pytest
 from safetensors.numpy import load_file, save_file
 
 from predictors.base import PredictorError
-from predictors.checkpoint import (
-    default_weights_dir,
-    find_models,
-    load_predictor,
-    save_checkpoint,
-)
+from predictors.checkpoint import load_predictor, save_checkpoint
 from predictors.grip.model import GripNet
 from predictors.grip.predictor import GripPredictor
+from predictors.registry import default_weights_root, find_models
 from tests.fakes.predictors import SMALL, scene_input
 
 
@@ -72,6 +68,6 @@ def test_mismatched_tensors_and_missing_files(tmp_path):
         find_models(tmp_path)
 
 
-def test_default_weights_dir():
-    assert default_weights_dir().name == "weights"
-    assert default_weights_dir().parent.name == "predictors"
+def test_default_weights_root():
+    assert default_weights_root().name == "weights"
+    assert default_weights_root().parent.name == "predictors"

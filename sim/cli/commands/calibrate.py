@@ -21,11 +21,12 @@ EDL_SCORE_NAMES = ("TE_edl", "DE_edl", "MI_edl", "NMaP_edl", "u")
 def load_weights(weights: Path) -> tuple[object | None, object | None]:
     """``(ensemble, edl)`` predictors under ``weights`` (either may be None, not both): a
     weights root with the ``grip`` and/or ``grip_edl`` families, or one model folder
-    (:func:`predictors.checkpoint.find_models`)."""
+    (:func:`predictors.registry.find_models`)."""
     root = Path(weights)
     if not root.is_dir():
         raise DetectorError(f"weights directory {root} does not exist")
-    from predictors.checkpoint import find_models, load_predictor
+    from predictors.checkpoint import load_predictor
+    from predictors.registry import find_models
 
     found = find_models(root)
     ens = load_predictor(found["ensemble"]) if "ensemble" in found else None

@@ -15,10 +15,11 @@ def evaluate_models(weights: Path, data: Path, batch_scenes: int = 256) -> dict:
     import numpy as np
 
     from predictors.baselines.kinematic import KinematicPredictor
-    from predictors.checkpoint import find_models, load_predictor
+    from predictors.checkpoint import load_predictor
     from predictors.data.dataset import load_dataset
     from predictors.evaluation import maneuver_metrics
     from predictors.inference import predict_windows
+    from predictors.registry import find_models
 
     models = find_models(weights)
     windows, _ = load_dataset(data)
