@@ -119,7 +119,8 @@ def write_csv(out: Path, records: list[dict]) -> Path:
     path = out / "cells.csv"
     with path.open("w", newline="") as fh:
         w = csv.writer(fh)
-        w.writerow(["level", "seed", "policy", "resolved_policy", "status", "error", *keys])
+        head = ["level", "seed", "policy", "resolved_policy", "status", "error", "inference"]
+        w.writerow([*head, *keys])
         for r in sorted(records, key=lambda r: (r["level"], r["policy"], r["seed"])):
             m = r.get("metrics") or {}
             w.writerow(
@@ -130,6 +131,7 @@ def write_csv(out: Path, records: list[dict]) -> Path:
                     r.get("resolved_policy", ""),
                     r.get("status", ""),
                     r.get("error", ""),
+                    r.get("inference", ""),
                     *[m.get(k, "") for k in keys],
                 ]
             )

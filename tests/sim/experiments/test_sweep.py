@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import json
 import math
 
@@ -67,6 +68,8 @@ def test_sweep_resume_skips_finished_cells_and_records_failures(tmp_path, cal_di
         "time_to_cross_s_vs_shift.png",
     ):
         assert (out / name).is_file()
+    rows = list(csv.DictReader((out / "cells.csv").open()))
+    assert [r["inference"] for r in rows] == ["unknown"] * 3
     stamps = {p.name: p.stat().st_mtime_ns for p in (out / "cells").glob("*.json")}
     (out / "cells" / "L0_s0_ungated.json").unlink()
     again = sweep(out, cal_dir)
