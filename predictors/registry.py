@@ -17,6 +17,7 @@ imports no family (a family's own code may read the layout from here).
 from __future__ import annotations
 
 import importlib
+import json
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -123,6 +124,35 @@ def weights_root(model: Path | str) -> Path:
 def load(name: str, weights: Path | str | None = None) -> Predictor:
     """Family ``name``'s predictor from ``weights`` (see :func:`model_dir`)."""
     return family(name).loader()(model_dir(name, weights))
+
+
+def find_models(weights: Path | str) -> dict[str, Path]:
+    """The GRIP model folders of ``weights``, keyed ``ensemble`` (family ``grip``) and
+    ``edl`` (family ``grip_edl``): ``weights`` itself when it is one checkpoint (keyed by its
+    ``config.json`` model), else each family folder that holds a checkpoint.
+
+    Raises:
+        PredictorError: no checkpoint at all.
+    """
+    root = Path(weights)
+    if (root / CONFIG_FILE).is_file():
+        try:
+            model = json.loads((root / CONFIG_FILE).read_text()).get("model")
+        except (OSError, ValueError, AttributeError) as exc:
+            raise PredictorError(f"{root / CONFIG_FILE}: not a checkpoint config ({exc})") from None
+        kind = "edl" if model == "grip_edl" else "ensemble"
+        return {kind: root}
+    found = {}
+    for key, name in (("ensemble", "grip"), ("edl", "grip_edl")):
+        subdir = family(name).subdir
+        if subdir is not None and (root / subdir / CONFIG_FILE).is_file():
+            found[key] = root / subdir
+    if not found:
+        raise PredictorError(
+            f"{root}: no checkpoint here; expected {CONFIG_FILE} or ensemble/ and/or edl/ "
+            "subdirectories"
+        )
+    return found
 
 
 register("grip", "predictors.checkpoint:load_model", "ensemble", "GRIP+++ deep ensemble (K = 5)")
