@@ -6,7 +6,7 @@ Imports only :mod:`predictors.base` of predguard, so detectors run offline on an
 from __future__ import annotations
 
 from collections.abc import Iterator, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -27,10 +27,14 @@ class Scores:
         values: score name (as in the paper: ``TE``, ``DE``, ``MI``, ``NMaP``, ``u``,
             ``APE_z``, ``FPE_z``, ...) -> ``(N,)`` float64; higher means more uncertain.
             Always finite: invalid predictions get the score's maximum (fail safe).
+        maxima: score name -> its fail-safe maximum for the prediction scored (some depend
+            on its mode count, e.g. ``TE``'s is ``ln Z``); filled by
+            :meth:`~detectors.detector.FailureDetector.score`, may be empty elsewhere.
     """
 
     ids: np.ndarray
     values: Mapping[str, np.ndarray]
+    maxima: Mapping[str, float] = field(default_factory=dict)
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.values[name]

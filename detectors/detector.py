@@ -7,13 +7,14 @@ raises an alarm.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
 from detectors.base import DetectorError, Scores
 from detectors.calibration import Calibration
-from detectors.scores import REGISTRY, agents_ok, get_score, sharing
+from detectors.registry import resolve_true_mode
+from detectors.scores import REGISTRY, get_score, sharing
 from predictors.base import Prediction
 
 
@@ -60,6 +61,8 @@ class FailureDetector:
         prediction: Prediction,
         true_maneuver: np.ndarray | None = None,
         names: Sequence[str] | None = None,
+        *,
+        true_mode: np.ndarray | None = None,
     ) -> Scores:
         """Every applicable score of every agent (or only ``names``).
 
@@ -70,16 +73,21 @@ class FailureDetector:
         Args:
             prediction: shapes as in :class:`~predictors.base.Prediction`.
             true_maneuver: optional ``(N,)`` true maneuver index (``-1`` unknown) for the
-                offline variants (``APE_z``, ``FPE_z``); at run time leave it ``None``.
+                offline variants (``APE_z``, ``FPE_z``) of a prediction with the named
+                maneuvers; at run time leave it ``None``.
             names: compute only these scores (the closed loop: the one a gated policy
                 watches); ``None`` means :meth:`applicable`.
+            true_mode: the same for any modes: ``(N,)`` index into the prediction's own
+                modes (``-1`` unknown), e.g. the latent mode or cluster nearest the truth.
 
         Returns:
-            :class:`Scores` aligned with ``prediction.ids``; every value finite.
+            :class:`Scores` aligned with ``prediction.ids``, with each score's fail-safe
+            maximum for this prediction's mode count in ``maxima``; every value finite.
 
         Raises:
-            DetectorError: a malformed prediction, an unknown score, or one that needs
-                something ``prediction`` lacks.
+            DetectorError: a malformed prediction, an unknown score, one that needs
+                something ``prediction`` lacks, both true indices, or ``true_maneuver``
+                for a prediction without the named maneuvers.
         """
         try:
             prediction.validate()
@@ -91,18 +99,22 @@ class FailureDetector:
             names = tuple(get_score(name).name for name in names)
             for name in names:
                 _check_applicable(name, prediction)
+        tm = resolve_true_mode(prediction, true_maneuver, true_mode)
         if not names:
             return Scores(ids=prediction.ids, values={})
-        ok = agents_ok(prediction)
-        with sharing(prediction, true_maneuver):
-            values = {n: REGISTRY[n].compute(prediction, true_maneuver, ok) for n in names}
-        return Scores(ids=prediction.ids, values=values)
+        ok = prediction.usable_agents()
+        z = prediction.num_modes
+        with sharing(prediction, tm):
+            values = {n: REGISTRY[n].compute(prediction, ok=ok, true_mode=tm) for n in names}
+        maxima = {n: REGISTRY[n].maximum(z) for n in names}
+        return Scores(ids=prediction.ids, values=values, maxima=maxima)
 
-    def alarms(self, scores: Scores | Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+    def alarms(self, scores: Scores) -> dict[str, np.ndarray]:
         """``name -> (N,) bool``: the score exceeds its calibrated threshold.
 
-        Only scores with a threshold are returned. A score at its fail-safe maximum always
-        alarms, even if the threshold happens to equal that maximum.
+        Only scores with a threshold are returned. A score at its fail-safe maximum
+        (``scores.maxima``) always alarms, even if the threshold happens to equal that
+        maximum.
 
         Raises:
             DetectorError: no calibration, or none of the scores has a threshold.
@@ -111,13 +123,15 @@ class FailureDetector:
             raise DetectorError(
                 "this FailureDetector has no calibration; load one with load_calibration(dir)"
             )
-        values = scores.values if isinstance(scores, Scores) else scores
+        values = scores.values
         thresholds = self.calibration.thresholds
         out = {}
         for name, v in values.items():
             if name in thresholds:
                 v = np.asarray(v, dtype=np.float64)
-                out[name] = (v > thresholds[name]) | (v >= REGISTRY[name].max_value)
+                out[name] = v > thresholds[name]
+                if name in scores.maxima:
+                    out[name] |= v >= scores.maxima[name]
         if not out:
             raise DetectorError(
                 f"none of the scores ({', '.join(values)}) has a calibrated threshold; the "
@@ -131,6 +145,8 @@ def _check_applicable(name: str, prediction: Prediction) -> None:
     if not spec.applicable(prediction):
         raise DetectorError(
             f"score {name!r} needs {spec.needs!r}; the prediction has "
-            f"K={prediction.num_members} members and "
-            f"{'no ' if prediction.alpha is None else ''}EDL alpha"
+            f"K={prediction.num_members} members, Z={prediction.num_modes} "
+            f"{'' if prediction.modes_aligned else 'un'}aligned modes, "
+            f"{'no ' if prediction.alpha is None else ''}EDL alpha and "
+            f"{'no ' if prediction.samples is None else ''}samples"
         )

@@ -1,7 +1,6 @@
 """Closed-form entropies behind the uncertainty scores (pure numpy, no predguard types).
 
 - :func:`entropy`: Shannon entropy of categorical distributions (maneuver scores).
-- :func:`digamma`: for the expected entropy under a Dirichlet (EDL scores).
 - :func:`gaussian_entropy`: the entropy of a bivariate Gaussian fitted to sets of predicted
   positions, with a covariance floor (trajectory scores, paper eqs. 8-9).
 """
@@ -28,22 +27,6 @@ TRAJ_ENTROPY_MAX = _GAUSS_CONST + math.log(TRAJ_MAX_VAR_M2 + COV_FLOOR_M2)
 def entropy(p: np.ndarray, axis: int = -1) -> np.ndarray:
     """Shannon entropy in nats along ``axis``; ``0 ln 0 = 0``."""
     return -np.sum(p * np.log(np.maximum(p, 1e-300)), axis=axis)
-
-
-def digamma(x: np.ndarray) -> np.ndarray:
-    """The digamma function for ``x > 0`` (recurrence to ``x + 6``, then the asymptotic series).
-
-    Absolute error below 1e-10 (checked against scipy in the tests); numpy has no digamma
-    and scipy is not a runtime dependency.
-    """
-    x = np.asarray(x, dtype=np.float64)
-    shift = 1.0 / x + 1.0 / (x + 1) + 1.0 / (x + 2) + 1.0 / (x + 3) + 1.0 / (x + 4) + 1.0 / (x + 5)
-    y = x + 6.0
-    inv2 = 1.0 / (y * y)
-    series = inv2 * (
-        1.0 / 12 - inv2 * (1.0 / 120 - inv2 * (1.0 / 252 - inv2 * (1.0 / 240 - inv2 * (1.0 / 132))))
-    )
-    return np.log(y) - 0.5 / y - series - shift
 
 
 def gaussian_entropy(x: np.ndarray, y: np.ndarray) -> np.ndarray:

@@ -34,6 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from detectors.base import DetectorError
+from predictors.base import Prediction
 
 CUTOFF_GRID = np.arange(1000) / 1000.0
 """Fractions r of samples removed, over [0, 1)."""
@@ -210,9 +211,10 @@ def summarize_cutoff(
     return CutoffSummary(metric_name, higher_is_better, a_opt, a_rand, a, imp, rc)
 
 
-def maneuver_correct(probs: np.ndarray, label: np.ndarray) -> np.ndarray:
-    """``(M,)`` bool: argmax of the member-mean ``probs (K, M, Z)`` equals ``label (M,)``."""
-    return np.argmax(np.asarray(probs).mean(axis=0), axis=-1) == np.asarray(label)
+def maneuver_correct(pred: Prediction, label: np.ndarray) -> np.ndarray:
+    """``(M,)`` bool: the most probable mode of ``pred`` (:meth:`Prediction.top_mode`, ``M``
+    agents) equals ``label (M,)``."""
+    return pred.top_mode() == np.asarray(label)
 
 
 def trajectory_errors(

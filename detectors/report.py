@@ -146,10 +146,10 @@ def _maneuver_tables(es: EvalSet, ens: dict, correct: np.ndarray) -> tuple[Table
     for k in range(es.ensemble.num_members):
         member = es.ensemble.member(k)
         vals = FailureDetector(MEMBER_SCORES).score(member).values
-        add_rows(f"Model {k + 1}", dict(vals), maneuver_correct(member.probs, es.label))
+        add_rows(f"Model {k + 1}", dict(vals), maneuver_correct(member, es.label))
     if es.edl is not None:
         vals = FailureDetector(tuple(EDL_SCORES.values())).score(es.edl).values
-        ok = maneuver_correct(es.edl.probs, es.label)
+        ok = maneuver_correct(es.edl, es.label)
         add_rows("EDL", {col: vals[name] for col, name in EDL_SCORES.items()}, ok)
     return t1, t3, ta
 
@@ -194,7 +194,7 @@ def evaluate_sets(sets: Sequence[EvalSet], calibration: Calibration | None = Non
         traj_scores = dict(ens)
         traj_scores["APE_z online"], traj_scores["FPE_z online"] = ens["APE_z"], ens["FPE_z"]
         traj_scores["APE_z"], traj_scores["FPE_z"] = offline["APE_z"], offline["FPE_z"]
-        correct = maneuver_correct(es.ensemble.probs, es.label)
+        correct = maneuver_correct(es.ensemble, es.label)
         errors = trajectory_errors(es.ensemble.traj, es.future, es.label)
         t1, t3, ta = _maneuver_tables(es, ens, correct)
         t4 = _trajectory_table(es, traj_scores, errors)
@@ -203,7 +203,7 @@ def evaluate_sets(sets: Sequence[EvalSet], calibration: Calibration | None = Non
         scores, edl_correct = dict(ens), None
         if es.edl is not None:
             scores.update(FailureDetector(tuple(EDL_SCORES.values())).score(es.edl).values)
-            edl_correct = maneuver_correct(es.edl.probs, es.label)
+            edl_correct = maneuver_correct(es.edl, es.label)
         results.append(
             SetResult(
                 es.name,

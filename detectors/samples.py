@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from detectors.base import DetectorError
-from predictors.base import TF, Prediction, PredictionInput, Z
+from predictors.base import Prediction, PredictionInput
 from predictors.data.dataset import SceneWindows
 
 PredictFn = Callable[[PredictionInput], Prediction]
@@ -26,10 +26,11 @@ class EvalSet:
 
     Attributes:
         name: data set name for tables (e.g. the directory name).
-        ensemble: ``K > 1`` members (probs ``(K, M, Z)``, traj ``(K, M, Z, TF, 2)``).
+        ensemble: ``K > 1`` members (probs ``(K, M, Z)``, traj ``(K, M, Z, T, 2)``) over the
+            named maneuvers (the labels index them).
         edl: optional evidential prediction with ``alpha`` (usually ``K = 1``).
         label: ``(M,)`` int true maneuver in ``0 .. Z - 1``.
-        future: ``(M, TF, 2)`` true future positions, metres, world frame.
+        future: ``(M, T, 2)`` true future positions, metres, world frame.
     """
 
     name: str
@@ -58,36 +59,67 @@ class EvalSet:
                     f"data set {self.name}: {what} prediction has {pred.num_agents} samples, "
                     f"the labels {m}"
                 )
+            if not pred.has_maneuvers:
+                raise DetectorError(
+                    f"data set {self.name}: the maneuver labels need a prediction of the named "
+                    f"maneuvers; the {what} prediction has {pred.num_modes} other modes"
+                )
         if self.edl is not None and self.edl.alpha is None:
             raise DetectorError(f"data set {self.name}: the EDL prediction has no alpha")
-        if self.future.shape != (m, TF, 2):
+        t = self.ensemble.horizon
+        if self.future.shape != (m, t, 2):
             raise DetectorError(
-                f"data set {self.name}: future must be ({m}, {TF}, 2), got {self.future.shape}"
+                f"data set {self.name}: future must be ({m}, {t}, 2), got {self.future.shape}"
             )
         if m == 0:
             raise DetectorError(f"data set {self.name} has no target samples")
-        if self.label.min() < 0 or self.label.max() >= Z:
-            raise DetectorError(f"data set {self.name}: labels must be in 0..{Z - 1}")
+        z = self.ensemble.num_modes
+        if self.label.min() < 0 or self.label.max() >= z:
+            raise DetectorError(f"data set {self.name}: labels must be in 0..{z - 1}")
 
 
 def stack_predictions(parts: Sequence[Prediction]) -> Prediction:
-    """Concatenate predictions along the agent axis (same K and alpha presence)."""
+    """Concatenate predictions along the agent axis.
+
+    The parts must agree on everything but the agents: member count, mode names and
+    alignment, horizon, alpha and samples presence (and sample count); the first part's
+    ``source`` is kept, ``extras`` are dropped.
+
+    Raises:
+        DetectorError: no parts, or parts that disagree (one line saying on what).
+    """
     if not parts:
         raise DetectorError("no predictions to stack")
-    ks = {p.num_members for p in parts}
-    if len(ks) != 1:
-        raise DetectorError(f"predictions have different member counts {sorted(ks)}")
-    has_alpha = {p.alpha is not None for p in parts}
-    if len(has_alpha) != 1:
-        raise DetectorError("some predictions have EDL alpha and some do not")
-    alpha = np.concatenate([p.alpha for p in parts], axis=1) if True in has_alpha else None
+    first = parts[0]
+    checks = (
+        ("member counts", lambda p: p.num_members),
+        ("mode counts", lambda p: p.num_modes),
+        ("mode names", lambda p: p.mode_names),
+        ("mode alignments", lambda p: p.aligned_modes),
+        ("horizons", lambda p: p.horizon),
+        ("EDL alpha presence", lambda p: p.alpha is not None),
+        ("sample counts", lambda p: None if p.samples is None else p.samples.shape[2]),
+    )
+    for what, key in checks:
+        seen = {key(p) for p in parts}
+        if len(seen) != 1:
+            raise DetectorError(
+                f"predictions to stack have different {what}: {sorted(map(str, seen))}"
+            )
+
+    def cat(get) -> np.ndarray | None:
+        return None if get(first) is None else np.concatenate([get(p) for p in parts], axis=1)
+
     return Prediction(
         probs=np.concatenate([p.probs for p in parts], axis=1),
         traj=np.concatenate([p.traj for p in parts], axis=1),
         valid=np.concatenate([p.valid for p in parts]),
         ids=np.concatenate([p.ids for p in parts]),
-        alpha=alpha,
-        source=parts[0].source,
+        alpha=cat(lambda p: p.alpha),
+        source=first.source,
+        mode_names=first.mode_names,
+        samples=cat(lambda p: p.samples),
+        aligned_modes=first.aligned_modes,
     )
 
 

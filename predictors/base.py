@@ -5,7 +5,8 @@ Conventions (also in docs/architecture.md):
 - World frame, metres, radians, seconds. Heading 0 points along +x, counter-clockwise.
 - History and future are sampled at 2 Hz (``FRAME_DT_S = 0.5``): ``TH = 6`` history frames
   (3 s, the last one is "now") and ``TF = 6`` future frames (0.5 s ... 3.0 s ahead).
-- Maneuvers are indexed as in :data:`MANEUVERS`: straight, left, right, stop (``Z = 4``).
+- Maneuvers are indexed as in :data:`MANEUVERS`: straight, left, right, stop (``Z = 4``),
+  the modes of every shipped model; a :class:`Prediction` may have any number of modes.
 - Road-user kinds are indexed as in :data:`KINDS`.
 - The ensemble member axis ``K`` is always explicit and always first; a single model has
   ``K = 1``. It is never folded into the agent axis ``N``.
@@ -113,6 +114,17 @@ class Prediction:
             ``None`` for unnamed modes (latent values, clusters).
         samples: optional ``(K, N, S, T, 2)`` trajectories sampled from each member
             (sampling predictors), world frame, metres; equally weighted draws.
+        aligned_modes: whether mode ``z`` is the same hypothesis in every member, so that
+            member means per mode (:meth:`mean_probs`, :meth:`top_mode`, :meth:`mean_traj`)
+            mean something. Always true for ``K = 1``; ``None`` (the default) means aligned
+            when the modes are named. Latent modes or clusters of separately trained
+            members are not aligned; clusters fitted to all members' outputs jointly are
+            (say ``True``).
+
+    One definition of each derived quantity lives here, and every consumer uses it:
+    :meth:`finite_agents` / :meth:`all_finite` / :meth:`usable_agents` (may a consumer use
+    this agent's numbers) and :meth:`mean_probs` / :meth:`top_mode` / :meth:`mean_traj` /
+    :meth:`top_traj` (the member mean, its most probable mode and that mode's mean path).
     """
 
     probs: np.ndarray
@@ -124,6 +136,7 @@ class Prediction:
     extras: dict[str, np.ndarray] = field(default_factory=dict)
     mode_names: tuple[str, ...] | None = MANEUVERS
     samples: np.ndarray | None = None
+    aligned_modes: bool | None = None
 
     @property
     def num_members(self) -> int:
@@ -147,6 +160,71 @@ class Prediction:
         """True when the modes are the four named maneuvers of :data:`MANEUVERS`."""
         return self.mode_names == MANEUVERS
 
+    @property
+    def modes_aligned(self) -> bool:
+        """True when mode ``z`` means the same in every member (see ``aligned_modes``)."""
+        if self.num_members == 1:
+            return True
+        if self.aligned_modes is not None:
+            return bool(self.aligned_modes)
+        return self.mode_names is not None
+
+    def finite_agents(self) -> np.ndarray:
+        """``(N,)`` bool: every number predicted for the agent is finite (``probs``,
+        ``traj`` and, when present, ``alpha`` and ``samples``)."""
+        arrays = [a for a in (self.probs, self.traj, self.alpha, self.samples) if a is not None]
+        with np.errstate(all="ignore"):
+            # a finite total has only finite terms (NaN and inf propagate): the common case
+            # costs one pass per array; an overflowing total only takes the exact path below
+            if all(np.isfinite(a.sum()) for a in arrays):
+                return np.ones(self.num_agents, dtype=bool)
+        out = np.ones(self.num_agents, dtype=bool)
+        for a in arrays:
+            out &= np.isfinite(a).all(axis=(0, *range(2, a.ndim)))
+        return out
+
+    def all_finite(self) -> bool:
+        """True when every predicted number of every agent is finite (:meth:`finite_agents`)."""
+        return bool(self.finite_agents().all())
+
+    def usable_agents(self) -> np.ndarray:
+        """``(N,)`` bool: the agent is ``valid`` and all its numbers are finite. Consumers
+        use only these; the others get the fail-safe treatment (maximum scores, constant
+        velocity with a margin in the planners, not drawn)."""
+        return np.asarray(self.valid, dtype=bool) & self.finite_agents()
+
+    def _require_aligned(self, what: str) -> None:
+        if not self.modes_aligned:
+            raise PredictorError(
+                f"{what} averages mode z over the {self.num_members} members, but the modes of "
+                f"this prediction ({self.source or 'unnamed source'}) are not aligned across "
+                f"members (set aligned_modes=True if they are)"
+            )
+
+    def mean_probs(self) -> np.ndarray:
+        """``(N, Z)`` member-mean mode probabilities.
+
+        Raises:
+            PredictorError: the modes are not aligned across members (:attr:`modes_aligned`).
+        """
+        self._require_aligned("the member-mean probability")
+        return self.probs.mean(axis=0)
+
+    def top_mode(self) -> np.ndarray:
+        """``(N,)`` int64 index of each agent's most probable mode under :meth:`mean_probs`
+        (the first one on ties). Raises as :meth:`mean_probs`."""
+        return np.argmax(self.mean_probs(), axis=-1)
+
+    def mean_traj(self) -> np.ndarray:
+        """``(N, Z, T, 2)`` member-mean trajectory of every mode, metres (the dtype of
+        ``traj``). Raises as :meth:`mean_probs`."""
+        self._require_aligned("the member-mean trajectory")
+        return self.traj.mean(axis=0)
+
+    def top_traj(self) -> np.ndarray:
+        """``(N, T, 2)`` member-mean trajectory of each agent's :meth:`top_mode`, metres."""
+        return self.mean_traj()[np.arange(self.num_agents), self.top_mode()]
+
     def _take(self, members: slice | None, agents: np.ndarray | slice | None) -> Prediction:
         km = slice(None) if members is None else members
         ag = slice(None) if agents is None else agents
@@ -164,6 +242,7 @@ class Prediction:
             extras={k: v[km][:, ag] for k, v in self.extras.items()},
             mode_names=self.mode_names,
             samples=cut(self.samples),
+            aligned_modes=self.aligned_modes,
         )
 
     def member(self, k: int) -> Prediction:

@@ -44,7 +44,8 @@ def test_invalid_and_nonfinite_agents_get_max_never_nan():
     for name in scores:
         v = scores[name]
         assert np.isfinite(v).all()
-        assert (v[[3, 5, 6]] == REGISTRY[name].max_value).all(), name
+        assert (v[[3, 5, 6]] == scores.maxima[name]).all(), name
+        assert scores.maxima[name] == REGISTRY[name].maximum(Z), name
 
 
 def test_unknown_score_lists_names():

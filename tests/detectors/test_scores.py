@@ -4,7 +4,6 @@ import math
 
 import numpy as np
 import pytest
-from scipy.special import digamma as scipy_digamma
 
 from detectors import scores as S
 from detectors.base import DetectorError
@@ -53,11 +52,6 @@ def test_disagreeing_one_hot_members_have_mi_equal_te():
     assert S.data_entropy(pred)[0] == pytest.approx(0.0)
     assert S.total_entropy(pred)[0] == pytest.approx(math.log(2))
     assert S.mutual_information(pred)[0] == pytest.approx(math.log(2))
-
-
-def test_digamma_matches_scipy():
-    x = np.concatenate([np.linspace(1e-3, 10, 2000), np.logspace(1, 6, 200)])
-    assert np.abs(S.digamma(x) - scipy_digamma(x)).max() < 1e-10
 
 
 def test_edl_scores_on_hand_computed_alpha():
@@ -180,8 +174,8 @@ def test_compute_is_fail_safe():
             continue
         v = spec.compute(pred)
         assert np.isfinite(v).all(), spec.name
-        assert (v[1:] == spec.max_value).all(), spec.name
-        assert v[0] < spec.max_value, spec.name
+        assert (v[1:] == spec.maximum(Z)).all(), spec.name
+        assert v[0] < spec.maximum(Z), spec.name
 
 
 def test_empty_prediction():
