@@ -159,10 +159,6 @@ class EpisodeInterrupted(KeyboardInterrupt):
         self.result = result
 
 
-def _finite(pred: Prediction) -> bool:
-    return bool(np.isfinite(pred.probs).all() and np.isfinite(pred.traj).all())
-
-
 def step_score_names(policy: Policy, recording: bool) -> tuple[str, ...] | None:
     """The scores the loop computes every step: those the policy declares
     (:attr:`Policy.required_scores`), or ``None`` (every applicable score) when recording."""
@@ -416,7 +412,7 @@ class ClosedLoop:
                 inp = self.hist.window(obs, agent_ids=ids, max_agents=cfg.max_agents)
                 try:
                     out = self.predictor.predict(inp)
-                    if not _finite(out):
+                    if not out.all_finite():
                         raise ValueError("non-finite prediction")
                     self._pred = out
                 except Exception as exc:  # a faulty predictor must not end the run

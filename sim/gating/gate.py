@@ -1,6 +1,6 @@
 """The gate: watch one uncertainty score of the agents that matter, fall back on an alarm.
 
-An agent is *relevant* when any of its predicted trajectories (any member, any maneuver)
+An agent is *relevant* when any of its predicted trajectories (any member, any mode)
 comes within ``distance_m`` of the stretch of ego route the ego can reach within the
 horizon (:func:`relevant_agents`). The gate raises an alarm when the watched score of any
 relevant agent exceeds its calibrated threshold, and keeps the fallback in charge for at
@@ -69,12 +69,11 @@ def relevant_agents(
     v = float(observed.speed[e])
     ahead = max(c.min_ahead_m, v * c.reach_s) + v * v / (2.0 * 3.0)
     win = route.window(ego_s - c.behind_m, ego_s + ahead)
-    traj = prediction.traj  # (K, N, Z, TF, 2)
-    # a finite sum means every coordinate is finite: nothing for nan_to_num to replace
-    if not np.isfinite(traj.sum()):
+    traj = prediction.traj  # (K, N, Z, T, 2), any modes and horizon
+    if not prediction.all_finite():  # non-finite points are sent far away, never near
         traj = np.nan_to_num(traj, nan=1e6, posinf=1e6, neginf=-1e6)
-    pts = traj.transpose(1, 0, 2, 3, 4)  # (N, K, Z, TF, 2)
-    cand = win.near(pts, c.distance_m)  # (N, K, Z, TF) cheap box test first
+    pts = traj.transpose(1, 0, 2, 3, 4)  # (N, K, Z, T, 2)
+    cand = win.near(pts, c.distance_m)  # (N, K, Z, T) cheap box test first
     out = np.zeros(n, dtype=bool)
     lo, hi = ego_s - c.behind_m, ego_s + ahead
     # every candidate point at once: a point hits near the route ahead, its agent is relevant

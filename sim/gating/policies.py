@@ -10,7 +10,8 @@
   so that on average a fraction ``RATE`` of the steps are in fallback (chance at a gated
   policy's own activation rate; ``random:auto`` in sweeps resolves to that rate).
 - ``oracle``: fallback exactly when a relevant agent's most likely predicted maneuver
-  differs from its ground-truth route maneuver (``Snapshot.route_maneuver``).
+  differs from its ground-truth route maneuver (``Snapshot.route_maneuver``); only for
+  predictors of the named maneuvers (a :class:`~sim.errors.SimError` otherwise).
 
 Every policy but ``ungated`` falls back on a predictor fault (reason ``"fault"``).
 """
@@ -166,7 +167,12 @@ class Oracle(Policy):
         pred, obs = inp.prediction, inp.observed
         if pred is None or inp.relevant is None or obs.route_maneuver is None:
             return GateDecision(fallback=False, reason="nominal")
-        guess = np.argmax(pred.probs.mean(axis=0), axis=-1)  # (N,)
+        if not pred.has_maneuvers:
+            raise SimError(
+                f"the oracle policy compares predicted maneuvers with the route's; "
+                f"{pred.source or 'this predictor'} predicts {pred.num_modes} other modes"
+            )
+        guess = pred.top_mode()  # (N,)
         for j in np.flatnonzero(inp.relevant):
             row = obs.index_of(int(pred.ids[j]))
             truth = int(obs.route_maneuver[row]) if row >= 0 else -1

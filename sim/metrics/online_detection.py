@@ -2,11 +2,14 @@
 
 Every prediction the loop makes at ``t`` is kept (per agent: the scores, the most probable
 maneuver under the ensemble mean, and the ensemble-mean trajectory of that maneuver). When
-the episode ends, each is matched with the agent's ground truth at ``t + 0.5 ... t + 3.0 s``
-(agents observed through the whole horizon only): the realized maneuver label comes from
-:func:`sim.metrics.maneuver_labels.label_maneuvers`, the error is the ADE of the trajectory under
-the *predicted* maneuver. Per score: AUROC of "maneuver wrong", and the cut-off AUCOC and IS of
-the ADE (``detectors.evaluation``), in closed loop.
+the episode ends, each is matched with the agent's ground truth at ``t + 0.5 ... t + T 0.5 s``
+(``T`` the prediction's horizon, at least the labeler's ``TF`` frames; agents observed through
+the whole horizon only): the realized maneuver label comes from
+:func:`sim.metrics.maneuver_labels.label_maneuvers` (over the first ``TF`` frames), the error
+is the ADE of the trajectory under the *predicted* maneuver (over the ``T`` frames). The
+labels are maneuvers, so the predictions must be of the named maneuvers (one
+:class:`~sim.errors.SimError` otherwise). Per score: AUROC of "maneuver wrong", and the
+cut-off AUCOC and IS of the ADE (``detectors.evaluation``), in closed loop.
 
 The full score set is computed in batched passes, not every step: a prediction added without
 its scores is copied and kept until about ``batch_agents`` agent rows are pending, then all
@@ -28,6 +31,7 @@ from detectors.detector import FailureDetector
 from detectors.evaluation import auroc, summarize_cutoff
 from detectors.samples import stack_predictions
 from predictors.base import FRAME_DT_S, TF, Prediction
+from sim.errors import SimError
 from sim.metrics.maneuver_labels import label_maneuvers
 from sim.metrics.ssm import Track
 
@@ -37,16 +41,15 @@ class _Record:
     t: float
     ids: np.ndarray  # (N,)
     guess: np.ndarray  # (N,) predicted maneuver
-    traj: np.ndarray  # (N, TF, 2) ensemble mean under the predicted maneuver
+    traj: np.ndarray  # (N, T, 2) ensemble mean under the predicted maneuver
     scores: dict[str, np.ndarray]  # name -> (N,)
     relevant: np.ndarray  # (N,)
 
 
 def _guess_and_mean(pred: Prediction) -> tuple[np.ndarray, np.ndarray]:
-    """``(N,)`` most probable maneuver under the member mean and ``(N, TF, 2)`` its
+    """``(N,)`` most probable maneuver under the member mean and ``(N, T, 2)`` its
     ensemble-mean trajectory."""
-    guess = np.argmax(pred.probs.mean(axis=0), axis=-1)
-    return guess, pred.traj.mean(axis=0)[np.arange(pred.num_agents), guess]
+    return pred.top_mode(), pred.top_traj()
 
 
 class OnlineDetection:
@@ -56,7 +59,8 @@ class OnlineDetection:
         detector: computes the full score set of the kept predictions (default: every
             applicable registered score).
         batch_agents: score the pending predictions once this many agent rows wait
-            (bounds the memory of the kept copies: ~1 KB per agent row for K = 5).
+            (bounds the memory of the kept copies: ~1 KB per agent row for K = 5, more with
+            sampled trajectories).
     """
 
     def __init__(self, detector: FailureDetector | None = None, batch_agents: int = 4096) -> None:
@@ -73,7 +77,23 @@ class OnlineDetection:
 
         ``scores``: its full score set when already computed; ``None`` to have it scored
         here, batched (the arrays of ``pred`` are copied, so a predictor may reuse them).
+
+        Raises:
+            SimError: ``pred`` is not a prediction of the named maneuvers, or its horizon
+                differs from the predictions kept before.
         """
+        if not pred.has_maneuvers:
+            raise SimError(
+                f"online detection scores predicted maneuvers against the realized ones; "
+                f"{pred.source or 'this predictor'} predicts {pred.num_modes} other modes"
+            )
+        horizons = {r.traj.shape[1] for r in self.records[-1:]}
+        horizons |= {p.horizon for _, p, _ in self._pending[-1:]}
+        if horizons - {pred.horizon}:
+            raise SimError(
+                f"online detection got a {pred.horizon}-frame prediction after "
+                f"{horizons.pop()}-frame ones"
+            )
         relevant = np.asarray(relevant, bool).copy()
         if scores is not None:
             self.flush()  # keep the records in step order
@@ -87,6 +107,10 @@ class OnlineDetection:
             valid=np.asarray(pred.valid, bool).copy(),
             ids=np.asarray(pred.ids).copy(),
             alpha=None if pred.alpha is None else pred.alpha.copy(),
+            source=pred.source,
+            mode_names=pred.mode_names,
+            samples=None if pred.samples is None else pred.samples.copy(),
+            aligned_modes=pred.aligned_modes,
         )
         if self._pending and not _same_layout(self._pending[-1][1], kept):
             self.flush()
@@ -132,13 +156,16 @@ class OnlineDetection:
         t = np.concatenate([np.full(r.ids.size, r.t) for r in self.records])
         step = np.round(t / dt_s).astype(np.int64)
         per_frame = round(FRAME_DT_S / dt_s)
-        want = ids[:, None] * 10**7 + step[:, None] + per_frame * np.arange(TF + 1)[None]
-        pos = np.clip(np.searchsorted(keys, want), 0, keys.size - 1)  # (M, TF+1)
+        horizon = self.records[0].traj.shape[1]  # T, the same for every record (see add)
+        frames = max(horizon, TF)  # the labeler reads TF frames, the ADE T
+        want = ids[:, None] * 10**7 + step[:, None] + per_frame * np.arange(frames + 1)[None]
+        pos = np.clip(np.searchsorted(keys, want), 0, keys.size - 1)  # (M, frames+1)
         ok = np.all(keys[pos] == want, axis=1)
-        rows = order[pos[ok]]  # (M', TF+1) rows into the ground-truth arrays
+        rows = order[pos[ok]]  # (M', frames+1) rows into the ground-truth arrays
         if rows.shape[0] == 0:
             return empty
-        now, fut = rows[:, 0], rows[:, 1:]
+        now, fut = rows[:, 0], rows[:, 1 : TF + 1]
+        fut_pred = rows[:, 1 : horizon + 1]
         label = label_maneuvers(
             heading[now],
             xy[fut],
@@ -154,7 +181,7 @@ class OnlineDetection:
         good = (label >= 0) & np.isfinite(traj).all(axis=(1, 2))
         res = {
             "wrong": (label != guess)[good],
-            "ade": np.linalg.norm(traj - xy[fut], axis=-1).mean(axis=-1)[good],
+            "ade": np.linalg.norm(traj - xy[fut_pred], axis=-1).mean(axis=-1)[good],
             "relevant": relevant[good],
         }
         for name in self.records[0].scores:
@@ -182,10 +209,17 @@ class OnlineDetection:
 
 
 def _same_layout(a: Prediction, b: Prediction) -> bool:
-    """``a`` and ``b`` concatenate on the agent axis (members, dtypes, EDL alpha)."""
+    """``a`` and ``b`` concatenate on the agent axis (members, modes, horizon, dtypes, EDL
+    alpha, samples)."""
     return (
         a.probs.shape[0] == b.probs.shape[0]
+        and a.probs.shape[2:] == b.probs.shape[2:]
+        and a.traj.shape[3:] == b.traj.shape[3:]
         and a.probs.dtype == b.probs.dtype
         and a.traj.dtype == b.traj.dtype
         and (a.alpha is None) == (b.alpha is None)
+        and (None if a.samples is None else a.samples.shape[2:])
+        == (None if b.samples is None else b.samples.shape[2:])
+        and a.mode_names == b.mode_names
+        and a.aligned_modes == b.aligned_modes
     )

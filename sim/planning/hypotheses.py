@@ -1,16 +1,19 @@
 """What the planners assume other road users will do: a set of future trajectories.
 
-A hypothesis is one trajectory of one agent at ``t = 0, 0.5, ..., 3.0 s`` (now plus the
-``TF`` predicted frames) with its footprint and a safety margin that may grow with time.
+A hypothesis is one trajectory of one agent at ``t = 0, 0.5, ..., T * 0.5 s`` (now plus the
+``T`` predicted frames, ``T = prediction.horizon``, ``TF`` without a prediction) with its
+footprint and a safety margin that may grow with time.
 """
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
 
 from predictors.base import FRAME_DT_S, KINDS, TF, Prediction
+from sim.errors import SimError
 from sim.geometry.corridor import corridor
 from sim.geometry.route import Route, wrap_angle
 from sim.planning.config import PlannerConfig
@@ -22,14 +25,14 @@ class Hypotheses:
     """``H`` agent trajectories.
 
     Attributes:
-        xy: ``(H, TF + 1, 2)`` positions at 0 ... 3 s, metres.
-        heading: ``(H, TF + 1)`` radians.
+        xy: ``(H, T + 1, 2)`` positions at 0, 0.5, ... T * 0.5 s, metres.
+        heading: ``(H, T + 1)`` radians.
         size: ``(H, 2)`` length and width, metres.
-        margin: ``(H, TF + 1)`` extra clearance, metres.
+        margin: ``(H, T + 1)`` extra clearance, metres.
         agent_id: ``(H,)`` the agent each hypothesis belongs to.
         in_lane: ``(H,)`` the agent drives in the ego's lane ahead now (a leader).
         primary: ``(H,)`` the agent's main hypothesis (ensemble mean of its most probable
-            maneuver, or constant velocity); the others are alternatives (fallback only).
+            mode, or constant velocity); the others are alternatives (fallback only).
         trailing: ``(H,)`` the agent goes the ego's way beside or behind it (not ahead of
             its front bumper, within ``TRAILING_LATERAL_M`` of the route).
     """
@@ -80,7 +83,7 @@ class RouteFootprints:
 
 def on_route(hyp: Hypotheses, route: Route, times: np.ndarray) -> RouteFootprints:
     """Project the 2 Hz hypotheses onto ``route`` and interpolate them to ``times (T,)``."""
-    hs, hd, hh = route.project(hyp.xy)  # (H, TF+1) each
+    hs, hd, hh = route.project(hyp.xy)  # (H, T+1) each
     rel = wrap_angle(hyp.heading - hh)
     cos, sin = np.abs(np.cos(rel)), np.abs(np.sin(rel))
     length, width = hyp.size[:, None, 0], hyp.size[:, None, 1]
@@ -129,16 +132,24 @@ def _headings(xy: np.ndarray, heading0: np.ndarray) -> np.ndarray:
     return vals[np.arange(n_h)[:, None], src]
 
 
-_FRAME_TIMES = (np.arange(TF + 1) * FRAME_DT_S)[:, None]  # (TF + 1, 1) seconds
-
-
-def constant_velocity(xy: np.ndarray, heading: np.ndarray, speed: np.ndarray) -> np.ndarray:
-    """``(A, TF + 1, 2)`` straight-line futures at constant speed (``xy (A, 2)`` metres,
-    ``heading (A,)`` radians, ``speed (A,)`` m/s)."""
+def constant_velocity(
+    xy: np.ndarray, heading: np.ndarray, speed: np.ndarray, frames: int = TF
+) -> np.ndarray:
+    """``(A, frames + 1, 2)`` straight-line futures at constant speed at ``0, FRAME_DT_S, ...
+    frames * FRAME_DT_S`` seconds (``xy (A, 2)`` metres, ``heading (A,)`` radians, ``speed
+    (A,)`` m/s)."""
     vel = np.empty((heading.shape[0], 2))  # (A, 2) m/s
     vel[:, 0] = np.cos(heading) * speed
     vel[:, 1] = np.sin(heading) * speed
-    return xy[:, None, :] + vel[:, None, :] * _FRAME_TIMES
+    return xy[:, None, :] + vel[:, None, :] * _frame_times(frames)
+
+
+@functools.cache
+def _frame_times(frames: int) -> np.ndarray:
+    """``(frames + 1, 1)`` seconds of the 2 Hz frames from now (read-only, built once)."""
+    times = (np.arange(frames + 1) * FRAME_DT_S)[:, None]
+    times.setflags(write=False)
+    return times
 
 
 VEHICLE_KINDS = np.array([KINDS.index(k) for k in ("car", "truck", "bus", "motorcycle")])
@@ -157,10 +168,10 @@ def build_hypotheses(
 ) -> Hypotheses:
     """Hypotheses of every agent near the ego (not the ego, not its followers).
 
-    Nominal: the ensemble-mean trajectory of each agent's most probable maneuver (primary).
-    Conservative: that primary hypothesis plus every (member, maneuver) with probability above
+    Nominal: the ensemble-mean trajectory of each agent's most probable mode (primary).
+    Conservative: that primary hypothesis plus every (member, mode) with probability above
     ``config.prob_eps`` (alternatives), all with a margin of ``spread_gain`` times the RMS
-    distance of the members from their mean under that maneuver (capped at
+    distance of the members from their mean under that mode (capped at
     ``max_spread_margin_m``); the planner adds ``fallback_margin_m`` along the route.
     Agents without a prediction: constant velocity (conservative: with ``invalid_margin_m``
     when the prediction is missing altogether or invalid / non-finite for the agent, not
@@ -172,8 +183,29 @@ def build_hypotheses(
     model, and the law), so an ego that also waited for their predicted start would deadlock
     with them inside the junction (docs/results/design_notes.md). Once one moves faster, its
     prediction counts again.
+
+    The hypotheses cover the prediction's horizon (``T + 1`` frames; constant-velocity ones
+    too), any number of modes.
+
+    Raises:
+        SimError: the prediction's horizon is shorter than ``config.horizon_s`` (the plan
+            would extrapolate it), or its modes are not aligned across members (its
+            ensemble mean per mode, the primary hypothesis, is undefined).
     """
     c = config
+    frames = TF if prediction is None else prediction.horizon
+    if prediction is not None:
+        if frames * FRAME_DT_S < c.horizon_s - 1e-9:
+            raise SimError(
+                f"the prediction covers {frames * FRAME_DT_S:g} s, less than the planner's "
+                f"horizon_s {c.horizon_s:g} s"
+            )
+        if not prediction.modes_aligned:
+            raise SimError(
+                f"the planners need the ensemble mean per mode; the {prediction.num_modes} "
+                f"modes of {prediction.source or 'this prediction'} are not aligned across "
+                f"its {prediction.num_members} members"
+            )
     e = observed.ego
     rows = np.arange(observed.num_agents - 1)  # every agent but the ego
     rows[e:] += 1
@@ -207,12 +239,7 @@ def build_hypotheses(
         pos = np.minimum(prediction.ids[order].searchsorted(ids), order.size - 1)
         pred_row = order[pos]
         pred_row[prediction.ids[pred_row] != ids] = -1
-        finite: bool | np.ndarray = True  # a finite sum has only finite terms
-        if not (np.isfinite(prediction.traj.sum()) and np.isfinite(prediction.probs.sum())):
-            finite = np.all(np.isfinite(prediction.traj), axis=(0, 2, 3, 4)) & np.all(
-                np.isfinite(prediction.probs), axis=(0, 2)
-            )
-        good = prediction.valid & finite
+        good = prediction.usable_agents()
         bad = (pred_row >= 0) & ~good[np.maximum(pred_row, 0)]
         doubtful = bad
         pred_row = np.where(bad, -1, pred_row)
@@ -225,21 +252,23 @@ def build_hypotheses(
     if has.any():
         r_obs, r_pred = rows[has], pred_row[has]
         now = observed.xy[r_obs]  # (A, 2)
-        traj = prediction.traj[:, r_pred]  # (K, A, Z, TF, 2)
+        traj = prediction.traj[:, r_pred]  # (K, A, Z, T, 2)
         probs = prediction.probs[:, r_pred]  # (K, A, Z)
-        full = np.empty((*traj.shape[:3], TF + 1, 2), np.result_type(now, traj))
-        full[:, :, :, 0] = now[None, :, None]  # (K, A, Z, TF+1, 2): now, then the future
+        full = np.empty((*traj.shape[:3], frames + 1, 2), np.result_type(now, traj))
+        full[:, :, :, 0] = now[None, :, None]  # (K, A, Z, T+1, 2): now, then the future
         full[:, :, :, 1:] = traj
-        z_star = np.argmax(probs.mean(axis=0), axis=-1)  # (A,)
-        mean_z = full.mean(axis=0)  # (A, Z, TF+1, 2)
-        mean = mean_z[np.arange(r_obs.size), z_star]  # (A, TF+1, 2)
+        z_star = prediction.top_mode()[r_pred]  # (A,)
+        # the member mean of ``full`` (float64 with the current position), not
+        # Prediction.mean_traj (the dtype of ``traj``): the planners' numbers stay as they were
+        mean_z = full.mean(axis=0)  # (A, Z, T+1, 2)
+        mean = mean_z[np.arange(r_obs.size), z_star]  # (A, T+1, 2)
         if not conservative:
             xys.append(mean)
             margins.append(np.zeros(mean.shape[:2]))
             rows_of.append(r_obs)
             primaries.append(np.ones(r_obs.size, bool))
         else:
-            # RMS distance of the members from their mean, per maneuver: (A, Z, TF+1)
+            # RMS distance of the members from their mean, per mode: (A, Z, T+1)
             spread = np.sqrt(np.mean(np.sum((full - mean_z[None]) ** 2, axis=-1), axis=0))
             grow = np.minimum(c.spread_gain * spread, c.max_spread_margin_m)
             xys.append(mean)
@@ -254,19 +283,19 @@ def build_hypotheses(
     cv_rows = rows[~has]
     if cv_rows.size:
         speed = np.where(waiting[~has], 0.0, observed.speed[cv_rows])  # waiting: held
-        cv = constant_velocity(observed.xy[cv_rows], observed.heading[cv_rows], speed)
+        cv = constant_velocity(observed.xy[cv_rows], observed.heading[cv_rows], speed, frames)
         xys.append(cv)
         extra = np.where(doubtful[~has], c.invalid_margin_m if conservative else 0.0, 0.0)
-        margins.append(np.repeat(extra[:, None], TF + 1, axis=1))
+        margins.append(np.repeat(extra[:, None], frames + 1, axis=1))
         rows_of.append(cv_rows)
         primaries.append(np.ones(cv_rows.size, bool))
 
     if not rows_of:
-        empty = np.zeros((0, TF + 1))
+        empty = np.zeros((0, frames + 1))
         none = np.zeros(0, np.int64)
         no = np.zeros(0, bool)
         return Hypotheses(
-            np.zeros((0, TF + 1, 2)), empty, np.zeros((0, 2)), empty, none, no, no, no
+            np.zeros((0, frames + 1, 2)), empty, np.zeros((0, 2)), empty, none, no, no, no
         )
     xy = np.concatenate(xys)
     src = np.concatenate(rows_of)

@@ -34,10 +34,23 @@ MANEUVER_COLORS: np.ndarray = np.array(
     dtype=np.uint8,
 )
 """``(Z, 3)`` RGB colour of each maneuver hypothesis."""
-MANEUVER_RGBA: np.ndarray = np.concatenate(
-    [MANEUVER_COLORS, np.full((len(MANEUVER_COLORS), 1), 255, dtype=np.uint8)], axis=1
+MODE_COLORS: np.ndarray = np.array(
+    [
+        [31, 119, 180],
+        [255, 127, 14],
+        [44, 160, 44],
+        [214, 39, 40],
+        [148, 103, 189],
+        [140, 86, 75],
+        [227, 119, 194],
+        [127, 127, 127],
+        [188, 189, 34],
+        [23, 190, 207],
+    ],
+    dtype=np.uint8,
 )
-"""``(Z, 4)`` the same, opaque RGBA."""
+"""RGB colours of unnamed modes (latent values, clusters), cycled: mode ``z`` gets row
+``z % 10`` (matplotlib's tab10)."""
 
 SIGNAL_COLORS: dict[str, tuple[int, int, int, int]] = {
     "G": (0, 200, 0, 255),
@@ -56,6 +69,31 @@ MANEUVER_SHORT: tuple[str, ...] = tuple("X" if m == "stop" else m[0].upper() for
 
 assert KIND_COLORS.shape[0] == len(KINDS)
 assert MANEUVER_COLORS.shape[0] == len(MANEUVERS)
+
+
+def mode_colors(mode_names: tuple[str, ...] | None, num_modes: int) -> np.ndarray:
+    """``(Z, 3)`` uint8 RGB per mode: the maneuver colours for the named maneuvers, else
+    :data:`MODE_COLORS` cycled."""
+    if mode_names == MANEUVERS:
+        return MANEUVER_COLORS
+    return MODE_COLORS[np.arange(num_modes) % MODE_COLORS.shape[0]]
+
+
+def mode_keys(mode_names: tuple[str, ...] | None, num_modes: int) -> tuple[str, ...]:
+    """One entity-path component per mode: its name, or ``mode_<z>`` for unnamed modes."""
+    if mode_names is not None:
+        return tuple(mode_names)
+    return tuple(f"mode_{z}" for z in range(num_modes))
+
+
+def mode_short(mode_names: tuple[str, ...] | None, num_modes: int) -> tuple[str, ...]:
+    """The label prefix of each mode: :data:`MANEUVER_SHORT` for the named maneuvers, the
+    first letter of other names, ``m<z>=`` for unnamed modes."""
+    if mode_names == MANEUVERS:
+        return MANEUVER_SHORT
+    if mode_names is not None:
+        return tuple(m[:1].upper() for m in mode_names)
+    return tuple(f"m{z}=" for z in range(num_modes))
 
 
 _OUTLINE_X = np.array([-1.0, -1.0, 0.4, 1.0, 0.4, -1.0])  # in half lengths
@@ -141,20 +179,25 @@ def select_agents(
 
 
 def member_strips(
-    traj: np.ndarray, start_xy: np.ndarray, probs: np.ndarray, maneuver: int
+    traj: np.ndarray,
+    start_xy: np.ndarray,
+    probs: np.ndarray,
+    maneuver: int,
+    colors_rgb: np.ndarray = MANEUVER_COLORS,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Every member's trajectory of one maneuver, for all agents, as one batch of strips.
+    """Every member's trajectory of one mode, for all agents, as one batch of strips.
 
     Args:
-        traj: ``(K, N, Z, TF, 2)`` predicted positions.
+        traj: ``(K, N, Z, T, 2)`` predicted positions.
         start_xy: ``(N, 2)`` current positions prepended to each strip (NaN rows: the strip
             starts at the first predicted point instead).
         probs: ``(K, N, Z)`` member probabilities (opacity).
-        maneuver: index into ``MANEUVERS``.
+        maneuver: the mode's index (into ``MANEUVERS`` for the named maneuvers).
+        colors_rgb: ``(Z, 3)`` RGB per mode (:func:`mode_colors`).
 
     Returns:
-        ``(K * N, TF + 1, 2)`` float32 strips (agent-major within member) and ``(K * N, 4)``
-        uint8 RGBA colours whose alpha grows with the member's probability of ``maneuver``.
+        ``(K * N, T + 1, 2)`` float32 strips (agent-major within member) and ``(K * N, 4)``
+        uint8 RGBA colours whose alpha grows with the member's probability of that mode.
     """
     k, n = traj.shape[:2]
     path = traj[:, :, maneuver]  # (K, N, TF, 2)
@@ -164,20 +207,15 @@ def member_strips(
     strips = strips.astype(np.float32)
     alpha = (30.0 + 225.0 * np.clip(probs[:, :, maneuver], 0.0, 1.0)).reshape(-1)
     colors = np.empty((k * n, 4), dtype=np.uint8)
-    colors[:, :3] = MANEUVER_COLORS[maneuver]
+    colors[:, :3] = colors_rgb[maneuver]
     colors[:, 3] = alpha.astype(np.uint8)
     return strips, colors
 
 
-def most_likely(probs: np.ndarray) -> np.ndarray:
-    """``(N,)`` index of the maneuver with the highest ensemble-mean probability."""
-    return np.argmax(probs.mean(axis=0), axis=-1)
-
-
-def mean_strips(traj: np.ndarray, start_xy: np.ndarray, best: np.ndarray) -> np.ndarray:
-    """``(N, TF + 1, 2)`` ensemble-mean trajectory of each agent's most likely maneuver."""
-    n = traj.shape[1]
-    path = traj[:, np.arange(n), best].mean(axis=0)  # (N, TF, 2)
+def mean_strips(path: np.ndarray, start_xy: np.ndarray) -> np.ndarray:
+    """``(N, T + 1, 2)`` float32 strips: ``start_xy (N, 2)`` (where finite, else the first
+    point) then ``path (N, T, 2)``, e.g. ``Prediction.top_traj()``, the ensemble mean of
+    each agent's most likely mode."""
     start = np.where(np.isfinite(start_xy), start_xy, path[:, 0])
     return np.concatenate([start[:, None, :], path], axis=1).astype(np.float32)
 
@@ -185,14 +223,14 @@ def mean_strips(traj: np.ndarray, start_xy: np.ndarray, best: np.ndarray) -> np.
 def fpe_ellipses(
     traj: np.ndarray, best: np.ndarray, *, n_sigma: float = 2.0, segments: int = 24
 ) -> tuple[np.ndarray, np.ndarray]:
-    """The Gaussian fitted to the K member final positions of the most likely maneuver.
+    """The Gaussian fitted to the K member final positions of the most likely mode.
 
     This is the distribution behind the final-position-entropy score (FPE): its
-    ``n_sigma`` ellipse at the final horizon step TF.
+    ``n_sigma`` ellipse at the final horizon step T.
 
     Args:
-        traj: ``(K, N, Z, TF, 2)``; needs K >= 2 for a covariance.
-        best: ``(N,)`` maneuver index per agent.
+        traj: ``(K, N, Z, T, 2)``; needs K >= 2 for a covariance.
+        best: ``(N,)`` mode index per agent.
 
     Returns:
         ``(N, segments + 1, 2)`` float32 closed ellipse outlines and ``(N,)`` bool, False
@@ -221,13 +259,15 @@ def fpe_ellipses(
     return np.transpose(outline, (0, 2, 1)).astype(np.float32), ok
 
 
-def probability_labels(ids: np.ndarray, mean_probs: np.ndarray) -> list[str]:
-    """One short label per agent: ``"12 S.70 L.20 R.10 X.00"`` (X = stop)."""
+def probability_labels(
+    ids: np.ndarray, mean_probs: np.ndarray, short: tuple[str, ...] = MANEUVER_SHORT
+) -> list[str]:
+    """One short label per agent: ``"12 S.70 L.20 R.10 X.00"`` (X = stop) for the named
+    maneuvers; ``short`` gives each mode's prefix (:func:`mode_short`; ``m3=.30`` for
+    unnamed modes)."""
     return [
         f"{int(i)} "
-        + " ".join(
-            f"{m}{p:.2f}".replace("0.", ".") for m, p in zip(MANEUVER_SHORT, row, strict=True)
-        )
+        + " ".join(m + f"{p:.2f}".replace("0.", ".") for m, p in zip(short, row, strict=True))
         for i, row in zip(ids, mean_probs, strict=True)
     ]
 

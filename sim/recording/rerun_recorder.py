@@ -14,9 +14,10 @@ Entity paths (static = logged once with ``static=True``):
   ``world/trails`` (3 s, sampled at 2 Hz), ``world/signals``, ``world/relevant`` (a ring round
   the most relevant agent), ``world/observed`` (observed centres, full detail only).
 - ``pred/members/<maneuver>`` every member's trajectory of that maneuver for all drawn agents
-  (opacity = member probability), ``pred/mean`` ensemble mean of the most likely maneuver
-  labelled with the maneuver probabilities, ``pred/fpe_ellipse`` the 2-sigma ellipse of the
-  Gaussian fitted to the K member final positions (the FPE behind the score);
+  (opacity = member probability; unnamed modes: ``pred/members/mode_<z>``), ``pred/mean``
+  ensemble mean of the most likely mode labelled with the mode probabilities,
+  ``pred/fpe_ellipse`` the 2-sigma ellipse of the Gaussian fitted to the K member final
+  positions (the FPE behind the score);
   ``relevant/maneuver_probs`` bar chart of the relevant agent; ``plan/speed_profile_mps``.
 - Scalars: ``scores/<name>/value`` and ``scores/<name>/threshold`` (most relevant agent),
   ``gate/fallback`` (0/1), ``gate/value``, ``gate/threshold``, ``ego/speed_mps``,

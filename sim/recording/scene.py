@@ -34,15 +34,15 @@ class Detail:
     pred_period_s: float
     pred_radius_m: float
     pred_max_agents: int
-    min_maneuver_prob: float
-    max_maneuvers: int
+    min_maneuver_prob: float  # of a mode, to draw its member trajectories
+    max_maneuvers: int  # modes drawn per agent, most likely first
     trail_every_step: bool
     observed: bool
 
 
 DETAILS: dict[str, Detail] = {
     "low": Detail(0.5, 40.0, 12, 0.1, 2, trail_every_step=False, observed=False),
-    "full": Detail(0.0, math.inf, 1_000_000, 0.0, 4, trail_every_step=True, observed=True),
+    "full": Detail(0.0, math.inf, 1_000_000, 0.0, 1_000_000, trail_every_step=True, observed=True),
 }
 
 
@@ -58,7 +58,8 @@ STYLES: dict[str, Callable[[], rr.AsComponents]] = {
     "pred/fpe_ellipse": lambda: rr.LineStrips2D.from_fields(radii=0.1),
     **{f"pred/members/{m}": lambda: rr.LineStrips2D.from_fields(radii=0.08) for m in MANEUVERS},
 }
-"""Static constants of the per-step entities (logged once, at the entity's first row)."""
+"""Static constants of the per-step entities (logged once, at the entity's first row);
+``pred/members/<mode>`` of unnamed modes share the maneuvers' style."""
 
 
 class ScenePainter:
@@ -82,7 +83,8 @@ class ScenePainter:
         """The entity's constants (:data:`STYLES`) once, static: the rows carry the rest."""
         if entity not in self._styled:
             self._styled.add(entity)
-            self.rec.log(entity, STYLES[entity](), static=True)
+            style = STYLES.get(entity) or STYLES[f"pred/members/{MANEUVERS[0]}"]
+            self.rec.log(entity, style(), static=True)
 
     def log_map(self, road_map: RoadMap) -> None:
         """Lanes, crossings, stop lines, conflict zones, ego route and junction ring (static)."""
@@ -209,9 +211,16 @@ class ScenePainter:
     def log_prediction(
         self, t_s: float, pred: Prediction, scene: Snapshot, relevant_id: int
     ) -> None:
-        """Member trajectories per maneuver, ensemble mean, FPE ellipse, relevant agent's probs.
+        """Member trajectories per mode, ensemble mean, FPE ellipse, relevant agent's probs.
 
-        ``scene`` gives the current positions the trajectories start from (observed, usually).
+        Any number of modes and horizon: named maneuvers keep their names and colours
+        (``pred/members/left``), unnamed modes are drawn as ``pred/members/mode_<z>`` in
+        cycled colours and labelled ``m<z>=``. ``scene`` gives the current positions the
+        trajectories start from (observed, usually).
+
+        Raises:
+            PredictorError: an ensemble whose modes are not aligned across members (its
+                ensemble mean per mode is undefined).
         """
         d, buf, t = self.detail, self.columns, float(t_s)
         strips_type = rr.LineStrips2D
@@ -226,24 +235,25 @@ class ScenePainter:
             max_agents=d.pred_max_agents,
             always=relevant_id,
         )
-        keep = keep[pred.valid[keep] & np.isfinite(pred.traj[:, keep]).all(axis=(0, 2, 3, 4))]
-        probs, traj, start, ids = (
-            pred.probs[:, keep],
-            pred.traj[:, keep],
-            start[keep],
-            pred.ids[keep],
-        )
-        mean_probs = probs.mean(axis=0)  # (n, Z)
-        # Rank of each maneuver per agent (0 = most likely): draw the top max_maneuvers.
+        keep = keep[pred.usable_agents()[keep]]
+        shown = pred.select(keep)
+        probs, traj, start, ids = shown.probs, shown.traj, start[keep], shown.ids
+        names, z_count = pred.mode_names, pred.num_modes
+        rgb = layers.mode_colors(names, z_count)  # (Z, 3)
+        rgba = np.concatenate([rgb, np.full((z_count, 1), 255, np.uint8)], axis=1)
+        mean_probs = shown.mean_probs()  # (n, Z)
+        # Rank of each mode per agent (0 = most likely): draw the top max_maneuvers.
         rank = np.argsort(np.argsort(-mean_probs, axis=-1), axis=-1)  # (n, Z)
-        for z, name in enumerate(MANEUVERS):
-            entity = f"pred/members/{name}"
+        for z, key in enumerate(layers.mode_keys(names, z_count)):
+            entity = f"pred/members/{key}"
             self._style(entity)
             drawn = (mean_probs[:, z] >= d.min_maneuver_prob) & (rank[:, z] < d.max_maneuvers)
-            strips, colors = layers.member_strips(traj[:, drawn], start[drawn], probs[:, drawn], z)
+            strips, colors = layers.member_strips(
+                traj[:, drawn], start[drawn], probs[:, drawn], z, rgb
+            )
             buf.rows(entity, strips_type, t, strips.shape[0], strips=strips, colors=colors)
-        best = layers.most_likely(probs) if len(keep) else np.zeros(0, dtype=np.int64)
-        means = layers.mean_strips(traj, start, best)
+        best = shown.top_mode()  # (n,)
+        means = layers.mean_strips(shown.top_traj(), start)
         self._style("pred/mean")
         buf.rows(
             "pred/mean",
@@ -251,8 +261,8 @@ class ScenePainter:
             t,
             means.shape[0],
             strips=means,
-            colors=layers.MANEUVER_RGBA[best],
-            labels=layers.probability_labels(ids, mean_probs),
+            colors=rgba[best],
+            labels=layers.probability_labels(ids, mean_probs, layers.mode_short(names, z_count)),
         )
         ellipses, ok = layers.fpe_ellipses(traj, best, segments=16)
         self._style("pred/fpe_ellipse")
@@ -262,9 +272,9 @@ class ScenePainter:
             t,
             int(ok.sum()),
             strips=ellipses[ok],
-            colors=layers.MANEUVER_RGBA[best[ok]],
+            colors=rgba[best[ok]],
         )
         hit = np.flatnonzero(pred.ids == relevant_id)
         if hit.size:
-            probs_now = pred.probs[:, hit[0]].mean(axis=0)
+            probs_now = pred.select(hit[:1]).mean_probs()[0]  # (Z,)
             buf.rows("relevant/maneuver_probs", rr.BarChart, t, 1, values=probs_now)

@@ -1,0 +1,43 @@
+"""Recordings of predictions with Z = 10 unnamed modes and sampled trajectories: the modes
+are drawn as ``pred/members/mode_<z>`` and labelled generically; the file verifies."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+
+from detectors.detector import FailureDetector
+from tests.fakes.modes import latent_prediction
+from tests.fakes.recording import column, make_steps, read_back, record, verify
+
+
+def latent_steps(n_steps: int) -> list:
+    steps = []
+    for step in make_steps(n_steps, n_agents=5, members=3):
+        truth = step.truth
+        vel = truth.speed[:, None] * np.stack([np.cos(truth.heading), np.sin(truth.heading)], -1)
+        pred = latent_prediction(truth.xy, vel, truth.ids, members=3, aligned=True)
+        scores = FailureDetector().score(pred)
+        steps.append(dataclasses.replace(step, prediction=pred, scores=scores, thresholds={}))
+    return steps
+
+
+def test_ten_unnamed_modes_are_recorded_as_generic_modes(tmp_path: Path) -> None:
+    path = tmp_path / "modes.rrd"
+    steps = latent_steps(6)
+    record(path, steps, detail="full")
+    result = verify(path)
+    assert result.returncode == 0, result.stderr
+    data = read_back(path)
+    members = sorted(e for e in data if e.startswith("/pred/members/"))
+    assert members == sorted(f"/pred/members/mode_{z}" for z in range(10))
+    # full detail draws every mode of every agent: K = 3 members x 5 agents per step
+    strips = column(data["/pred/members/mode_7"], "LineStrips2D:strips")
+    assert len(strips) == 6 and all(len(s) == 15 for s in strips)
+    labels = column(data["/pred/mean"], "LineStrips2D:labels")
+    assert labels and labels[0][0].startswith("100 m0=") and " m9=" in labels[0][0]
+    bars = column(data["/relevant/maneuver_probs"], "BarChart:values")
+    assert bars and bars[0][0]["shape"] == [10]
+    assert "/pred/members/straight" not in data
