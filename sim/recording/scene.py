@@ -83,8 +83,11 @@ class ScenePainter:
         """The entity's constants (:data:`STYLES`) once, static: the rows carry the rest."""
         if entity not in self._styled:
             self._styled.add(entity)
-            style = STYLES.get(entity) or STYLES[f"pred/members/{MANEUVERS[0]}"]
-            self.rec.log(entity, style(), static=True)
+            if entity not in STYLES and entity.startswith("pred/members/"):
+                entity_style = STYLES[f"pred/members/{MANEUVERS[0]}"]  # an unnamed mode
+            else:
+                entity_style = STYLES[entity]
+            self.rec.log(entity, entity_style(), static=True)
 
     def log_map(self, road_map: RoadMap) -> None:
         """Lanes, crossings, stop lines, conflict zones, ego route and junction ring (static)."""
