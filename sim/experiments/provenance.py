@@ -11,7 +11,8 @@ collect manifest, recordings).
   pass, e.g. ``torch`` or a native build); ``"unknown"`` when the predictor does not say,
   ``"none"`` without a predictor;
 - ``scenario_sha256``: SHA-256 of the resolved scenario's canonical JSON (sorted keys, no
-  whitespace), so two outputs of the same scenario, shift and axes carry the same hash;
+  whitespace, without the ``source`` path), so two outputs of the same scenario, shift and
+  axes carry the same hash wherever the checkout is;
 - ``weights_sha256``: SHA-256 per weight file of the model folder (``*.safetensors`` and
   ``config.json``, by name), ``{}`` for a predictor without weights;
 - ``calibration_sha256``: SHA-256 of the ``calibration.json`` used, ``None`` if none.
@@ -79,8 +80,11 @@ def git_state() -> tuple[str | None, bool | None]:
 
 
 def scenario_sha256(scenario: Scenario) -> str:
-    """SHA-256 (hex) of the scenario's canonical JSON."""
-    text = json.dumps(scenario.model_dump(mode="json"), sort_keys=True, separators=(",", ":"))
+    """SHA-256 (hex) of the scenario's canonical JSON, without ``source`` (the file it was
+    read from says where the spec came from, not what is simulated: one preset hashes alike
+    from every checkout)."""
+    spec = scenario.model_dump(mode="json", exclude={"source"})
+    text = json.dumps(spec, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()
 
 

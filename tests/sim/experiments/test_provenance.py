@@ -38,3 +38,13 @@ def test_provenance_record():
     props = recording_properties(prov)
     assert props["inference"] == "native/test" and json.loads(props["provenance"]) == prov
     json.dumps(prov, allow_nan=False)  # strict JSON
+
+
+def test_the_scenario_hash_ignores_where_the_file_was_read_from():
+    from scenarios.loader import load_scenario
+    from sim.experiments.provenance import scenario_sha256
+
+    sc = load_scenario("sumo_cross", shift_level=0.5)
+    moved = sc.model_copy(update={"source": "/elsewhere/sumo_cross.toml"})
+    assert scenario_sha256(moved) == scenario_sha256(sc)
+    assert scenario_sha256(load_scenario("sumo_cross", shift_level=1.0)) != scenario_sha256(sc)
