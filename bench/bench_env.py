@@ -1,7 +1,9 @@
 """Environment steps per second against the ``run`` loop on the same scenario, same run.
 
 ``sumo_cross`` (a 20 s warm-up, episodes of ``duration_s``), the shipped GRIP ensemble, the
-``ungated`` policy and the tracker in both (the environment's default), seed 0:
+``ungated`` policy and the tracker in both (the environment's default), seeds 0-3 (quick:
+0), each episode of the environment followed by the run's of the same seed, summed per
+repeat:
 
 - ``env_steps_per_s``: ``predguard/Intersection-v0`` driven with the loop's own plan
   (``info["plan_accel_mps2"]``, so the ego drives exactly as in the run), steps per second of
@@ -19,8 +21,8 @@
   loop inside the environment also computes the observation's scores (TE, MI, FPE_z) every
   step, which an ungated run does not.
 
-Runs alternate (env, run, env, run, ...) and the fastest of ``repeats`` counts for each: the
-load of a shared machine only ever slows a run down.
+The fastest of ``repeats`` counts for each: the load of a shared machine only ever slows a
+run down.
 """
 
 from __future__ import annotations
@@ -80,20 +82,26 @@ def _env_once(env, seed: int) -> tuple[float, float, int]:
 
 def run(quick: bool = False) -> dict:
     import gymnasium as gym
+    import numpy as np
 
     import sim  # noqa: F401  (registers the environments)
     from sim.experiments.spec import RunSpec
 
-    duration_s, repeats = (10.0, 1) if quick else (30.0, 3)
+    duration_s, repeats, seeds = (10.0, 1, (0,)) if quick else (30.0, 3, (0, 1, 2, 3))
     episode = {"warmup_s": 20.0, "duration_s": duration_s}
     spec = RunSpec(SCENARIO, overrides=episode)
     env = gym.make("predguard/Intersection-v0", scenario=SCENARIO, episode=episode)
     runs, envs = [], []
     try:
-        for _ in range(repeats):
-            envs.append(_env_once(env, 0))
-            env.unwrapped.close()  # frees the process's one SUMO world for the run
-            runs.append(_run_once(spec, 0, envs[-1][2]))
+        for _ in range(repeats):  # one repeat: every seed, env then run, summed
+            e_tot, r_tot = np.zeros(3), np.zeros(3)
+            for seed in seeds:
+                e = _env_once(env, seed)
+                env.unwrapped.close()  # frees the process's one SUMO world for the run
+                e_tot += e
+                r_tot += _run_once(spec, seed, e[2])
+            envs.append(tuple(e_tot))
+            runs.append(tuple(r_tot))
     finally:
         env.close()
     run_wall, run_s, run_steps = min(runs)
@@ -103,8 +111,9 @@ def run(quick: bool = False) -> dict:
         "scenario": SCENARIO,
         "episode_s": duration_s,
         "repeats": repeats,
-        "run_steps": run_steps,
-        "env_steps": env_steps,
+        "seeds": len(seeds),
+        "run_steps": int(run_steps),
+        "env_steps": int(env_steps),
         "run_steps_per_s": round(run_sps, 1),
         "env_steps_per_s": round(env_sps, 1),
         "env_over_run": round(env_sps / run_sps, 3),
