@@ -194,6 +194,7 @@ class IntersectionEnv(gym.Env):
         self._loop: ClosedLoop | None = None
         self._frame: RouteFrame | None = None
         self._episode_index = -1
+        self._ended = True
         self._provenance: dict | None = None
         self.set_policy(policy)
 
