@@ -103,13 +103,15 @@ def test_async_vector_env_with_two_workers_matches_a_single_env():
     assert not np.array_equal(steps[12]["agents"][0], steps[12]["agents"][1])
 
 
-def test_gate_wrapper_fallback_drives_as_run_fallback():
-    """GateWrapper(policy="fallback") replaces every action with the fallback planner's
-    command, so the episode is `run --policy fallback` with the tracker, metric for metric."""
+@pytest.mark.parametrize("policy", ["fallback", "random:1"])
+def test_gate_wrapper_fallback_drives_as_run_fallback(policy):
+    """GateWrapper(policy="fallback") (or a random gate that always fires) replaces every
+    action with the fallback planner's command, so the episode is `run --policy ...` with the
+    tracker, metric for metric."""
     from sim.experiments.spec import RunSpec, build_components
     from sim.loop import LoopConfig, run_episode
 
-    env = GateWrapper(make(), policy="fallback")
+    env = GateWrapper(make(), policy=policy)
     try:
         _, _, infos = rollout(env, 2, accel=lambda k: 2.0)  # the agent floors it
     finally:
@@ -120,7 +122,7 @@ def test_gate_wrapper_fallback_drives_as_run_fallback():
     spec = RunSpec("sumo_cross", overrides=SHORT)
     parts = build_components(spec, need_calibration=False)
     ref = run_episode(
-        spec.scenario_at(0.0), 2, "fallback", parts.predictor, parts.detector,
+        spec.scenario_at(0.0), 2, policy, parts.predictor, parts.detector,
         config=LoopConfig(tracking=True),
     )  # fmt: skip
     got = infos[-1]["episode_metrics"]
