@@ -123,3 +123,9 @@ def _load_kinematic(path: Path | None) -> Predictor:
 register("grip", _load_grip, "ensemble", "GRIP+++ deep ensemble (K = 5)")
 register("grip_edl", _load_grip, "edl", "GRIP+++ with an evidential (EDL) maneuver head")
 register("kinematic", _load_kinematic, None, "constant velocity / turn rate per maneuver")
+register(
+    "trajectron",
+    lambda p: __import__("predictors.trajectron").trajectron.load(p),
+    "trajectron",
+    "Trajectron++-style CVAE deep ensemble",
+)

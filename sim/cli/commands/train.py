@@ -41,6 +41,12 @@ def register(app: typer.Typer) -> None:
             int, typer.Option("--decoder-hidden", help="GRU decoder width H.")
         ] = 32,
         quiet: Annotated[bool, typer.Option("--quiet", help="No progress output.")] = False,
+        model: Annotated[
+            str, typer.Option("--model", help="Model family: grip or trajectron.")
+        ] = "grip",
+        samples_per_epoch: Annotated[
+            int, typer.Option("--samples-per-epoch", help="trajectron: samples per member.")
+        ] = 6400,
     ) -> None:
         """Train on DATA and write config.json, weights.safetensors and metrics.json to OUT."""
         from predictors.base import PredictorError
@@ -56,6 +62,17 @@ def register(app: typer.Typer) -> None:
                 "need --epochs, --members, --batch-scenes, --blocks, --hidden, --decoder-hidden"
                 " >= 1 and 0 <= --val-frac < 1"
             )
+        if model == "trajectron":
+            from predictors.trajectron import train as tj
+
+            tj_cfg = tj.TrainConfig(
+                members=members, epochs=epochs, samples_per_epoch=samples_per_epoch,
+                val_frac=val_frac, seed=seed, lr=lr, patience=patience, threads=threads,
+            )  # fmt: skip
+            typer.echo(tj.train_to_dir(data, out, tj_cfg, progress=not quiet)[1])
+            return
+        if model != "grip":
+            raise PredictorError(f"unknown --model {model!r}; expected grip or trajectron")
         windows, manifest = load_dataset(data)
         cfg = TrainConfig(
             members=1 if edl else members,

@@ -1,0 +1,19 @@
+"""Trajectron++-style CVAE deep ensemble: features, model, predictor, training, checkpoints.
+
+:func:`load` is the family loader of :mod:`predictors.registry` (imports torch lazily).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def load(model_dir: Path | str | None):
+    """The :class:`~predictors.trajectron.predictor.TrajectronPredictor` of a checkpoint
+    folder (see :mod:`predictors.trajectron.checkpoint`)."""
+    from predictors.base import PredictorError
+    from predictors.trajectron.checkpoint import load_predictor
+
+    if model_dir is None:
+        raise PredictorError("the trajectron family needs a weights folder")
+    return load_predictor(model_dir)
