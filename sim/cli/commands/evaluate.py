@@ -48,8 +48,25 @@ def register(app: typer.Typer) -> None:
             bool, typer.Option("--figures/--no-figures", help="PNG figures.")
         ] = True,
         quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
+        predictor: Annotated[
+            str,
+            typer.Option(
+                "--predictor",
+                help="grip (Tables I-VI) or a sampling family, e.g. trajectron (Table VII on "
+                "the first DATA; --weights: its root or model folder).",
+            ),
+        ] = "grip",
     ) -> None:
         """Evaluate the failure detector of the weights in --weights on DATA."""
+        if predictor != "grip":
+            from sim.cli.commands.calibrate import load_windows
+            from sim.experiments.offline_generative import evaluate_family
+
+            title = f"Table VII: {predictor} on {data[0].name} (in distribution)"
+            fig = evaluate_family(predictor, load_windows(data[0], max_scenes), weights, out, title)
+            typer.echo(Path(out / f"table7_{predictor}.md").read_text() if not quiet else "")
+            typer.echo(f"wrote {out}/table7_{predictor}.md/.csv/.json ({fig['samples']} samples)")
+            return
         from dataclasses import replace
 
         from detectors.calibration import load_calibration

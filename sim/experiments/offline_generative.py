@@ -1,0 +1,114 @@
+"""Offline Table VII of a sampling predictor family (``predguard evaluate --predictor
+trajectron``): predictions on a data set's target samples, the table of
+:mod:`detectors.table_generative`, and the minADE bar against the kinematic baseline with
+GRIP+++ beside it, written as ``table7_<family>.md`` / ``.csv`` / ``.json``."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from detectors.base import DetectorError
+from detectors.table_generative import table7, to_csv, to_markdown
+from predictors import registry
+from predictors.base import Prediction, Predictor, PredictorError
+from predictors.data.dataset import SceneWindows
+from predictors.inference import predict_windows
+
+BAR_IMPROVEMENT = 0.30
+"""The issue's bar: minADE at least 30% below the kinematic baseline's."""
+
+
+def _predict(predictor: Predictor, windows: SceneWindows, batch_scenes: int) -> Prediction:
+    pred, _ = predict_windows(predictor, windows, batch_scenes=batch_scenes)
+    names = getattr(predictor, "mode_names", None)
+    if pred.num_modes != 4 or names is not None:
+        pred = replace(pred, mode_names=None)  # latent modes have no maneuver names
+    return pred
+
+
+def _min_ade(pred: Prediction, future: np.ndarray, keep: np.ndarray, member_mean: bool) -> float:
+    """Mean over ``keep`` samples of the min over modes of the ADE (of the member-mean
+    trajectories when ``member_mean``, as ``predguard predict-eval``; else over all K Z)."""
+    traj = pred.traj[:, keep].astype(np.float64)
+    if member_mean:
+        traj = traj.mean(0, keepdims=True)
+    ade = np.linalg.norm(traj - future[keep][None, :, None], axis=-1).mean(-1)  # (K, M, Z)
+    return float(ade.min(axis=(0, 2)).mean())
+
+
+def evaluate_family(
+    family: str,
+    windows: SceneWindows,
+    weights: Path | str | None,
+    out: Path | str,
+    title: str,
+    batch_scenes: int = 8,
+) -> dict:
+    """Table VII of ``family`` on ``windows`` plus the minADE bar; writes the files to
+    ``out`` and returns the figures (also in ``table7_<family>.json``).
+
+    ``weights`` is a weights root or the family's model folder (``None``: shipped). The
+    GRIP+++ row is left out when the root holds no GRIP ensemble.
+    """
+    predictor = registry.load(family, weights)
+    pred = _predict(predictor, windows, batch_scenes)
+    targets = windows.target & windows.agent_mask
+    index = np.argwhere(targets)
+    future = windows.future[index[:, 0], index[:, 1]].astype(np.float64)
+    keep = pred.valid & np.isfinite(future).all(axis=(1, 2))
+    if not keep.any():
+        raise DetectorError(f"{family}: no valid prediction with a finite future")
+    table = table7(pred.select(np.flatnonzero(keep)), future[keep])
+    baselines = {
+        "kinematic_minADE_m (4 maneuvers)": _min_ade(
+            _predict(registry.load("kinematic"), windows, 64), future, keep, member_mean=True
+        )
+    }
+    try:
+        grip = _predict(registry.load("grip", weights), windows, 64)
+    except PredictorError:  # a weights root without GRIP: that row is optional
+        grip = None
+    if grip is not None:
+        baselines["grip_minADE_m (4 maneuvers, member mean)"] = _min_ade(grip, future, keep, True)
+        baselines["grip_minminADE_m (K x 4)"] = _min_ade(grip, future, keep, False)
+    kin = baselines["kinematic_minADE_m (4 maneuvers)"]
+    single = table.quality["single_minADE_m"]
+    bar = {
+        "kinematic_minADE_m": kin,
+        "single_minADE_m": single,
+        "improvement": 1.0 - single / kin,
+        "met": bool(single <= (1.0 - BAR_IMPROVEMENT) * kin),
+    }
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    md = to_markdown(table, title, baselines)
+    md += (
+        f"\nBar (issue 18): the single model's minADE over its {table.modes} modes, "
+        f"{single:.3f} m, is {100 * bar['improvement']:.1f}% below the kinematic baseline's "
+        f"{kin:.3f} m (bar: 30%): **{'met' if bar['met'] else 'not met'}**.\n"
+    )
+    (out / f"table7_{family}.md").write_text(md)
+    (out / f"table7_{family}.csv").write_text(to_csv(table))
+    figures = {
+        "samples": table.samples,
+        "invalid": int((~keep).sum()),
+        "rows": {
+            label: {
+                "single": None
+                if s is None
+                else [s.optimal, s.uncertainty, s.random, s.improvement],
+                "ensemble": [e.optimal, e.uncertainty, e.random, e.improvement],
+            }
+            for label, (s, e) in table.rows.items()
+        },
+        "quality": table.quality,
+        "baselines": baselines,
+        "bar": bar,
+        "inference": getattr(predictor, "inference", ""),
+    }
+    (out / f"table7_{family}.json").write_text(json.dumps(figures, indent=2))
+    return figures

@@ -1,0 +1,167 @@
+"""The Trajectron++-style predictor: output contract, seeded determinism, bad input,
+invariance to the scene's frame, checkpoints, training, and the scores on its output."""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import torch
+
+from detectors.entropy import gaussian_entropy
+from detectors.scores import get_score
+from predictors.base import TF, Prediction, PredictionInput, PredictorError
+from predictors.data.synthetic import make_windows
+from predictors.registry import load
+from predictors.trajectron.checkpoint import load_predictor, save_checkpoint
+from predictors.trajectron.model import TrajectronNet
+from predictors.trajectron.predictor import TrajectronPredictor, sample_latents
+from predictors.trajectron.train import TrainConfig, flatten_samples, train
+from tests.predictors.trajectron.test_model import TINY
+
+
+@pytest.fixture(scope="module")
+def scene() -> PredictionInput:
+    return make_windows(episodes=1, scenes_per_episode=2, agents=(12, 12), seed=5).scene(0)
+
+
+@pytest.fixture(scope="module")
+def predictor() -> TrajectronPredictor:
+    net = TrajectronNet(TINY, 3, seeds=[1, 2, 3])
+    with torch.no_grad():  # a spread prior, so that draws differ between seeds
+        net.p("p2.w").mul_(20.0)
+    return TrajectronPredictor(net, samples=10, seed=0)
+
+
+def test_output_contract(predictor, scene):
+    pred = predictor.predict(scene)
+    pred.validate()
+    assert pred.probs.shape == (3, 12, 10) and pred.traj.shape == (3, 12, 10, TF, 2)
+    assert pred.mode_names is None and not pred.has_maneuvers and pred.samples is None
+    np.testing.assert_allclose(pred.probs.sum(-1), 1.0, rtol=1e-5)
+    assert pred.valid.all() and np.isfinite(pred.traj).all()
+    assert predictor.inference == f"torch/{torch.__version__}"
+    np.testing.assert_array_equal(pred.ids, scene.ids)
+
+
+def test_probs_are_the_prior_of_the_draws_renormalised():
+    probs = torch.tensor([[[0.1, 0.2, 0.7]]])
+    z = sample_latents(probs, 10, torch.Generator().manual_seed(0))
+    assert z.shape == (1, 1, 10) and int(z.min()) >= 0 and int(z.max()) <= 2
+    zero = torch.tensor([[[0.0, 1.0, 0.0]]])
+    assert torch.all(sample_latents(zero, 50, torch.Generator().manual_seed(1)) == 1)
+    # frequencies follow the probabilities
+    many = sample_latents(probs, 20000, torch.Generator().manual_seed(2))
+    freq = torch.bincount(many.flatten(), minlength=3).float() / 20000
+    torch.testing.assert_close(freq, probs[0, 0], atol=0.015, rtol=0)
+
+
+def test_seeded_determinism(predictor, scene):
+    a, b = predictor.predict(scene), predictor.predict(scene)
+    np.testing.assert_array_equal(a.traj, b.traj)
+    np.testing.assert_array_equal(a.probs, b.probs)
+    other = TrajectronPredictor(predictor.net, samples=10, seed=1).predict(scene)
+    assert not np.array_equal(other.traj, a.traj)
+
+
+def test_a_rows_draws_do_not_depend_on_the_rows_after_it():
+    probs = torch.softmax(torch.randn(3, 12, 25, generator=torch.Generator().manual_seed(4)), -1)
+    full = sample_latents(probs, 10, torch.Generator().manual_seed(0))
+    part = sample_latents(probs[:, :5], 10, torch.Generator().manual_seed(0))
+    torch.testing.assert_close(part, full[:, :5])
+    assert len(torch.unique(full)) > 10  # a spread prior gives many values
+
+
+def test_rotation_and_translation_of_the_scene(predictor, scene):
+    ang, shift = 0.7, np.array([30.0, -12.0])
+    rot = np.array([[math.cos(ang), -math.sin(ang)], [math.sin(ang), math.cos(ang)]])
+    hist = scene.hist.copy()
+    hist[..., :2] = hist[..., :2] @ rot.T + shift
+    hist[..., 2] = np.arctan2(np.sin(hist[..., 2] + ang), np.cos(hist[..., 2] + ang))
+    hist = np.where(scene.valid[..., None], hist, 0.0).astype(np.float32)
+    moved = predictor.predict(replace(scene, hist=hist))
+    base = predictor.predict(scene)
+    np.testing.assert_allclose(moved.probs, base.probs, atol=1e-5)
+    np.testing.assert_allclose(moved.traj, base.traj @ rot.T + shift, atol=2e-3)
+
+
+def test_non_finite_input_marks_the_agent_invalid(predictor, scene):
+    hist = scene.hist.copy()
+    hist[3, -1, 0] = np.nan
+    pred = predictor.predict(replace(scene, hist=hist))
+    assert not pred.valid[3] and pred.valid[np.arange(12) != 3].all()
+    assert np.isfinite(pred.traj).all() and np.isfinite(pred.probs).all()
+    # the bad agent does not reach its neighbours
+    drop = {f: np.delete(getattr(scene, f), 3, 0) for f in ("hist", "valid", "kind", "ids")}
+    clean = predictor.predict(replace(scene, **drop))
+    keep = np.arange(12) != 3
+    # rows after the removed one shift by one, so compare the first three (same draws)
+    np.testing.assert_allclose(pred.traj[:, :3], clean.traj[:, :3], atol=1e-4)
+    assert pred.traj[:, keep].shape[1] == 11
+
+
+def test_checkpoint_round_trip(tmp_path, predictor, scene):
+    save_checkpoint(predictor.net, tmp_path / "trajectron", samples=10, seed=0)
+    loaded = load_predictor(tmp_path / "trajectron")
+    np.testing.assert_array_equal(loaded.predict(scene).traj, predictor.predict(scene).traj)
+    # through the registry, from a weights root with the family folder
+    via = load("trajectron", tmp_path)
+    np.testing.assert_array_equal(via.predict(scene).probs, predictor.predict(scene).probs)
+
+
+def test_checkpoint_errors_are_one_line(tmp_path, predictor):
+    d = save_checkpoint(predictor.net, tmp_path / "tj")
+    cfg = json.loads((d / "config.json").read_text())
+    (d / "config.json").write_text(json.dumps({**cfg, "th": 8}))
+    with pytest.raises(PredictorError, match="th is 8"):
+        load_predictor(d)
+    (d / "config.json").write_text(json.dumps({**cfg, "arch": {**cfg["arch"], "latent": 7}}))
+    with pytest.raises(PredictorError, match="has shape"):
+        load_predictor(d)
+    (d / "config.json").write_text(json.dumps({**cfg, "model": "grip_ensemble"}))
+    with pytest.raises(PredictorError, match="model is"):
+        load_predictor(d)
+    with pytest.raises(PredictorError, match="no config.json"):
+        load_predictor(tmp_path / "nothing")
+
+
+def test_training_improves_the_validation_likelihood():
+    w = make_windows(episodes=4, scenes_per_episode=10, agents=(3, 8), seed=1)
+    cfg = TrainConfig(members=2, epochs=3, samples_per_epoch=256, batch=64, kl_crossover=4,
+                      val_frac=0.25, threads=1, arch=TINY, patience=5)  # fmt: skip
+    net, metrics = train(w, cfg, progress=False)
+    hist = metrics["history"]
+    assert len(hist) == 3 and net.members == 2
+    first, last = hist[0]["val"]["nll"], metrics["val"]["nll"]
+    assert all(np.isfinite(first)) and all(b < a for a, b in zip(first, last, strict=True))
+    assert len(flatten_samples(w)) == metrics["train_samples"] + metrics["val_samples"]
+
+
+def test_trajectory_scores_on_known_samples():
+    """APE_all, APE_maxp and meanAPE over Z = 10 modes equal the fitted-Gaussian entropy
+    of the position sets they name."""
+    rng = np.random.default_rng(0)
+    k, n, z = 2, 3, 10
+    traj = rng.normal(0, 1.0, (k, n, z, TF, 2))
+    probs = rng.dirichlet(np.ones(z), (k, n))
+    pred = Prediction(probs=probs, traj=traj, valid=np.ones(n, bool), ids=np.arange(n),
+                      mode_names=None)  # fmt: skip
+    pred.validate()
+    ape_all = get_score("APE_all").compute(pred)
+    flat = traj.transpose(4, 0, 2, 1, 3).reshape(2, k * z, n, TF)
+    np.testing.assert_allclose(ape_all, gaussian_entropy(flat[0], flat[1]).mean(-1))
+    best = probs.argmax(-1)
+    pick = traj[np.arange(k)[:, None], np.arange(n)[None], best]  # (K, N, TF, 2)
+    want = gaussian_entropy(pick[..., 0], pick[..., 1]).mean(-1)
+    np.testing.assert_allclose(get_score("APE_maxp").compute(pred), want)
+    per_member = [gaussian_entropy(traj[m, :, :, :, 0].transpose(1, 0, 2),
+                                   traj[m, :, :, :, 1].transpose(1, 0, 2)).mean(-1)
+                  for m in range(k)]  # fmt: skip
+    np.testing.assert_allclose(get_score("meanAPE").compute(pred), np.mean(per_member, 0))
+    # identical draws: every set collapses to the covariance floor
+    same = replace(pred, traj=np.broadcast_to(traj[:, :, :1], traj.shape).copy())
+    floor = 1.0 + math.log(2 * math.pi) + math.log(1e-4)
+    np.testing.assert_allclose(get_score("meanAPE").compute(same), floor, atol=1e-9)
