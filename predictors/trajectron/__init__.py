@@ -17,3 +17,11 @@ def load(model_dir: Path | str | None):
     if model_dir is None:
         raise PredictorError("the trajectron family needs a weights folder")
     return load_predictor(model_dir)
+
+
+def shipped():
+    """The shipped ensemble (``predictors/weights/trajectron``), for ``--predictor
+    predictors.trajectron:shipped`` (the run factory's ``module:attr`` path)."""
+    from predictors.registry import load as load_family
+
+    return load_family("trajectron")

@@ -59,6 +59,56 @@ def sample_latents(probs: torch.Tensor, samples: int, gen: torch.Generator) -> t
     return z.clamp_max(probs.shape[-1] - 1)
 
 
+def unique_draws(z: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """The distinct (row, latent value) pairs of each member's draws ``z (K, R, S)``.
+
+    Returns:
+        ``row_of (K, U)`` and ``z_of (K, U)``: the row and value of each member's distinct
+        pairs (padded to the largest count ``U`` over members with row 0, value 0), and
+        ``inv (K, R, S)``: the index of each draw's pair.
+    """
+    k, r, s = z.shape
+    zs, order = torch.sort(z, -1)
+    first = torch.ones_like(zs, dtype=torch.bool)
+    first[..., 1:] = zs[..., 1:] != zs[..., :-1]
+    uid = torch.cumsum(first.view(k, -1), 1).view(k, r, s) - 1  # pair index, sorted order
+    u = int(uid[:, -1, -1].max()) + 1
+    rows = torch.arange(r).view(1, r, 1).expand(k, r, s).reshape(k, -1)
+    flat = uid.reshape(k, -1)
+    # duplicates of a pair write the same row and value, so the scatter order is irrelevant
+    row_of = torch.zeros((k, u), dtype=torch.int64).scatter_(1, flat, rows)
+    z_of = torch.zeros((k, u), dtype=torch.int64).scatter_(1, flat, zs.reshape(k, -1))
+    inv = torch.empty_like(uid).scatter_(2, order, uid)
+    return row_of, z_of, inv
+
+
+def decode_draws(
+    net: TrajectronNet,
+    x: torch.Tensor,
+    node_now: torch.Tensor,
+    speed: torch.Tensor,
+    unicycle: torch.Tensor,
+    z: torch.Tensor,
+) -> torch.Tensor:
+    """Mean positions ``(K, R, S, TF, 2)`` (agent frame, metres) of the draws ``z (K, R, S)``.
+
+    A value drawn more than once for one agent is decoded once (:func:`unique_draws`): the
+    decoder is deterministic given ``(x, z)``, so the result equals decoding every draw, at
+    the cost of the distinct pairs only (a confident prior repeats its values).
+
+    Args:
+        x: ``(K, R, x_dim)`` conditions; node_now: ``(R, NODE_IN)`` current node features;
+        speed: ``(R,)`` m/s; unicycle: ``(R,)`` bool.
+    """
+    k, r, s = z.shape
+    row_of, z_of, inv = unique_draws(z)
+    x_u = torch.gather(x, 1, row_of[..., None].expand(-1, -1, x.shape[-1]))
+    ctrl = net.decode(x_u, node_now[row_of], z_of[..., None])  # (K, U, 1, TF, 5)
+    local_u, _ = integrate(ctrl, speed[row_of], unicycle[row_of], with_cov=False)
+    idx = inv.view(k, -1, 1, 1).expand(-1, -1, TF, 2)
+    return torch.gather(local_u[:, :, 0], 1, idx).view(k, r, s, TF, 2)
+
+
 class TrajectronPredictor:
     """``K`` Trajectron++-style members, all evaluated in one batched pass.
 
@@ -112,9 +162,7 @@ class TrajectronPredictor:
         prior = torch.softmax(net.prior_logits(x), -1)  # (K, R, Zl)
         gen = torch.Generator().manual_seed(self.seed)
         z = sample_latents(prior, s, gen)
-        node_now = t["node"][:, :, -1]
-        ctrl = net.decode(x, node_now, z)
-        local, _ = integrate(ctrl, t["speed"], t["unicycle"], with_cov=False)
+        local = decode_draws(net, x, t["node"][0, :, -1], t["speed"][0], t["unicycle"][0], z)
         p_draw = torch.gather(prior, 2, z)
         probs = (p_draw / p_draw.sum(-1, keepdim=True)).numpy().reshape(k, bsz, n, s)
         local = local.numpy().reshape(k, bsz, n, s, TF, 2)

@@ -23,7 +23,16 @@ BAR_IMPROVEMENT = 0.30
 
 
 def _predict(predictor: Predictor, windows: SceneWindows, batch_scenes: int) -> Prediction:
-    pred, _ = predict_windows(predictor, windows, batch_scenes=batch_scenes)
+    import torch
+
+    # One thread, as in the loop: with two, OpenMP's barriers on an oversubscribed machine
+    # wait for the other thread's time slice at every op (measured >10x slower here).
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        pred, _ = predict_windows(predictor, windows, batch_scenes=batch_scenes)
+    finally:
+        torch.set_num_threads(threads)
     names = getattr(predictor, "mode_names", None)
     if pred.num_modes != 4 or names is not None:
         pred = replace(pred, mode_names=None)  # latent modes have no maneuver names
@@ -112,3 +121,52 @@ def evaluate_family(
     }
     (out / f"table7_{family}.json").write_text(json.dumps(figures, indent=2))
     return figures
+
+
+def calibrate_family(
+    family: str,
+    windows: SceneWindows,
+    weights: Path | str | None,
+    data_name: str = "",
+    rate: float = 0.05,
+) -> Path:
+    """Per-agent alarm thresholds of every trajectory score that applies to ``family``'s
+    predictions on ``windows`` (in-distribution), at false-alarm ``rate``, written to the
+    family's model folder as ``calibration.json`` (with its weights hash); the gated
+    policies of ``predguard run`` read them with ``--calibration`` that folder."""
+    from detectors.calibration import calibrate, weights_hash
+    from detectors.registry import REGISTRY, Stage, agents_ok
+
+    model = registry.model_dir(family, weights)
+    assert model is not None
+    pred = _predict(registry.load(family, model), windows, batch_scenes=8)
+    ok = agents_ok(pred)
+    scores = {
+        name: spec.compute(pred, None, ok)[ok]
+        for name, spec in REGISTRY.items()
+        if spec.stage == Stage.TRAJECTORY
+        and spec.applicable(pred)
+        and name not in ("APE_z", "FPE_z")
+    }
+    cal = calibrate(scores, rate, weights_hash(model), (data_name,) if data_name else ())
+    return cal.save(model)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m sim.experiments.offline_generative calibrate FAMILY DATA [WEIGHTS]``."""
+    import sys
+
+    from predictors.data.dataset import load_dataset
+
+    args = sys.argv[1:] if argv is None else argv
+    if len(args) not in (3, 4) or args[0] != "calibrate":
+        print("usage: python -m sim.experiments.offline_generative calibrate FAMILY DATA [WEIGHTS]")
+        return 2
+    windows, _ = load_dataset(args[2])
+    path = calibrate_family(args[1], windows, args[3] if len(args) == 4 else None, args[2])
+    print(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

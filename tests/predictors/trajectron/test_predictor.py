@@ -165,3 +165,22 @@ def test_trajectory_scores_on_known_samples():
     same = replace(pred, traj=np.broadcast_to(traj[:, :, :1], traj.shape).copy())
     floor = 1.0 + math.log(2 * math.pi) + math.log(1e-4)
     np.testing.assert_allclose(get_score("meanAPE").compute(same), floor, atol=1e-9)
+
+
+def test_decoding_distinct_draws_equals_decoding_every_draw(predictor, scene):
+    from predictors.trajectron.features import agent_inputs
+    from predictors.trajectron.model import integrate
+    from predictors.trajectron.predictor import decode_draws, rows_to_tensors, unique_draws
+
+    t = rows_to_tensors(agent_inputs(scene.hist[None], scene.valid[None], scene.kind[None]))
+    net = predictor.net
+    with torch.no_grad():
+        x = net.encode(t["node"], t["agg"], t["present"], t["cls"])
+        z = torch.randint(0, 3, (3, 12, 10), generator=torch.Generator().manual_seed(0))
+        row_of, z_of, inv = unique_draws(z)
+        assert row_of.shape[1] <= 12 * 3  # at most 3 distinct values per agent
+        torch.testing.assert_close(torch.gather(z_of, 1, inv.view(3, -1)).view(z.shape), z)
+        fast = decode_draws(net, x, t["node"][0, :, -1], t["speed"][0], t["unicycle"][0], z)
+        plain, _ = integrate(net.decode(x, t["node"][:, :, -1], z), t["speed"], t["unicycle"],
+                             False)  # fmt: skip
+    torch.testing.assert_close(fast, plain, atol=1e-5, rtol=1e-5)
