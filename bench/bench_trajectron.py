@@ -26,6 +26,7 @@ import numpy as np
 import torch
 
 from predictors import registry
+from predictors.base import PredictorError
 from predictors.data.synthetic import make_windows
 from predictors.trajectron.features import agent_inputs
 from predictors.trajectron.model import TrajectronConfig, TrajectronNet, integrate
@@ -75,7 +76,7 @@ def run(quick: bool = False) -> dict:
     try:
         predictor = registry.load("trajectron")
         weights = "shipped"
-    except Exception:  # noqa: BLE001 - no shipped weights: time the architecture untrained
+    except PredictorError:  # no shipped weights: time the architecture untrained
         predictor = TrajectronPredictor(TrajectronNet(TrajectronConfig(), 5), samples=SAMPLES)
         weights = "untrained"
     inp = make_windows(episodes=1, scenes_per_episode=1, agents=(N_AGENTS, N_AGENTS), seed=0)

@@ -203,12 +203,17 @@ def weights_hash(weights_dir: Path | str) -> str:
     """16-hex SHA-256 over the relative paths and contents of every weight file.
 
     Only weight files count (``*.safetensors`` and the models' ``config.json``), so
-    calibrating, or editing a model card beside the weights, does not change the hash.
+    calibrating, or editing a model card beside the weights, does not change the hash. A
+    sub-folder with a calibration of its own (another family's model folder, e.g.
+    ``trajectron/``) does not count either: adding it leaves the root's calibration valid.
     """
     root = Path(weights_dir)
+    own = {p.parent for p in root.rglob(CALIBRATION_FILE) if p.parent != root}
     h = hashlib.sha256()
     for path in sorted(p for p in root.rglob("*") if p.is_file()):
         if not (path.suffix == ".safetensors" or path.name == "config.json"):
+            continue
+        if any(d in path.parents for d in own):
             continue
         h.update(str(path.relative_to(root)).encode())
         with open(path, "rb") as fh:

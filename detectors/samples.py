@@ -88,6 +88,7 @@ def stack_predictions(parts: Sequence[Prediction]) -> Prediction:
         ids=np.concatenate([p.ids for p in parts]),
         alpha=alpha,
         source=parts[0].source,
+        mode_names=parts[0].mode_names,
     )
 
 

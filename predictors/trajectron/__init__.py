@@ -21,7 +21,14 @@ def load(model_dir: Path | str | None):
 
 def shipped():
     """The shipped ensemble (``predictors/weights/trajectron``), for ``--predictor
-    predictors.trajectron:shipped`` (the run factory's ``module:attr`` path)."""
+    predictors.trajectron:shipped`` (the run factory's ``module:attr`` path).
+
+    Puts torch on one thread for the process, as the run factory does for ``grip``: the loop
+    predicts one small scene per step, where a second intra-op thread only waits.
+    """
+    import torch
+
     from predictors.registry import load as load_family
 
+    torch.set_num_threads(1)
     return load_family("trajectron")

@@ -87,6 +87,7 @@ class OnlineDetection:
             valid=np.asarray(pred.valid, bool).copy(),
             ids=np.asarray(pred.ids).copy(),
             alpha=None if pred.alpha is None else pred.alpha.copy(),
+            mode_names=pred.mode_names,
         )
         if self._pending and not _same_layout(self._pending[-1][1], kept):
             self.flush()
