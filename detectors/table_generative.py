@@ -204,21 +204,28 @@ def to_markdown(t: Table7, title: str, baselines: dict[str, float] | None = None
 
 
 def reading(t: Table7) -> str:
-    """One paragraph: our IS range and where the ensemble beats the single model, against
-    the paper's reading."""
+    """One paragraph against the paper's reading: the direction (does the ensemble's IS
+    exceed the single model's on the rows that have both?) and the size (our IS range
+    against the paper's 0.68-0.92)."""
     both = [(lab, s, e) for lab, (s, e) in t.rows.items() if s is not None]
     better = [lab for lab, s, e in both if e.improvement > s.improvement]
     worse = [lab for lab, s, e in both if e.improvement <= s.improvement]
     values = [e.improvement for _, e in t.rows.values()] + [s.improvement for _, s, _ in both]
-    text = (
-        f"IS {min(values):.3f}-{max(values):.3f} over the rows (paper 0.68-0.92); the "
-        f"ensemble's IS is above the single model's on {len(better)} of {len(both)} rows"
+    gains = ", ".join(f"{lab} {s.improvement:.3f} -> {e.improvement:.3f}" for lab, s, e in both)
+    direction = (
+        f"As in the paper, the ensemble's IS is above the single model's on all {len(both)} "
+        "rows that have both"
+        if not worse
+        else f"Unlike the paper, the ensemble's IS is not above the single model's on "
+        f"{', '.join(worse)} ({len(better)} of {len(both)} rows above)"
     )
-    if worse:
-        text += f" (not on {', '.join(worse)})"
-    agree = not worse and min(values) > 0.5
-    return text + (". This agrees with the paper's reading." if agree else
-                   ". This departs from the paper's reading where stated.")  # fmt: skip
+    lo, hi = min(values), max(values)
+    size = (
+        f"IS spans {lo:.3f}-{hi:.3f}, "
+        + ("within" if lo >= 0.68 else "below" if hi < 0.68 else "partly below")
+        + " the paper's 0.68-0.92"
+    )
+    return f"{direction} ({gains}). {size}."
 
 
 def to_csv(t: Table7) -> str:

@@ -86,19 +86,27 @@ def evaluate_family(
         baselines["grip_minminADE_m (K x 4)"] = _min_ade(grip, future, keep, False)
     kin = baselines["kinematic_minADE_m (4 maneuvers)"]
     single = table.quality["single_minADE_m"]
+    ens = table.quality["ensemble_minminADE_m"]
     bar = {
         "kinematic_minADE_m": kin,
         "single_minADE_m": single,
         "improvement": 1.0 - single / kin,
         "met": bool(single <= (1.0 - BAR_IMPROVEMENT) * kin),
+        "ensemble_minminADE_m": ens,
+        "ensemble_improvement": 1.0 - ens / kin,
+        "ensemble_met": bool(ens <= (1.0 - BAR_IMPROVEMENT) * kin),
     }
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     md = to_markdown(table, title, baselines)
     md += (
-        f"\nBar (issue 18): the single model's minADE over its {table.modes} modes, "
-        f"{single:.3f} m, is {100 * bar['improvement']:.1f}% below the kinematic baseline's "
-        f"{kin:.3f} m (bar: 30%): **{'met' if bar['met'] else 'not met'}**.\n"
+        f"\nBar (issue 18: minADE at least 30% below the kinematic baseline's {kin:.3f} m over "
+        f"its 4 maneuvers): the single model's minADE over its {table.modes} modes, "
+        f"{single:.3f} m, is {100 * bar['improvement']:.1f}% below it: "
+        f"**{'met' if bar['met'] else 'not met'}**; the ensemble's min over its "
+        f"{table.members * table.modes} modes, {ens:.3f} m, is "
+        f"{100 * bar['ensemble_improvement']:.1f}% below it: "
+        f"**{'met' if bar['ensemble_met'] else 'not met'}**.\n"
     )
     (out / f"table7_{family}.md").write_text(md)
     (out / f"table7_{family}.csv").write_text(to_csv(table))
