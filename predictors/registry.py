@@ -163,3 +163,9 @@ register(
     None,
     "constant velocity / turn rate per maneuver",
 )
+register(
+    "trajectron",
+    "predictors.trajectron:load",
+    "trajectron",
+    "Trajectron++-style CVAE deep ensemble",
+)

@@ -60,13 +60,35 @@ def test_longer_horizon_gives_longer_hypotheses_constant_velocity_ones_too():
     np.testing.assert_allclose(hyp.xy[parked][0], np.tile([45.0, 0.5], (9, 1)))
 
 
-def test_a_horizon_shorter_than_the_plan_and_unaligned_ensembles_are_refused():
+def test_a_horizon_shorter_than_the_plan_is_refused_and_unaligned_modes_use_member_tops():
     snap = scene(0.0, 10.0, 8.0, [(40.0, 0.0, np.pi, 4.0)])
     with pytest.raises(SimError, match="covers 2 s, less than the planner's horizon_s 3 s"):
         hypotheses(snap, predict(snap, horizon=4), conservative=False)
-    with pytest.raises(SimError, match="not aligned across its 3 members"):
-        hypotheses(snap, predict(snap, members=3), conservative=True)
     assert hypotheses(snap, predict(snap, members=3, aligned=True), conservative=True).count > 1
+    # unaligned latent modes: the primary hypothesis is the mean of each member's own most
+    # probable mode trajectory
+    pred = predict(snap, members=3)
+    assert not pred.modes_aligned
+    hyp = hypotheses(snap, pred, conservative=False)
+    row = int(np.flatnonzero(pred.ids == 1)[0])
+    tops = pred.traj[np.arange(3), row, pred.probs[:, row].argmax(axis=-1)]  # (K, T, 2)
+    primary = hyp.xy[(hyp.agent_id == 1) & hyp.primary][0]
+    np.testing.assert_allclose(primary[1:], tops.mean(axis=0))
+    assert hypotheses(snap, pred, conservative=True).count > 1
+
+
+@pytest.mark.parametrize("make", [nominal_planner, fallback_planner])
+def test_planners_stop_behind_an_obstacle_predicted_by_an_unaligned_ensemble(make):
+    obstacle = (60.0, 0.0, 0.0, 0.0)
+    planner, road = make(), straight_map()
+    x, v, dt = 10.0, 10.0, 0.1
+    planner.reset()
+    for i in range(150):
+        snap = scene(i * dt, x, v, [obstacle])
+        res = planner.plan(snap, road, predict(snap, members=3), NOMINAL)
+        v = max(0.0, v + res.accel_mps2 * dt)
+        x += v * dt
+    assert v < 0.05 and x + 2.25 < 60.0 - 2.25
 
 
 @pytest.mark.parametrize("make", [nominal_planner, fallback_planner])
