@@ -61,7 +61,10 @@ from scenarios.spec import SHIFT_AXES, Scenario
 
 SHIFTABLE_SECTIONS: tuple[str, ...] = ("network", "demand", "behavior", "sensing", "ego", "episode")
 SHARE_GROUPS: tuple[tuple[str, ...], ...] = (("demand", "mix"), ("demand", "turns"))
-IMPLICIT_BASES: dict[tuple[str, ...], float] = {("demand", "flow_scale"): 1.0}
+IMPLICIT_BASES: dict[tuple[str, ...], float] = {
+    ("demand", "flow_scale"): 1.0,
+    ("network", "kind_scale"): 1.0,
+}
 """Base value of a free-table entry the file leaves out (a flow multiplier of 1)."""
 _SHIFT_KEYS = ("categorical_level", *SHIFT_AXES)
 
@@ -221,10 +224,81 @@ def _targets(tree: dict[str, Any], axes: Sequence[str]) -> tuple[dict[Leaf, Any]
     return _complete_shares(tree, targets, origin), origin
 
 
+FILE_NETWORK_REFUSED: dict[tuple[str, ...], str] = {
+    ("network",): "its geometry and signals are the net file's; network.signal_offset_s, "
+    "network.signal_cycle_scale, network.demand_scale and network.kind_scale act",
+    ("demand",): "its own flows set the demand; shift network.demand_scale or "
+    "network.kind_scale instead",
+}
+FILE_NETWORK_ACTS = frozenset(
+    {
+        "signal_offset_s",
+        "signal_cycle_scale",
+        "demand_scale",
+        "kind_scale",
+        "signal_program",
+    }
+)
+"""Network knobs that a shift may move on a ``file`` network."""
+
+
+def _is_file_network(tree: dict[str, Any]) -> bool:
+    network = tree.get("network")
+    return isinstance(network, dict) and network.get("type") == "file"
+
+
+def _check_file_network(tree: dict[str, Any], targets: dict[Leaf, Any], origin: dict) -> None:
+    """On a ``file`` network, refuse every target that would not act (one line each)."""
+    for path in targets:
+        if path not in origin:
+            continue  # an implied share of a group: its given sibling is reported
+        if path[0] == "network" and len(path) > 1 and path[1] in FILE_NETWORK_ACTS:
+            continue
+        why = FILE_NETWORK_REFUSED.get(path[:1])
+        if why is not None:
+            where = ".".join(("shift", origin[path], *path))
+            raise ScenarioError(f"{where}: does not act on a network.type = 'file' scenario ({why})")
+
+
 def check_shift(tree: dict[str, Any]) -> None:
-    """Check every axis of ``[shift]`` against the spec (raises ScenarioError)."""
+    """Check every axis of ``[shift]`` against the spec (raises ScenarioError); on a ``file``
+    network also refuse targets that would not act (:func:`axis_effects`)."""
     categorical_level(tree)
-    _targets(tree, SHIFT_AXES)
+    targets, origin = _targets(tree, SHIFT_AXES)
+    if _is_file_network(tree):
+        _check_file_network(tree, targets, origin)
+
+
+def axis_effects(scenario: Scenario) -> dict[str, str]:
+    """``axis -> what it does`` on this scenario: ``"no targets"`` or what its targets act on.
+
+    On a ``file`` network ``behavior.*`` targets act on the scenario's own vTypes,
+    ``network.demand_scale``/``kind_scale`` on its flows and trips, ``network.signal_*`` on
+    its signal program; targets that would not act were refused when the file was loaded.
+    """
+    file_net = scenario.network.type.value == "file"
+    out: dict[str, str] = {}
+    for axis in SHIFT_AXES:
+        table = scenario.shift.axis(axis)
+        if not table:
+            out[axis] = "no targets"
+            continue
+        parts = []
+        for section, knobs in table.items():
+            if not file_net:
+                parts.append(section)
+            elif section == "behavior":
+                parts.append("the scenario's own vTypes")
+            elif section == "network":
+                names = sorted(knobs)
+                if any(n in ("demand_scale", "kind_scale") for n in names):
+                    parts.append("its flows and trips")
+                if any(n.startswith("signal") for n in names):
+                    parts.append("its signal program")
+            else:
+                parts.append(section)
+        out[axis] = "acts on " + ", ".join(dict.fromkeys(parts))
+    return out
 
 
 def moved_axes(

@@ -36,6 +36,27 @@ class NetworkType(StrEnum):
     FILE = "file"  # an existing SUMO scenario (.sumocfg) with its own demand
 
 
+class AgentKind(StrEnum):
+    """Road-user kinds (as in ``predictors.base.KINDS``)."""
+
+    CAR = "car"
+    TRUCK = "truck"
+    BUS = "bus"
+    MOTORCYCLE = "motorcycle"
+    BICYCLE = "bicycle"
+    PEDESTRIAN = "pedestrian"
+
+
+FILE_ONLY_DEFAULTS: dict[str, object] = {
+    "signal_program": None,
+    "signal_offset_s": 0.0,
+    "signal_cycle_scale": 1.0,
+    "demand_scale": 1.0,
+    "kind_scale": {},
+}
+"""Network fields that act only on ``file`` networks, with their defaults."""
+
+
 class LeftTurn(StrEnum):
     PROTECTED = "protected"  # a separate left-turn phase; opposing traffic stops
     PERMISSIVE = "permissive"  # left turns yield to opposing traffic during the green
@@ -52,6 +73,7 @@ class Turn(StrEnum):
     STRAIGHT = "straight"
     LEFT = "left"
     RIGHT = "right"
+    UTURN = "uturn"  # a turnaround connection; only ``file`` networks have them
 
 
 class Signals(_Frozen):
@@ -84,11 +106,31 @@ class Network(_Frozen):
     """For ``type = "file"``: the ``.sumocfg`` to run (relative to the scenario file)."""
     junction_id: str | None = None
     """For ``type = "file"``: the junction to study."""
+    signal_program: str | None = None
+    """For ``type = "file"``: the program (``programID``) the junction's signals run, e.g. one
+    of several the net defines, or SUMO's ``"off"``; ``None``: the net's own default."""
+    signal_offset_s: Annotated[float, Field(ge=-3600.0, le=3600.0)] = 0.0
+    """For ``type = "file"``: added to the junction's signal program offset, seconds."""
+    signal_cycle_scale: Annotated[float, Field(ge=0.25, le=4.0)] = 1.0
+    """For ``type = "file"``: every phase of the junction's program lasts this times longer."""
+    demand_scale: Annotated[float, Field(ge=0.0, le=10.0)] = 1.0
+    """For ``type = "file"``: multiplies the scenario's own traffic (every vType's ``scale``)."""
+    kind_scale: dict[AgentKind, Annotated[float, Field(ge=0.0, le=10.0)]] = Field(
+        default_factory=dict
+    )
+    """For ``type = "file"``: per-kind multipliers of its traffic (e.g. ``{bicycle = 2.0}``),
+    kinds by vClass as in the snapshots; reweights the composition."""
 
     @model_validator(mode="after")
     def _file_fields(self) -> Network:
         if self.type is NetworkType.FILE and (self.sumocfg is None or not self.junction_id):
             raise ValueError("network.type = 'file' needs network.sumocfg and network.junction_id")
+        if self.type is not NetworkType.FILE:
+            for key, default in FILE_ONLY_DEFAULTS.items():
+                if getattr(self, key) != default:
+                    raise ValueError(
+                        f"network.{key} acts only on network.type = 'file' networks"
+                    )
         return self
 
 
@@ -266,4 +308,6 @@ class Scenario(_Frozen):
     def _cross_checks(self) -> Scenario:
         if self.network.type is NetworkType.TEE and self.ego.approach is Approach.NORTH:
             raise ValueError("ego.approach = 'north' does not exist on a 'tee' network")
+        if self.ego.turn is Turn.UTURN and self.network.type is not NetworkType.FILE:
+            raise ValueError("ego.turn = 'uturn' exists only on network.type = 'file' networks")
         return self

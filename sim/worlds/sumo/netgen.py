@@ -32,7 +32,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
-from scenarios.spec import Network, NetworkType
+from scenarios.spec import FILE_ONLY_DEFAULTS, Network, NetworkType
 from sim.errors import SimError
 
 NETGEN_VERSION = "1"
@@ -76,7 +76,8 @@ def cache_root() -> Path:
 
 def network_hash(network: Network) -> str:
     """Hash of the network section (16 hex digits): the cache key of its net file."""
-    payload = NETGEN_VERSION + network.model_dump_json()
+    # file-only fields stay out, so generated nets keep the hash they had before those existed
+    payload = NETGEN_VERSION + network.model_dump_json(exclude=set(FILE_ONLY_DEFAULTS))
     return hashlib.sha256(payload.encode()).hexdigest()[:16]
 
 

@@ -5,7 +5,9 @@
 - ``crossings``: the junction's pedestrian crossings (centre lines);
 - ``stop_lines``: a segment across the end of every incoming vehicle lane, lane-width long;
 - ``ego_route``: incoming lane + internal lane(s) + outgoing lane of the ego movement;
-  ``ego_stop_s_m`` is the incoming lane's length (its end is the stop line);
+  ``ego_stop_s_m`` is the incoming lane's length (its end is the stop line). On ``file``
+  networks the whole route instead (upstream lanes from the ego's start, the movement, the
+  exit: :mod:`sim.worlds.sumo.egoplan`), ``ego_stop_s_m`` the stop line's arc length on it;
 - ``conflict_zones``: where the ego's path crosses the internal lanes of movements from the
   other approaches (geometric intersection; merges into the ego's exit lane count, at the
   junction exit) and where it crosses a pedestrian crossing. A zone's radius is half the sum of
@@ -83,12 +85,17 @@ def junction_crossings(topo: JunctionTopology) -> list[tuple[str, np.ndarray, fl
 
 
 def _conflict_zones(
-    topo: JunctionTopology, ego_lanes: tuple[str, ...], route: np.ndarray, generated: bool
+    topo: JunctionTopology,
+    ego_lanes: tuple[str, ...],
+    route: np.ndarray,
+    generated: bool,
+    s_start: float | None = None,
 ) -> tuple[ConflictZone, ...]:
     net = topo.net
     ego_in = net.getLane(ego_lanes[0]).getEdge().getID()
     ego_w = net.getLane(ego_lanes[0]).getWidth()
-    s_start = float(arc_length(lane_shape(topo, ego_lanes[0]))[-1])
+    if s_start is None:
+        s_start = float(arc_length(lane_shape(topo, ego_lanes[0]))[-1])
     inner_ids = ego_lanes[1:-1]
     ego_inner = concat([lane_shape(topo, lid) for lid in inner_ids]) if inner_ids else None
     zones: list[ConflictZone] = []
@@ -121,8 +128,15 @@ def build_road_map(
     radius_m: float,
     speed_limit_mps: float | None = None,
     generated: bool = True,
+    ego_path: tuple[str, ...] | None = None,
+    ego_stop_s_m: float | None = None,
 ) -> RoadMap:
-    """The road map around ``topo``'s junction (see the module docstring)."""
+    """The road map around ``topo``'s junction (see the module docstring).
+
+    ``ego_lanes`` is the ego's movement (incoming lane, internal lanes, outgoing lane). On file
+    networks ``ego_path`` is every lane of its route (upstream edges and the exit included) and
+    ``ego_stop_s_m`` the stop line's arc length along it; ``ego_route`` is then that path.
+    """
     net = topo.net
     centre = topo.centre
     lanes: list[np.ndarray] = []
@@ -154,7 +168,12 @@ def build_road_map(
             normal = np.array([-d[1], d[0]]) * lane.getWidth() / 2.0
             stop_lines.append([shape[-1] - normal, shape[-1] + normal])
     crossings = tuple(shape for _, shape, _ in junction_crossings(topo))
-    if ego_lanes:
+    if ego_lanes and ego_path:
+        route = concat([lane_shape(topo, lid) for lid in ego_path])
+        stop_s = float(ego_stop_s_m)
+        zones = _conflict_zones(topo, ego_lanes, route, generated, s_start=stop_s)
+        limit = speed_limit_mps or net.getLane(ego_lanes[0]).getSpeed()
+    elif ego_lanes:
         route = concat([lane_shape(topo, lid) for lid in ego_lanes])
         stop_s = float(arc_length(lane_shape(topo, ego_lanes[0]))[-1])
         zones = _conflict_zones(topo, ego_lanes, route, generated)
@@ -175,5 +194,5 @@ def build_road_map(
         speed_limit_mps=float(limit),
         lane_widths=tuple(widths),
         lane_paths=tuple(m.lane_ids for m in topo.movements),
-        lane_path_maneuvers=tuple(MANEUVER_INDEX[m.maneuver] for m in topo.movements),
+        lane_path_maneuvers=tuple(MANEUVER_INDEX[m.label] for m in topo.movements),
     )

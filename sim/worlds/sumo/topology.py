@@ -1,9 +1,14 @@
 """What the studied junction looks like to the rest of the SUMO backend (read with sumolib).
 
 - incoming and outgoing normal edges of the junction that carry vehicles;
-- the maneuver of every (incoming edge, outgoing edge) movement, from netconvert's connection
-  direction (``s`` straight, ``l``/``L``/``t`` left, ``r``/``R`` right; a turnaround counts as
-  left in right-hand traffic);
+- the maneuver of every (incoming edge, outgoing edge) movement. Generated networks use
+  netconvert's connection direction alone (``s`` straight, ``l``/``L``/``t`` left, ``r``/``R``
+  right). ``file`` networks (``geometric=True``) keep U-turns apart and use the connection's
+  geometry where SUMO's direction is vague: ``s`` straight, ``t`` U-turn, ``l`` left, ``r``
+  right; a partial ``L``/``R`` is straight when the turning angle (incoming lane's last
+  segment to outgoing lane's first, :attr:`Movement.angle_deg`) is within
+  :data:`STRAIGHT_MAX_DEG`, else left/right. The predictors' maneuver classes have no U-turn:
+  a U-turn's route is labelled ``left`` (right-hand traffic) in :attr:`maneuver_of`;
 - each movement's lane path through the junction (incoming lane, internal lanes, outgoing lane)
   for the ego route and the conflict zones;
 - the approach heading of each incoming edge, to pick the edge that best matches an ego
@@ -29,6 +34,10 @@ DIRECTION_TO_MANEUVER = {
     "r": "right",
     "R": "right",
 }
+STRAIGHT_MAX_DEG = 30.0
+"""A partial left/right (``L``/``R``) turning less than this is classed straight, degrees."""
+IDEAL_ANGLE_DEG = {"straight": 0.0, "left": 90.0, "right": -90.0, "uturn": 180.0}
+"""The turning angle each maneuver ideally has; the ego takes the closest movement."""
 # Direction (unit vector of travel) of a vehicle arriving from each approach.
 APPROACH_TRAVEL = {
     "south": (0.0, 1.0),
@@ -47,6 +56,45 @@ class Movement:
     maneuver: str
     lane_ids: tuple[str, ...]
     """Incoming lane, internal lane(s), outgoing lane."""
+    direction: str = ""
+    """SUMO's link direction (``s``, ``t``, ``l``, ``r``, ``L``, ``R``)."""
+    angle_deg: float = 0.0
+    """Turning angle, degrees, counter-clockwise positive (left turns > 0), in (-180, 180]."""
+
+    @property
+    def label(self) -> str:
+        """The predictors' maneuver class (``MANEUVERS`` has no U-turn: it is ``left``)."""
+        return "left" if self.maneuver == "uturn" else self.maneuver
+
+
+def _unit(d: np.ndarray) -> np.ndarray:
+    return d / max(float(np.linalg.norm(d)), 1e-9)
+
+
+def turning_angle(net: sumolib.net.Net, conn: sumolib.net.connection.Connection) -> float:
+    """Signed angle from the incoming lane's last segment to the outgoing lane's first, degrees
+    (counter-clockwise positive); a turnaround whose sign is lost to rounding is +180."""
+    a = np.asarray(conn.getFromLane().getShape(), dtype=float)[:, :2]
+    b = np.asarray(conn.getToLane().getShape(), dtype=float)[:, :2]
+    u, v = _unit(a[-1] - a[-2]), _unit(b[1] - b[0])
+    angle = math.degrees(math.atan2(u[0] * v[1] - u[1] * v[0], float(u @ v)))
+    return 180.0 if angle <= -179.0 else angle
+
+
+def classify(direction: str, angle_deg: float) -> str | None:
+    """The maneuver of a file network's connection (see the module docstring); None for a
+    direction SUMO could not classify."""
+    if direction == "s":
+        return "straight"
+    if direction == "t":
+        return "uturn"
+    if direction in ("l", "r"):
+        return "left" if direction == "l" else "right"
+    if direction in ("L", "R"):
+        if abs(angle_deg) < STRAIGHT_MAX_DEG:
+            return "straight"
+        return "left" if direction == "L" else "right"
+    return None
 
 
 def read_net(net_file: str) -> sumolib.net.Net:
@@ -83,7 +131,14 @@ class JunctionTopology:
     maneuver_of: dict[tuple[str, str], int] = field(default_factory=dict)
 
     @classmethod
-    def of(cls, net: sumolib.net.Net, junction_id: str) -> JunctionTopology:
+    def of(
+        cls, net: sumolib.net.Net, junction_id: str, geometric: bool = False
+    ) -> JunctionTopology:
+        """The movements of ``junction_id``; ``geometric`` for file networks (module docstring).
+
+        Raises:
+            SimError: unknown junction id (the message lists the net's junctions).
+        """
         if not net.hasNode(junction_id):
             known = sorted(n.getID() for n in net.getNodes() if n.getType() != "internal")
             raise SimError(
@@ -100,13 +155,26 @@ class JunctionTopology:
                         "bicycle"
                     ):
                         continue
-                    maneuver = DIRECTION_TO_MANEUVER.get(conn.getDirection())
+                    direction = conn.getDirection()
+                    angle = turning_angle(net, conn) if geometric else 0.0
+                    if geometric:
+                        maneuver = classify(direction, angle)
+                    else:
+                        maneuver = DIRECTION_TO_MANEUVER.get(direction)
                     if maneuver is None:
                         continue
                     topo.movements.append(
-                        Movement(edge.getID(), out_edge.getID(), maneuver, _lane_path(net, conn))
+                        Movement(
+                            edge.getID(),
+                            out_edge.getID(),
+                            maneuver,
+                            _lane_path(net, conn),
+                            direction,
+                            angle,
+                        )
                     )
-                    topo.maneuver_of[(edge.getID(), out_edge.getID())] = MANEUVER_INDEX[maneuver]
+                    label = topo.movements[-1].label
+                    topo.maneuver_of[(edge.getID(), out_edge.getID())] = MANEUVER_INDEX[label]
         return topo
 
     @property

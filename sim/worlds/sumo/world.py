@@ -56,7 +56,10 @@ from scenarios.spec import NetworkType, Scenario
 from sim.errors import SimError
 from sim.types import RoadMap, Snapshot
 from sim.worlds.sumo.demand import write_routes
+from sim.worlds.sumo.egoplan import plan_ego
+from sim.worlds.sumo.filedemand import VTypeShift
 from sim.worlds.sumo.netgen import ARM_OF_APPROACH, JUNCTION_ID, build_network
+from sim.worlds.sumo.programs import apply_program, check_program, read_programs
 from sim.worlds.sumo.roadmap import build_road_map
 from sim.worlds.sumo.runtime import (
     SSM_ARGS,
@@ -64,9 +67,9 @@ from sim.worlds.sumo.runtime import (
     Runtime,
     close_libsumo,
     insert_ego,
-    net_of_sumocfg,
 )
 from sim.worlds.sumo.snapshot import EGO_ID, PERSON_VARS, VEHICLE_VARS, SnapshotBuilder
+from sim.worlds.sumo.sumocfg import prepare_inputs
 from sim.worlds.sumo.topology import JunctionTopology, read_net
 
 tc = libsumo.constants
@@ -119,19 +122,36 @@ class SumoWorld:
                 cfg = Path(sc.source).parent / cfg
             if not cfg.exists():
                 raise SimError(f"network.sumocfg not found: {cfg}")
-            net_file = net_of_sumocfg(cfg)
+            shift = VTypeShift(sc)
+            types_file = self._workdir / "predguard_types.add.xml"
+
+            def ours() -> list[Path]:
+                made = shift.default_types_file(shift.seen, types_file)
+                return [made] if made is not None else []
+
+            inputs = prepare_inputs(cfg, self._workdir, vtype_edit=shift, first_additional=ours)
+            self.file_inputs = inputs
             self.junction_id = str(net.junction_id)
-            self.topo = JunctionTopology.of(read_net(str(net_file)), self.junction_id)
-            self._inputs = ["-c", str(cfg)]
+            self.topo = JunctionTopology.of(
+                read_net(str(inputs.net_file)), self.junction_id, geometric=True
+            )
+            self._inputs = ["-c", str(inputs.config)]
         self._ego_lanes: tuple[str, ...] | None = None
+        self._ego_path: tuple[str, ...] | None = None
+        self._ego_stop_s: float | None = None
         if sc.ego.enabled:
-            self._plan_ego()
+            if self.generated:
+                self._plan_ego()
+            else:
+                self._plan_file_ego()
         self._road_map = build_road_map(
             self.topo,
             self._ego_lanes,
             sc.episode.radius_m,
             speed_limit_mps=None,
             generated=self.generated,
+            ego_path=self._ego_path,
+            ego_stop_s_m=self._ego_stop_s,
         )
         self._tls_ids = sorted(
             {
@@ -142,6 +162,16 @@ class SumoWorld:
                 if c.getTLSID()
             }
         )
+        if not self.generated:
+            files = [self.file_inputs.net_file, *self.file_inputs.additional_files]
+            self.programs = read_programs(files)
+            check_program(
+                self.programs,
+                self._tls_ids,
+                net.signal_program,
+                net.signal_cycle_scale,
+                sc.episode.duration_s,
+            )
         self._builder = SnapshotBuilder(self.topo, self.dt_s)
         self._heads: list[tuple[str, int]] | None = None
         self._head_xy = np.zeros((0, 2))
@@ -167,9 +197,30 @@ class SumoWorld:
                 f"{lane.getLength():.1f} m"
             )
         self._ego_edges = [in_edge, out_edge]
+        self._ego_start_lane = self._ego_lanes[0]
         self._ego_lane_index = lane.getIndex()
         self._ego_depart_pos = lane.getLength() - ego.start_offset_m
         self._ego_depart_speed = min(ego.target_speed_mps, lane.getSpeed())
+
+    def _plan_file_ego(self) -> None:
+        ego = self.scenario.ego
+        plan = plan_ego(
+            self.topo,
+            ego.approach.value,
+            ego.turn.value,
+            ego.start_offset_m,
+            offset_explicit="start_offset_m" in ego.model_fields_set,
+        )
+        self.ego_plan = plan
+        self._ego_lanes = plan.movement.lane_ids
+        self._ego_path = plan.lane_path
+        self._ego_stop_s = plan.stop_s_m
+        self._ego_edges = list(plan.edges)
+        self._ego_start_lane = plan.start_lane
+        self._ego_lane_index = plan.start_lane_index
+        self._ego_depart_pos = plan.depart_pos_m
+        speed = self.topo.net.getLane(plan.start_lane).getSpeed()
+        self._ego_depart_speed = min(ego.target_speed_mps, speed)
 
     def sumo_args(self, seed: int) -> list[str]:
         """The SUMO command line (without the binary) of an episode with ``seed``."""
@@ -245,6 +296,11 @@ class SumoWorld:
         if self.scenario.ego.enabled:
             self._ego_state = "scheduled"
             self._ego_depart_t = self._t0 + self.scenario.ego.depart_s
+        if not self.generated:
+            net = self.scenario.network
+            apply_program(
+                self._tls_ids, net.signal_program, net.signal_cycle_scale, net.signal_offset_s
+            )
         if warm_steps > 1:
             libsumo.simulationStep(self._t0 - self.dt_s)
         self._advance()
@@ -261,7 +317,7 @@ class SumoWorld:
             v0 = self._ego_depart_speed
             front = insert_ego(
                 self._ego_edges,
-                self._ego_lanes[0],
+                self._ego_start_lane,
                 self._ego_lane_index,
                 self._ego_depart_pos,
                 v0,
@@ -272,7 +328,7 @@ class SumoWorld:
                 self.ego_depart_t_s, self.ego_start_pos_m = t_next, front
             elif t_next >= self._t_end - 1e-6:
                 raise SimError(
-                    f"cannot insert the ego: its lane {self._ego_lanes[0]} stayed occupied "
+                    f"cannot insert the ego: its lane {self._ego_start_lane} stayed occupied "
                     f"near its start (lane position {self._ego_depart_pos:.1f} m) until the end"
                 )
         libsumo.simulationStep()
