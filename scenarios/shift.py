@@ -257,7 +257,9 @@ def _check_file_network(tree: dict[str, Any], targets: dict[Leaf, Any], origin: 
         why = FILE_NETWORK_REFUSED.get(path[:1])
         if why is not None:
             where = ".".join(("shift", origin[path], *path))
-            raise ScenarioError(f"{where}: does not act on a network.type = 'file' scenario ({why})")
+            raise ScenarioError(
+                f"{where}: does not act on a network.type = 'file' scenario ({why})"
+            )
 
 
 def check_shift(tree: dict[str, Any]) -> None:

@@ -128,9 +128,7 @@ class Network(_Frozen):
         if self.type is not NetworkType.FILE:
             for key, default in FILE_ONLY_DEFAULTS.items():
                 if getattr(self, key) != default:
-                    raise ValueError(
-                        f"network.{key} acts only on network.type = 'file' networks"
-                    )
+                    raise ValueError(f"network.{key} acts only on network.type = 'file' networks")
         return self
 
 

@@ -18,9 +18,10 @@
   at its default and the network has less road than that, the ego starts at the upstream end
   of the chain instead (:data:`EGO_MIN_OFFSET_M` at least); an explicit offset longer than the
   road is a SimError naming the road's length.
-- **Route.** Upstream of the junction, the edges of the lane chain; beyond the junction it follows the straightest car
-  connections for :data:`EXIT_LENGTH_M` (or to a dead end) to an exit edge; the edges from the
-  movement's outgoing edge to that exit come from SUMO's router (``sumolib`` ``getShortestPath`` for the ego's vClass).
+- **Route.** Upstream of the junction, the edges of the lane chain; beyond the junction it
+  follows the straightest car connections for :data:`EXIT_LENGTH_M` (or to a dead end) to an
+  exit edge; the edges from the movement's outgoing edge to that exit come from SUMO's router
+  (``sumolib`` ``getShortestPath`` for the ego's vClass).
 """
 
 from __future__ import annotations

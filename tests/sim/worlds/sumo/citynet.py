@@ -80,9 +80,7 @@ def build(root: Path, north_factor: float = 1.1, routes: str | None = None) -> P
     )
     assert proc.returncode == 0, proc.stderr
     links = _link_count(net)
-    (root / "programs.add.xml").write_text(
-        INTERACTIVE.format(red="r" * links, green="G" * links)
-    )
+    (root / "programs.add.xml").write_text(INTERACTIVE.format(red="r" * links, green="G" * links))
     (root / "demand.rou.xml").write_text(routes if routes is not None else DEMAND)
     cfg = root / "city.sumocfg"
     cfg.write_text(

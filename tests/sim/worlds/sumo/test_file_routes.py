@@ -96,8 +96,15 @@ def test_missing_movement_lists_what_exists(city: Path, tmp_path: Path) -> None:
     (tmp_path / "t.edg.xml").write_text(edges.format(north_length="150"))
     net = tmp_path / "t.net.xml"
     subprocess.run(
-        [NETCONVERT, "-n", str(tmp_path / "t.nod.xml"), "-e", str(tmp_path / "t.edg.xml"),
-         "-o", str(net)],
+        [
+            NETCONVERT,
+            "-n",
+            str(tmp_path / "t.nod.xml"),
+            "-e",
+            str(tmp_path / "t.edg.xml"),
+            "-o",
+            str(net),
+        ],
         capture_output=True,
         check=True,
     )
