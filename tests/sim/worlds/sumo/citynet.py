@@ -99,7 +99,7 @@ DEMAND = """<routes>
   <flow id="ew" type="car" from="e_in" to="j_w" begin="0" end="600" period="exp(0.15)"/>
   <flow id="ns" type="car" from="n_in" to="j_s" begin="0" end="600" period="exp(0.1)"/>
   <flow id="sn" type="car" from="s_far" to="j_n" begin="0" end="600" period="exp(0.1)"/>
-  <flow id="wb" type="bike" from="w_in" to="j_e" begin="0" end="600" period="exp(0.05)"/>
+  <flow id="wb" type="bike" from="w_in" to="j_e" begin="0" end="600" period="exp(0.15)"/>
 </routes>
 """
 
