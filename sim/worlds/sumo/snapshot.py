@@ -8,6 +8,15 @@ shifted half a length back to the footprint centre; headings go from SUMO's angl
 clockwise from north) to radians counter-clockwise from +x. Kinds come from the vClass of the
 vType (:data:`VCLASS_KIND`; unknown classes count as cars). Integer ids are handed out in order
 of first sight (the ego is always 0), stable for the episode.
+
+Declared vs drawn lane lengths: SUMO moves vehicles in *lane metres* (a lane's declared
+``length``) and draws them on the lane's shape, so where the two differ a vehicle's position
+advances ``drawn / declared x speed x step`` per step. On ``file`` networks every speed,
+acceleration and lane position of a vehicle is converted to drawn metres with its lane's
+factor (``lane_factors``), and so is its footprint's length (SUMO's vehicle lengths are lane
+metres too: a 5 m car covers 5 lane metres, drawn ``5 x factor`` long), so positions, gaps,
+distances along lanes and speeds agree, and a TTC (gap over closing speed) is SUMO's. Generated networks have no such lanes (netconvert's lengths
+are the shapes'); no factor is applied there.
 """
 
 from __future__ import annotations
@@ -63,12 +72,34 @@ VCLASS_KIND = {
 }
 
 
+LENGTH_TOLERANCE = 1e-4
+"""Relative difference of declared and drawn length below which a lane gets no factor."""
+
+
+def lane_factors(net) -> dict[str, float]:
+    """``lane id -> drawn / declared length`` of the vehicle lanes of a sumolib net (internal
+    lanes included) where the two differ by more than :data:`LENGTH_TOLERANCE`."""
+    out: dict[str, float] = {}
+    for edge in net.getEdges(withInternal=True):
+        for lane in edge.getLanes():
+            shape = np.asarray(lane.getShape(), dtype=float)[:, :2]
+            drawn = float(np.linalg.norm(np.diff(shape, axis=0), axis=1).sum())
+            declared = float(lane.getLength())
+            if declared > 0 and drawn > 0 and abs(drawn / declared - 1.0) > LENGTH_TOLERANCE:
+                out[lane.getID()] = drawn / declared
+    return out
+
+
 class SnapshotBuilder:
     """Per-episode caches (types, routes, ids) and the conversion of one step's results."""
 
-    def __init__(self, topo: JunctionTopology, dt_s: float) -> None:
+    def __init__(
+        self, topo: JunctionTopology, dt_s: float, lane_factors: dict[str, float] | None = None
+    ) -> None:
         self.topo = topo
         self.dt_s = dt_s
+        self.lane_factors = lane_factors or {}
+        """lane id -> drawn length / declared length, where they differ (file networks)."""
         self._types: dict[str, tuple[int, float, float, bool]] = {}
         self._route_maneuver: dict[str, int] = {}
         self.reset()
@@ -135,6 +166,10 @@ class SnapshotBuilder:
             x, y = vals[tc.VAR_POSITION]
             h = math.radians(90.0 - vals[tc.VAR_ANGLE])
             v = vals[tc.VAR_SPEED]
+            # SUMO's lane metres -> drawn metres on a lane whose declared length differs
+            f = self.lane_factors.get(vals.get(tc.VAR_LANE_ID) or "") if self.lane_factors else None
+            if f is not None:
+                length = length * f
             half = 0.5 * length
             ids[row] = self.int_id(sid)
             kind[row] = k
@@ -154,7 +189,10 @@ class SnapshotBuilder:
                 maneuver[row] = self.route_maneuver(vals[tc.VAR_ROUTE_ID])
                 lane = vals.get(tc.VAR_LANE_ID)
                 if lane:
-                    lane_of[int(ids[row])] = (lane, float(vals[tc.VAR_LANEPOSITION]))
+                    pos = float(vals[tc.VAR_LANEPOSITION])
+                    if f is not None:
+                        pos, speed[row], accel[row] = pos * f, speed[row] * f, accel[row] * f
+                    lane_of[int(ids[row])] = (lane, pos)
             if sid == EGO_ID:
                 ego = row
         self._prev_person_speed = seen_persons

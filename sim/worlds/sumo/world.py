@@ -68,7 +68,13 @@ from sim.worlds.sumo.runtime import (
     close_libsumo,
     insert_ego,
 )
-from sim.worlds.sumo.snapshot import EGO_ID, PERSON_VARS, VEHICLE_VARS, SnapshotBuilder
+from sim.worlds.sumo.snapshot import (
+    EGO_ID,
+    PERSON_VARS,
+    VEHICLE_VARS,
+    SnapshotBuilder,
+    lane_factors,
+)
 from sim.worlds.sumo.sumocfg import prepare_inputs
 from sim.worlds.sumo.topology import JunctionTopology, read_net
 
@@ -172,7 +178,9 @@ class SumoWorld:
                 net.signal_cycle_scale,
                 sc.episode.duration_s,
             )
-        self._builder = SnapshotBuilder(self.topo, self.dt_s)
+        self._lane_factors = {} if self.generated else lane_factors(self.topo.net)
+        self._builder = SnapshotBuilder(self.topo, self.dt_s, self._lane_factors)
+        self._ego_factor = 1.0
         self._heads: list[tuple[str, int]] | None = None
         self._head_xy = np.zeros((0, 2))
 
@@ -285,6 +293,7 @@ class SumoWorld:
         self._builder.reset()
         self._ego_state = "absent"
         self._ego_speed = 0.0
+        self._ego_factor = 1.0
         radius = ep.radius_m
         libsumo.junction.subscribeContext(
             self.junction_id, tc.CMD_GET_VEHICLE_VARIABLE, radius, list(VEHICLE_VARS)
@@ -362,6 +371,8 @@ class SumoWorld:
         try:
             if self._ego_state == "active":
                 a = 0.0 if ego_accel_mps2 is None else float(ego_accel_mps2)
+                if self._ego_factor != 1.0:  # ``a`` is in drawn metres (see snapshot.py)
+                    a = a / self._ego_factor
                 libsumo.vehicle.setSpeed(EGO_ID, max(0.0, self._ego_speed + a * self.dt_s))
             self._advance()
             return self._snapshot()
@@ -390,6 +401,9 @@ class SumoWorld:
                 results = dict(results)
                 results[EGO_ID] = ego_vals
                 self._ego_speed = ego_vals[tc.VAR_SPEED]
+                if self._lane_factors:
+                    lane = ego_vals.get(tc.VAR_LANE_ID, "")
+                    self._ego_factor = self._lane_factors.get(lane, 1.0)
                 nxt = libsumo.vehicle.getNextTLS(EGO_ID)
                 ego_signal = nxt[0][3] if nxt else ""
             else:
