@@ -15,8 +15,9 @@ advances ``drawn / declared x speed x step`` per step. On ``file`` networks ever
 acceleration and lane position of a vehicle is converted to drawn metres with its lane's
 factor (``lane_factors``), and so is its footprint's length (SUMO's vehicle lengths are lane
 metres too: a 5 m car covers 5 lane metres, drawn ``5 x factor`` long), so positions, gaps,
-distances along lanes and speeds agree, and a TTC (gap over closing speed) is SUMO's. Generated networks have no such lanes (netconvert's lengths
-are the shapes'); no factor is applied there.
+distances along lanes and speeds agree, and a TTC (gap over closing speed) is SUMO's.
+Generated networks have no such lanes (netconvert's lengths are the shapes'); no factor is
+applied there.
 """
 
 from __future__ import annotations
