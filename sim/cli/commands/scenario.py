@@ -1,4 +1,8 @@
-"""``predguard scenario show``: print a scenario resolved at a shift level.
+"""``predguard scenario show``: print a scenario resolved at a shift level (and which shift axes
+act on it). ``scenario inspect``: the junctions, approaches, movements, lanes, vehicle classes
+and signal programs of a SUMO network, and a ready scenario for one junction. ``scenario
+from-osm``: an OpenStreetMap extract -> network, demand and scenario
+(:mod:`sim.worlds.sumo.osm`).
 
 Also the shared scenario options of every command that takes a scenario (``collect``, ``run``,
 ``sweep``): use :data:`ScenarioArg`, :data:`ShiftOption`, :data:`ShiftAxesOption` and
@@ -12,6 +16,7 @@ from typing import Annotated, Any
 import typer
 
 from scenarios import Scenario, load_scenario, parse_axes
+from scenarios.shift import axis_effects
 from scenarios.spec import SHIFT_AXES
 
 ScenarioArg = Annotated[
@@ -90,6 +95,9 @@ def render_text(scenario: Scenario, base: Scenario | None = None) -> str:
     for name in ("network", "demand", "behavior", "sensing", "ego", "episode"):
         lines.append("")
         _section(lines, name, data[name], None if base_data is None else base_data[name])
+    lines += ["", "[shift] what each axis does on this scenario"]
+    for axis, effect in axis_effects(scenario).items():
+        lines.append(f"  {axis:<11} {effect}")
     switch = scenario.shift.categorical_level
     lines += ["", f"[shift] targets at level 1 (categorical knobs switch at {switch:g})"]
     for axis in SHIFT_AXES:
@@ -120,5 +128,63 @@ def register(app: typer.Typer) -> None:
             return
         base = load_scenario(file) if scenario.shift_level > 0.0 else None
         typer.echo(render_text(scenario, base))
+
+    @group.command("inspect")
+    def inspect(
+        file: Annotated[str, typer.Argument(help="A .sumocfg or .net.xml file.")],
+        junction: Annotated[
+            str | None, typer.Option("--junction", help="Show only this junction.")
+        ] = None,
+        write: Annotated[
+            str | None,
+            typer.Option(
+                "--write",
+                help="Write a ready-to-run scenario TOML for --junction (or the top one).",
+            ),
+        ] = None,
+    ) -> None:
+        """List a SUMO network's junctions (signalized first) with approaches, movements, lanes,
+        vehicle classes and signal programs; --write FILE.toml makes a scenario of one."""
+        from pathlib import Path
+
+        from sim.errors import SimError
+        from sim.worlds.sumo.inspect import (
+            find_junction,
+            network_files,
+            rank_junctions,
+            render,
+            scenario_toml,
+        )
+
+        path = Path(file)
+        net, extra, cfg = network_files(path)
+        reports = rank_junctions(net, extra)
+        if junction is not None:
+            find_junction(reports, junction)
+        typer.echo(render(reports, path, junction))
+        if write is not None:
+            if cfg is None:
+                raise SimError(
+                    "--write needs a .sumocfg (the scenario runs its demand); a bare net has none"
+                )
+            out = Path(write)
+            out.parent.mkdir(parents=True, exist_ok=True)
+            out.write_text(scenario_toml(cfg, junction, out.parent))
+            typer.echo(f"wrote {out}")
+
+    @group.command("from-osm")
+    def from_osm_command(
+        file: Annotated[str, typer.Argument(help="An OpenStreetMap .osm extract.")],
+        out: Annotated[str, typer.Option("--out", help="Folder for the network and scenario.")],
+        seed: Annotated[int, typer.Option("--seed", help="Seed of the random demand.")] = 42,
+    ) -> None:
+        """Build a SUMO network (urban options), random car/bicycle/pedestrian demand and a ready
+        scenario (OUT/scenario.toml) from an OpenStreetMap extract."""
+        from pathlib import Path
+
+        from sim.worlds.sumo.osm import from_osm
+
+        toml = from_osm(Path(file), Path(out), seed)
+        typer.echo(f"wrote {toml}")
 
     app.add_typer(group, name="scenario")
