@@ -71,9 +71,8 @@ def test_show_says_which_axes_act(osm_scenario: Path, capsys, tmp_path: Path) ->
     text = osm_scenario.read_text().replace(
         'sumocfg = "scenario.sumocfg"', f'sumocfg = "{osm_scenario.parent / "scenario.sumocfg"}"'
     )
-    path.write_text(
-        text + "\n[shift.behavior]\nbehavior.sigma = 0.8\n[shift.demand]\nnetwork.demand_scale = 2.0\n"
-    )
+    shift = "[shift.behavior]\nbehavior.sigma = 0.8\n[shift.demand]\nnetwork.demand_scale = 2.0\n"
+    path.write_text(text + "\n" + shift)
     assert main(["scenario", "show", str(path)]) == 0
     out = capsys.readouterr().out
     assert "behavior    acts on the scenario's own vTypes" in out
