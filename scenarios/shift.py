@@ -247,8 +247,34 @@ def _is_file_network(tree: dict[str, Any]) -> bool:
     return isinstance(network, dict) and network.get("type") == "file"
 
 
+GENERATED_ONLY_NETWORK_KEYS = (
+    "lanes",
+    "approach_length_m",
+    "speed_limit_mps",
+    "skew_deg",
+    "crossings",
+    "signals",
+)
+
+
 def _check_file_network(tree: dict[str, Any], targets: dict[Leaf, Any], origin: dict) -> None:
-    """On a ``file`` network, refuse every target that would not act (one line each)."""
+    """On a ``file`` network, refuse every base value and target that would not act (one line
+    each): ``[behavior]`` and ``[demand]`` tables (the scenario's own vTypes and flows are the
+    base; ``[shift.*]`` targets move them), generated-network keys of ``[network]``."""
+    for section in ("behavior", "demand"):
+        if section in tree:
+            raise ScenarioError(
+                f"{section}: does not act on a network.type = 'file' scenario (its own "
+                f"vTypes and flows are the base; [shift] targets of {section}.* or "
+                "network.demand_scale/kind_scale move them)"
+            )
+    network = tree.get("network", {})
+    for key in GENERATED_ONLY_NETWORK_KEYS:
+        if key in network:
+            raise ScenarioError(
+                f"network.{key}: does not act on a network.type = 'file' scenario "
+                "(its geometry and signals are the net file's)"
+            )
     for path in targets:
         if path not in origin:
             continue  # an implied share of a group: its given sibling is reported

@@ -2,6 +2,9 @@
 
 Modules: ``netgen`` (plain XML -> netconvert, cached), ``signals`` (fixed-time program),
 ``demand`` (vTypes, flows, person flows), ``topology`` (the junction's movements),
-``roadmap`` (RoadMap), ``snapshot`` (subscription results -> Snapshot), ``world`` (SumoWorld).
+``roadmap`` (RoadMap), ``snapshot`` (subscription results -> Snapshot), ``world`` (SumoWorld);
+for ``file`` networks ``sumocfg`` (sanitised inputs), ``egoplan`` (the ego's route),
+``programs`` (signal programs), ``filedemand`` (the shift on its vTypes and demand), ``inspect``
+(``scenario inspect``) and ``osm`` (``scenario from-osm``).
 Import ``sim.worlds.sumo.world`` explicitly: this package does not import libsumo on its own.
 """

@@ -26,9 +26,14 @@ Design:
   ``step(a)``
   sets its speed to ``max(0, v + a * dt)``; ``None`` holds the current speed. The ego is
   always in the snapshot while it is in the network, even outside the radius. On ``file``
-  networks the ego starts on the incoming edge of the junction whose travel direction best
-  matches ``ego.approach`` (e.g. "south" = travelling north, cosine of the last edge
-  segment); a turn that does not exist from there is a SimError.
+  networks the ego's route comes from :mod:`sim.worlds.sumo.egoplan` (compass approach, the
+  movement's car lane, a start up to several edges upstream, an exit beyond the junction; a
+  movement that does not exist is a SimError listing those that do), SUMO runs sanitised
+  copies of the scenario's files (:mod:`sim.worlds.sumo.sumocfg`: it writes only into this
+  world's temporary folder), with the shift applied to its vTypes and demand
+  (:mod:`sim.worlds.sumo.filedemand`) and its signal program checked, picked, scaled and
+  shifted (:mod:`sim.worlds.sumo.programs`); speeds and lane positions are in drawn metres
+  where lanes declare other lengths (:mod:`sim.worlds.sumo.snapshot`).
 - Collisions: ``--collision.check-junctions``, action ``warn`` (vehicles and pedestrians keep
   going, so an overlap is reported on every step it lasts), ``--collision.mingap-factor 0``
   (only physical overlaps count).

@@ -164,3 +164,20 @@ def test_file_knobs_are_refused_on_generated_networks(tmp_path: Path) -> None:
     path.write_text("[network]\ntype = 'cross'\ndemand_scale = 2.0\n")
     with pytest.raises(ScenarioError, match="demand_scale acts only on network.type = 'file'"):
         load_scenario(path)
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        ("[behavior]\nsigma = 0.9\n", "behavior: does not act on a network.type = 'file'"),
+        ("[demand]\nflow_vph = 900.0\n", "demand: does not act on a network.type = 'file'"),
+    ],
+)
+def test_base_values_that_would_not_act_are_refused(city: Path, extra: str, message: str) -> None:
+    path = city.parent / "base.toml"
+    path.write_text(TOML.format(network="") + extra)
+    with pytest.raises(ScenarioError, match=message):
+        load_scenario(path)
+    path.write_text(TOML.format(network="lanes = 2"))
+    with pytest.raises(ScenarioError, match="network.lanes: does not act on a network.type"):
+        load_scenario(path)
