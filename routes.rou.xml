@@ -1,9 +1,9 @@
 <?xml version="1.0" encoding="UTF-8"?>
 
-<!-- generated on 2026-12-17 07:42:35.014944 by Eclipse SUMO randomTrips.py v1.28.0
+<!-- generated on 2026-12-17 07:46:59.494814 by Eclipse SUMO randomTrips.py v1.28.0
 <configuration>
-    <net-file value="/tmp/pytest-of-root/pytest-54/osm0/net.net.xml"/>
-    <output-trip-file value="/tmp/pytest-of-root/pytest-54/osm0/pedestrian.rou.xml"/>
+    <net-file value="/tmp/pytest-of-root/pytest-62/osm0/net.net.xml"/>
+    <output-trip-file value="/tmp/pytest-of-root/pytest-62/osm0/pedestrian.rou.xml"/>
     <persons value="True"/>
     <prefix value="pedestrian_"/>
     <fringe-factor value="10"/>
@@ -13,12 +13,12 @@
 </configuration>
 -->
 
-<!-- generated on 2026-12-17T07:42:34.698807+00:00 by Eclipse SUMO duarouter 1.28.0
+<!-- generated on 2026-12-17T07:46:59.310725+00:00 by Eclipse SUMO duarouter 1.28.0
 <duarouterConfiguration xmlns:xsi="http://www.w3.org/2001/XMLSchema-instance" xsi:noNamespaceSchemaLocation="http://sumo.dlr.de/xsd/duarouterConfiguration.xsd">
 
     <input>
-        <net-file value="/tmp/pytest-of-root/pytest-54/osm0/net.net.xml"/>
-        <route-files value="/tmp/pytest-of-root/pytest-54/osm0/pedestrian.rou.xml"/>
+        <net-file value="/tmp/pytest-of-root/pytest-62/osm0/net.net.xml"/>
+        <route-files value="/tmp/pytest-of-root/pytest-62/osm0/pedestrian.rou.xml"/>
     </input>
 
     <output>

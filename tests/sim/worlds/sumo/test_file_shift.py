@@ -181,3 +181,43 @@ def test_base_values_that_would_not_act_are_refused(city: Path, extra: str, mess
     path.write_text(TOML.format(network="lanes = 2"))
     with pytest.raises(ScenarioError, match="network.lanes: does not act on a network.type"):
         load_scenario(path)
+
+
+def test_signal_offset_shifts_the_program_in_time(make_world, city: Path) -> None:
+    """Offset 20 s: at t0 = 30 s the junction shows what the unshifted program shows at 10 s."""
+    path = city.parent / "offset.toml"
+    head = TOML.format(network="").split("[shift.behavior]")[0]
+    states = []
+    for warmup, shift in ((10.0, ""), (30.0, "[shift.signals]\nnetwork.signal_offset_s = 20.0\n")):
+        path.write_text(head.replace("warmup_s = 30.0", f"warmup_s = {warmup}") + shift)
+        world = make_world(load_scenario(path, shift_level=1.0 if shift else 0.0))
+        snap = world.reset(0)
+        seq = []
+        for _ in range(400):  # 40 s: the phase changes on the same steps
+            seq.append("".join(snap.signal_state.tolist()))
+            snap = world.step(None)
+        states.append(seq)
+        world.close()
+    assert states[0] == states[1] and len(set(states[0])) > 1
+
+
+def test_vtype_distributions_are_shifted_too(city: Path, tmp_path: Path) -> None:
+    from sim.worlds.sumo.sumocfg import prepare_inputs
+
+    routes = city.parent / "dist.rou.xml"
+    routes.write_text(
+        '<routes><vTypeDistribution id="mix"><vType id="a" probability="0.7" sigma="0.2"/>'
+        '<vType id="b" vClass="bicycle" probability="0.3"/></vTypeDistribution></routes>'
+    )
+    cfg = city.parent / "dist.sumocfg"
+    cfg.write_text(
+        '<configuration><net-file value="city.net.xml"/><route-files value="dist.rou.xml"/>'
+        "</configuration>"
+    )
+    scenario = _load(city, 1.0, ["behavior"])
+    inputs = prepare_inputs(cfg, tmp_path, vtype_edit=VTypeShift(scenario))
+    copy = ET.parse(inputs.route_files[0]).getroot()
+    types = {t.get("id"): t for t in copy.iter("vType")}
+    assert float(types["a"].get("tau")) == pytest.approx(2.5)
+    assert float(types["b"].get("accel")) == pytest.approx(0.45 * 1.0)  # bicycle scale
+    assert types["a"].get("speedFactor") == "normc(0.5,0.1,0.2,2)"
