@@ -19,9 +19,11 @@
   of the chain instead (:data:`EGO_MIN_OFFSET_M` at least); an explicit offset longer than the
   road is a SimError naming the road's length.
 - **Route.** Upstream of the junction, the edges of the lane chain; beyond the junction it
-  follows the straightest car connections for :data:`EXIT_LENGTH_M` (or to a dead end) to an
-  exit edge; the edges from the movement's outgoing edge to that exit come from SUMO's router
-  (``sumolib`` ``getShortestPath`` for the ego's vClass).
+  follows the straightest car connections until it is :data:`EXIT_BEYOND_RADIUS_M` outside
+  the radius of interest (or to a dead end), and the ego arrives (leaves the simulation)
+  there (``arrival_pos_m``): beyond it the ego would drive blind, among vehicles the snapshot
+  does not show. The edges from the movement's outgoing edge to that exit come from SUMO's
+  router (``sumolib`` ``getShortestPath`` for the ego's vClass).
 """
 
 from __future__ import annotations
@@ -42,8 +44,8 @@ from sim.worlds.sumo.topology import (
 )
 
 EGO_VCLASS = "passenger"
-EXIT_LENGTH_M = 100.0
-"""How far past the junction's outgoing edge the ego's route extends, metres."""
+EXIT_BEYOND_RADIUS_M = 10.0
+"""How far outside the radius of interest the ego's route ends, metres."""
 EGO_MIN_OFFSET_M = 10.0
 """The smallest start offset the default falls back to, metres (the spec's lower bound)."""
 START_MARGIN_M = 6.0
@@ -75,6 +77,8 @@ class EgoPlan:
     """Arc length of the stop line along ``lane_path``'s drawn shapes, metres."""
     start_offset_m: float
     """The offset actually used (drawn metres before the stop line)."""
+    arrival_pos_m: float
+    """Where on the exit edge the ego leaves the simulation (SUMO's lane metres)."""
 
 
 def _allows(net: sumolib.net.Net, lane_ids: tuple[str, ...], vclass: str) -> bool:
@@ -168,12 +172,25 @@ def _upstream(
     return lanes, path, total
 
 
-def _downstream(net: sumolib.net.Net, out_lane, vclass: str) -> tuple[str, list[str]]:
-    """The exit edge about :data:`EXIT_LENGTH_M` past ``out_lane`` and the lanes on the way
-    (internal lanes included, ``out_lane`` excluded)."""
-    lane, path, total = out_lane, [], 0.0
+def _downstream(
+    net: sumolib.net.Net, out_lane, vclass: str, centre: np.ndarray, reach_m: float
+) -> tuple[str, list[str], float]:
+    """Where the ego leaves: ``(exit edge, lanes after out_lane, arrival position)``.
+
+    Follows the straightest car connections from ``out_lane`` until a lane's shape gets
+    ``reach_m`` from ``centre`` (or a dead end); the arrival position is that point's position
+    on the exit lane (SUMO's lane metres), or its end."""
+    lane, path = out_lane, []
     seen = {out_lane.getEdge().getID()}
-    while total < EXIT_LENGTH_M:
+    while True:
+        shape = np.asarray(lane.getShape(), dtype=float)[:, :2]
+        seg = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(shape, axis=0), axis=1))])
+        s = np.arange(0.0, seg[-1] + 0.25, 0.25)  # the polyline sampled every 0.25 m
+        pts = np.stack([np.interp(s, seg, shape[:, 0]), np.interp(s, seg, shape[:, 1])], axis=1)
+        far = np.flatnonzero(np.linalg.norm(pts - centre, axis=1) >= reach_m)
+        if far.size:
+            pos = s[far[0]] * lane.getLength() / max(seg[-1], 1e-9)
+            return lane.getEdge().getID(), path, min(max(pos, 1.0), lane.getLength())
         best = None
         for conn in lane.getOutgoing():
             dst = conn.getToLane()
@@ -185,7 +202,7 @@ def _downstream(net: sumolib.net.Net, out_lane, vclass: str) -> tuple[str, list[
             if best is None or angle < best[0]:
                 best = (angle, conn)
         if best is None:
-            break
+            return lane.getEdge().getID(), path, lane.getLength()
         conn = best[1]
         vid = conn.getViaLaneID()
         while vid:
@@ -195,8 +212,6 @@ def _downstream(net: sumolib.net.Net, out_lane, vclass: str) -> tuple[str, list[
         lane = conn.getToLane()
         seen.add(lane.getEdge().getID())
         path.append(lane.getID())
-        total += drawn_length(lane)
-    return lane.getEdge().getID(), path
 
 
 def _route(net: sumolib.net.Net, src: str, dst: str, vclass: str) -> list[str]:
@@ -214,6 +229,7 @@ def plan_ego(
     maneuver: str,
     start_offset_m: float,
     offset_explicit: bool,
+    radius_m: float = 70.0,
     vclass: str = EGO_VCLASS,
 ) -> EgoPlan:
     """The ego's route for ``approach`` and ``maneuver`` (see the module docstring).
@@ -273,7 +289,10 @@ def plan_ego(
     start_at = path.index(start.getID())
     lane_path = path[start_at:]
     stop_s = sum(drawn_length(net.getLane(lid)) for lid in lane_path)
-    exit_edge, down = _downstream(net, net.getLane(m.lane_ids[-1]), vclass)
+    reach = radius_m + EXIT_BEYOND_RADIUS_M
+    exit_edge, down, arrival = _downstream(
+        net, net.getLane(m.lane_ids[-1]), vclass, topo.centre, reach
+    )
     # upstream: the lane chain's own edges (a router could pick edges the lane chain misses)
     up_edges = [ln.getEdge().getID() for ln in lanes[lanes.index(start) :]]
     down_edges = _route(net, m.out_edge, exit_edge, vclass)
@@ -286,4 +305,5 @@ def plan_ego(
         depart_pos_m=float(depart),
         stop_s_m=float(stop_s),
         start_offset_m=float(offset),
+        arrival_pos_m=float(arrival),
     )

@@ -211,6 +211,7 @@ class SumoWorld:
             )
         self._ego_edges = [in_edge, out_edge]
         self._ego_start_lane = self._ego_lanes[0]
+        self._ego_arrival_pos: float | None = None
         self._ego_lane_index = lane.getIndex()
         self._ego_depart_pos = lane.getLength() - ego.start_offset_m
         self._ego_depart_speed = min(ego.target_speed_mps, lane.getSpeed())
@@ -223,6 +224,7 @@ class SumoWorld:
             ego.turn.value,
             ego.start_offset_m,
             offset_explicit="start_offset_m" in ego.model_fields_set,
+            radius_m=self.scenario.episode.radius_m,
         )
         self.ego_plan = plan
         self._ego_lanes = plan.movement.lane_ids
@@ -230,6 +232,7 @@ class SumoWorld:
         self._ego_stop_s = plan.stop_s_m
         self._ego_edges = list(plan.edges)
         self._ego_start_lane = plan.start_lane
+        self._ego_arrival_pos = plan.arrival_pos_m
         self._ego_lane_index = plan.start_lane_index
         self._ego_depart_pos = plan.depart_pos_m
         speed = self.topo.net.getLane(plan.start_lane).getSpeed()
@@ -336,6 +339,7 @@ class SumoWorld:
                 self._ego_depart_pos,
                 v0,
                 self.dt_s,
+                arrival_pos_m=self._ego_arrival_pos,
             )
             if front is not None:
                 self._ego_speed, self._ego_state = v0, "pending"

@@ -134,3 +134,16 @@ def test_every_movement_runs_with_the_default_offset(make_world, city: Path, top
             world.close()
             ran += 1
     assert ran == 16
+
+
+def test_route_ends_just_outside_the_radius(topo: JunctionTopology) -> None:
+    """Beyond the observed region the ego would drive blind: it leaves the simulation there."""
+    plan = plan_ego(topo, "west", "straight", 40.0, True, radius_m=50.0)
+    exit_lane = topo.net.getLane(plan.lane_path[-1])
+    assert plan.edges[-1] == exit_lane.getEdge().getID() == "j_e"
+    shape = np.asarray(exit_lane.getShape())[:, :2]
+    factor = _drawn(topo, exit_lane.getID()) / exit_lane.getLength()
+    s = plan.arrival_pos_m * factor
+    seg = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(shape, axis=0), axis=1))])
+    point = np.array([np.interp(s, seg, shape[:, 0]), np.interp(s, seg, shape[:, 1])])
+    assert np.linalg.norm(point - topo.centre) == pytest.approx(60.0, abs=0.5)
