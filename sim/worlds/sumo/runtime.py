@@ -8,14 +8,11 @@ e.g. the SSM file, when a simulation ends).
 from __future__ import annotations
 
 import contextlib
-import xml.etree.ElementTree as ET
 from collections.abc import Sequence
-from pathlib import Path
 
 import libsumo
 import numpy as np
 
-from sim.errors import SimError
 from sim.worlds.sumo.demand import KIND_TYPES
 from sim.worlds.sumo.snapshot import EGO_ID
 
@@ -57,19 +54,6 @@ def close_libsumo() -> None:
         Runtime.started = False
         with contextlib.suppress(SUMO_ERRORS):
             libsumo.close()
-
-
-def net_of_sumocfg(cfg: Path) -> Path:
-    """The net file a ``.sumocfg`` names (``<input><net-file>``, relative to the cfg)."""
-    try:
-        root = ET.parse(cfg).getroot()
-    except (ET.ParseError, OSError) as exc:
-        raise SimError(f"cannot read network.sumocfg {cfg}: {exc}") from None
-    node = root.find("./input/net-file")
-    if node is None or not node.get("value"):
-        raise SimError(f"network.sumocfg {cfg} names no <input><net-file>")
-    net = Path(node.get("value").split(",")[0])
-    return net if net.is_absolute() else cfg.parent / net
 
 
 def define_ego_type() -> None:

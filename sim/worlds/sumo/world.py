@@ -18,7 +18,7 @@ Design:
   ``moveTo`` only where its footprint is clear (:func:`sim.worlds.sumo.runtime.insert_ego`): 1 m
   bumper gaps to the vehicles ahead and behind on its lane, plus room to slow to a slower
   leader at 4 m/s^2 or for a faster follower to slow to its speed. If the nominal spot is
-  taken it appears at the nearest clear spot up to 10 m upstream (0.5 m grid); if none is
+  taken it appears at the nearest clear spot up to 60 m upstream (0.5 m grid); if none is
   clear it waits, stepping the world without the ego, and retries every step
   (:attr:`ego_depart_t_s`, :attr:`ego_start_pos_m` say when and where it appeared); a lane
   that stays blocked until the episode ends is a SimError. Deterministic (SUMO state only).
