@@ -136,24 +136,17 @@ def random_demand(net: Path, out_dir: Path, seed: int = 42) -> list[Path]:
             "--min-distance",
             "100",
         ]
+        args += ["--validate", "-o", str(out_dir / f"{kind}.trips.xml"), "-r", str(out)]
         if kind == "pedestrian":
-            args += ["--pedestrians", "-o", str(out)]
+            args += ["--pedestrians"]
         else:
             vclass = _VCLASS[kind]
-            args += [
-                "--vehicle-class",
-                vclass,
-                "--vclass",
-                vclass,
-                "--validate",
-                "-o",
-                str(out_dir / f"{kind}.trips.xml"),
-                "-r",
-                str(out),
-                "--trip-attributes",
-                'departLane="best" departSpeed="max"',
-            ]
-        proc = subprocess.run(args, capture_output=True, text=True, check=False, env=env)
+            args += ["--vehicle-class", vclass, "--vclass", vclass]
+            args += ["--trip-attributes", 'departLane="best" departSpeed="max"']
+        # cwd: randomTrips and duarouter write helper files next to where they run
+        proc = subprocess.run(
+            args, capture_output=True, text=True, check=False, env=env, cwd=out_dir
+        )
         if proc.returncode != 0 or not out.exists():
             tail = [ln for ln in (proc.stderr + proc.stdout).splitlines() if ln.strip()]
             raise SimError(f"randomTrips failed for {kind}: {tail[-1] if tail else 'no output'}")

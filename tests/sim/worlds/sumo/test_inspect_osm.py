@@ -3,6 +3,7 @@ signalized city junction with painted bicycle lanes and a 20 m pre-junction segm
 
 from __future__ import annotations
 
+import os
 import tomllib
 from pathlib import Path
 
@@ -18,7 +19,14 @@ OSM = Path(__file__).parent / "data" / "city_junction.osm"
 @pytest.fixture(scope="module")
 def osm_scenario(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("osm")
-    assert main(["scenario", "from-osm", str(OSM), "--out", str(out)]) == 0
+    elsewhere = tmp_path_factory.mktemp("cwd")
+    old = os.getcwd()
+    os.chdir(elsewhere)  # randomTrips writes helper files where it runs: not here
+    try:
+        assert main(["scenario", "from-osm", str(OSM), "--out", str(out)]) == 0
+    finally:
+        os.chdir(old)
+    assert not list(elsewhere.iterdir())
     return out / "scenario.toml"
 
 
