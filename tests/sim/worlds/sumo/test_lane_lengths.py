@@ -12,7 +12,6 @@ import pytest
 
 from scenarios.spec import Ego, Episode, Network, NetworkType, Scenario
 from sim.metrics.episode import EpisodeMetrics
-from sim.types import GateDecision
 from tests.sim.worlds.sumo.citynet import NETCONVERT
 
 TTC_TOL_S = 0.05  # as tests/sim/test_loop.py: same formulas, same lane geometry
@@ -110,7 +109,7 @@ def test_speeds_are_in_drawn_metres_and_ttc_agrees_with_sumo(tmp_path: Path) -> 
         while not world.done:
             accel = driver(snap)
             snap = world.step(accel)
-            metrics.update(snap, GateDecision(False))
+            metrics.update(snap)
             for i, agent in enumerate(snap.ids):
                 j = np.flatnonzero(prev.ids == agent)
                 if j.size and prev.speed[j[0]] > 1.0 and snap.lane_of.get(int(agent)):
