@@ -19,11 +19,13 @@
   of the chain instead (:data:`EGO_MIN_OFFSET_M` at least); an explicit offset longer than the
   road is a SimError naming the road's length.
 - **Route.** Upstream of the junction, the edges of the lane chain; beyond the junction it
-  follows the straightest car connections until it is :data:`EXIT_BEYOND_RADIUS_M` outside
-  the radius of interest (or to a dead end), and the ego arrives (leaves the simulation)
-  there (``arrival_pos_m``): beyond it the ego would drive blind, among vehicles the snapshot
-  does not show. The edges from the movement's outgoing edge to that exit come from SUMO's
-  router (``sumolib`` ``getShortestPath`` for the ego's vClass).
+  follows the straightest car connections until it is :data:`EXIT_INSIDE_RADIUS_M` inside
+  the radius of interest (at least :data:`EXIT_PAST_JUNCTION_M` past the junction's exit; or
+  to a dead end), and the ego leaves the simulation there (``arrival_pos_m``; SumoWorld removes it):
+  further on it would close in on road users beyond the radius, which the snapshot does not
+  show (a bicycle 5 m outside it was rear-ended at 10 m/s). The edges from the movement's
+  outgoing edge to that exit come from SUMO's router (``sumolib`` ``getShortestPath`` for the
+  ego's vClass).
 """
 
 from __future__ import annotations
@@ -44,8 +46,11 @@ from sim.worlds.sumo.topology import (
 )
 
 EGO_VCLASS = "passenger"
-EXIT_BEYOND_RADIUS_M = 10.0
-"""How far outside the radius of interest the ego's route ends, metres."""
+EXIT_INSIDE_RADIUS_M = 20.0
+"""How far inside the radius of interest the ego's route ends, metres: about its stopping
+distance from 10 m/s (0.5 s reaction, 4 m/s^2), so what it could hit is still observed."""
+EXIT_PAST_JUNCTION_M = 10.0
+"""The ego's route ends at least this far past the start of the junction's outgoing lane, m."""
 EGO_MIN_OFFSET_M = 10.0
 """The smallest start offset the default falls back to, metres (the spec's lower bound)."""
 START_MARGIN_M = 6.0
@@ -289,7 +294,9 @@ def plan_ego(
     start_at = path.index(start.getID())
     lane_path = path[start_at:]
     stop_s = sum(drawn_length(net.getLane(lid)) for lid in lane_path)
-    reach = radius_m + EXIT_BEYOND_RADIUS_M
+    exit_start = np.asarray(net.getLane(m.lane_ids[-1]).getShape(), dtype=float)[0, :2]
+    past = float(np.linalg.norm(exit_start - topo.centre)) + EXIT_PAST_JUNCTION_M
+    reach = max(radius_m - EXIT_INSIDE_RADIUS_M, past)
     exit_edge, down, arrival = _downstream(
         net, net.getLane(m.lane_ids[-1]), vclass, topo.centre, reach
     )

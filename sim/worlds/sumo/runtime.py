@@ -137,15 +137,13 @@ def insert_ego(
     front_m: float,
     speed_mps: float,
     dt_s: float,
-    arrival_pos_m: float | None = None,
 ) -> float | None:
     """Add the ego at the clear position nearest upstream of ``front_m`` (its front after
     this step, lane position in m) within ``EGO_INSERT_MAX_SHIFT_M``; ``None`` (nothing
     added) when no position there is clear (:func:`clear_front_position`).
 
     The ego is forced onto its lane with ``moveTo`` ``speed * dt`` behind the chosen spot, so
-    it reaches the spot at the end of the step; speed mode and lane-change mode 0. With
-    ``arrival_pos_m`` it leaves the simulation there on its last edge (else at the end).
+    it reaches the spot at the end of the step; speed mode and lane-change mode 0.
 
     Returns:
         The ego's front lane position after the step, m.
@@ -160,7 +158,6 @@ def insert_ego(
         return None
     if EGO_ROUTE not in libsumo.route.getIDList():
         libsumo.route.add(EGO_ROUTE, list(edges))
-    extra = {} if arrival_pos_m is None else {"arrivalPos": f"{arrival_pos_m:.2f}"}
     libsumo.vehicle.add(
         EGO_ID,
         EGO_ROUTE,
@@ -169,7 +166,6 @@ def insert_ego(
         departLane=str(lane_index),
         departPos=f"{x + travel:.2f}",
         departSpeed=f"{speed_mps:.2f}",
-        **extra,
     )
     libsumo.vehicle.setSpeedMode(EGO_ID, 0)
     libsumo.vehicle.setLaneChangeMode(EGO_ID, 0)

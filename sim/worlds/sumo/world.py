@@ -340,7 +340,6 @@ class SumoWorld:
                 self._ego_depart_pos,
                 v0,
                 self.dt_s,
-                arrival_pos_m=self._ego_arrival_pos,
             )
             if front is not None:
                 self._ego_speed, self._ego_state = v0, "pending"
@@ -399,6 +398,14 @@ class SumoWorld:
         ):
             self._ego_state = "gone"
 
+    def _ego_at_exit(self, ego_vals: dict) -> bool:
+        """Whether the ego reached its planned exit (file networks; SUMO's ``arrivalPos`` is not
+        honoured for a vehicle placed with ``moveTo``)."""
+        if self._ego_arrival_pos is None or not self._ego_path:
+            return False
+        lane = ego_vals.get(tc.VAR_LANE_ID, "")
+        return lane == self._ego_path[-1] and ego_vals[tc.VAR_LANEPOSITION] >= self._ego_arrival_pos
+
     def _snapshot(self) -> Snapshot:
         self._t = libsumo.simulation.getTime()
         self._expected_none = libsumo.simulation.getMinExpectedNumber() <= 0
@@ -407,6 +414,11 @@ class SumoWorld:
         ego_signal = ""
         if self._ego_state == "active":
             ego_vals = libsumo.vehicle.getSubscriptionResults(EGO_ID)
+            if ego_vals and self._ego_at_exit(ego_vals):
+                # its route's end (file networks): gone, as if it had arrived in this step
+                libsumo.vehicle.remove(EGO_ID, tc.REMOVE_ARRIVED)
+                results = {k: v for k, v in results.items() if k != EGO_ID}
+                ego_vals = None
             if ego_vals:
                 results = dict(results)
                 results[EGO_ID] = ego_vals

@@ -136,9 +136,10 @@ def test_every_movement_runs_with_the_default_offset(make_world, city: Path, top
     assert ran == 16
 
 
-def test_route_ends_just_outside_the_radius(topo: JunctionTopology) -> None:
-    """Beyond the observed region the ego would drive blind: it leaves the simulation there."""
-    plan = plan_ego(topo, "west", "straight", 40.0, True, radius_m=50.0)
+def test_route_ends_inside_the_radius(topo: JunctionTopology) -> None:
+    """Near the edge of the observed region the ego would close in on road users it cannot
+    see: it leaves the simulation its stopping distance inside the radius."""
+    plan = plan_ego(topo, "west", "straight", 40.0, True, radius_m=80.0)
     exit_lane = topo.net.getLane(plan.lane_path[-1])
     assert plan.edges[-1] == exit_lane.getEdge().getID() == "j_e"
     shape = np.asarray(exit_lane.getShape())[:, :2]
@@ -147,3 +148,20 @@ def test_route_ends_just_outside_the_radius(topo: JunctionTopology) -> None:
     seg = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(shape, axis=0), axis=1))])
     point = np.array([np.interp(s, seg, shape[:, 0]), np.interp(s, seg, shape[:, 1])])
     assert np.linalg.norm(point - topo.centre) == pytest.approx(60.0, abs=0.5)
+    small = plan_ego(topo, "west", "straight", 40.0, True, radius_m=20.0)  # no less than
+    assert small.arrival_pos_m >= 9.5  # 10 m past the junction's exit
+
+
+def test_the_ego_leaves_at_its_exit(make_world, city: Path) -> None:
+    world = make_world(_scenario(city, "east", "straight", start_offset_m=30.0))
+    snap = world.reset(0)
+    last = None
+    for _ in range(300):
+        if snap.has_ego:
+            last = snap.xy[snap.ego].copy()
+        elif last is not None:
+            break
+        snap = world.step(None)
+    assert last is not None and not snap.has_ego
+    # radius 80 m: gone 20 m inside it (its footprint centre is half a car behind its front)
+    assert np.linalg.norm(last - world.road_map.junction_center) == pytest.approx(57.75, abs=1.5)
