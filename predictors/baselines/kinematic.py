@@ -12,6 +12,8 @@ to stop). No training; used for comparison and by the fallback planner.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from predictors.base import FRAME_DT_S, KINDS, TF, Prediction, PredictionInput
@@ -44,9 +46,16 @@ def _kind_table(table: dict[str, float]) -> np.ndarray:
 
 
 class KinematicPredictor:
-    """Constant velocity / constant turn rate / constant deceleration per maneuver."""
+    """Constant velocity / constant turn rate / constant deceleration per maneuver.
+
+    Attributes:
+        name: ``kinematic``, the ``Prediction.source``.
+        inference: ``numpy/<version>``: every prediction is numpy float64 arithmetic, cast to
+            float32 at the end.
+    """
 
     name = "kinematic"
+    inference = f"numpy/{np.__version__}"
 
     def predict_scenes(
         self,
@@ -126,3 +135,8 @@ def _stop(
     tt = np.minimum(t, t_stop)
     s = v * tt - 0.5 * a * tt**2
     return xy[..., None, :] + s[..., None] * np.stack((np.cos(yaw), np.sin(yaw)), -1)[..., None, :]
+
+
+def load_model(model_dir: Path | None) -> KinematicPredictor:
+    """The registry's entry point of the ``kinematic`` family (it has no weights)."""
+    return KinematicPredictor()
