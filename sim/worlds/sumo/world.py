@@ -27,9 +27,14 @@ Design:
   ``step(a)``
   sets its speed to ``max(0, v + a * dt)``; ``None`` holds the current speed. The ego is
   always in the snapshot while it is in the network, even outside the radius. On ``file``
-  networks the ego starts on the incoming edge of the junction whose travel direction best
-  matches ``ego.approach`` (e.g. "south" = travelling north, cosine of the last edge
-  segment); a turn that does not exist from there is a SimError.
+  networks the ego's route comes from :mod:`sim.worlds.sumo.egoplan` (compass approach, the
+  movement's car lane, a start up to several edges upstream, an exit beyond the junction; a
+  movement that does not exist is a SimError listing those that do), SUMO runs sanitised
+  copies of the scenario's files (:mod:`sim.worlds.sumo.sumocfg`: it writes only into this
+  world's temporary folder), with the shift applied to its vTypes and demand
+  (:mod:`sim.worlds.sumo.filedemand`) and its signal program checked, picked, scaled and
+  shifted (:mod:`sim.worlds.sumo.programs`); speeds and lane positions are in drawn metres
+  where lanes declare other lengths (:mod:`sim.worlds.sumo.snapshot`).
 - Collisions: ``--collision.check-junctions``, action ``warn`` (vehicles and pedestrians keep
   going, so an overlap is reported on every step it lasts), ``--collision.mingap-factor 0``
   (only physical overlaps count).
@@ -57,7 +62,10 @@ from scenarios.spec import NetworkType, Scenario
 from sim.errors import SimError
 from sim.types import RoadMap, Snapshot
 from sim.worlds.sumo.demand import write_routes
+from sim.worlds.sumo.egoplan import plan_ego
+from sim.worlds.sumo.filedemand import VTypeShift
 from sim.worlds.sumo.netgen import ARM_OF_APPROACH, JUNCTION_ID, build_network
+from sim.worlds.sumo.programs import apply_program, check_program, read_programs
 from sim.worlds.sumo.roadmap import build_road_map
 from sim.worlds.sumo.runtime import (
     SSM_ARGS,
@@ -65,9 +73,15 @@ from sim.worlds.sumo.runtime import (
     Runtime,
     close_libsumo,
     insert_ego,
-    net_of_sumocfg,
 )
-from sim.worlds.sumo.snapshot import EGO_ID, PERSON_VARS, VEHICLE_VARS, SnapshotBuilder
+from sim.worlds.sumo.snapshot import (
+    EGO_ID,
+    PERSON_VARS,
+    VEHICLE_VARS,
+    SnapshotBuilder,
+    lane_factors,
+)
+from sim.worlds.sumo.sumocfg import prepare_inputs
 from sim.worlds.sumo.topology import JunctionTopology, read_net
 
 tc = libsumo.constants
@@ -120,19 +134,36 @@ class SumoWorld:
                 cfg = Path(sc.source).parent / cfg
             if not cfg.exists():
                 raise SimError(f"network.sumocfg not found: {cfg}")
-            net_file = net_of_sumocfg(cfg)
+            shift = VTypeShift(sc)
+            types_file = self._workdir / "predguard_types.add.xml"
+
+            def ours() -> list[Path]:
+                made = shift.default_types_file(shift.seen, types_file)
+                return [made] if made is not None else []
+
+            inputs = prepare_inputs(cfg, self._workdir, vtype_edit=shift, first_additional=ours)
+            self.file_inputs = inputs
             self.junction_id = str(net.junction_id)
-            self.topo = JunctionTopology.of(read_net(str(net_file)), self.junction_id)
-            self._inputs = ["-c", str(cfg)]
+            self.topo = JunctionTopology.of(
+                read_net(str(inputs.net_file)), self.junction_id, geometric=True
+            )
+            self._inputs = ["-c", str(inputs.config)]
         self._ego_lanes: tuple[str, ...] | None = None
+        self._ego_path: tuple[str, ...] | None = None
+        self._ego_stop_s: float | None = None
         if sc.ego.enabled:
-            self._plan_ego()
+            if self.generated:
+                self._plan_ego()
+            else:
+                self._plan_file_ego()
         self._road_map = build_road_map(
             self.topo,
             self._ego_lanes,
             sc.episode.radius_m,
             speed_limit_mps=None,
             generated=self.generated,
+            ego_path=self._ego_path,
+            ego_stop_s_m=self._ego_stop_s,
         )
         self._tls_ids = sorted(
             {
@@ -143,7 +174,19 @@ class SumoWorld:
                 if c.getTLSID()
             }
         )
-        self._builder = SnapshotBuilder(self.topo, self.dt_s)
+        if not self.generated:
+            files = [self.file_inputs.net_file, *self.file_inputs.additional_files]
+            self.programs = read_programs(files)
+            check_program(
+                self.programs,
+                self._tls_ids,
+                net.signal_program,
+                net.signal_cycle_scale,
+                sc.episode.duration_s,
+            )
+        self._lane_factors = {} if self.generated else lane_factors(self.topo.net)
+        self._builder = SnapshotBuilder(self.topo, self.dt_s, self._lane_factors)
+        self._ego_factor = 1.0
         self._heads: list[tuple[str, int]] | None = None
         self._head_xy = np.zeros((0, 2))
 
@@ -168,9 +211,33 @@ class SumoWorld:
                 f"{lane.getLength():.1f} m"
             )
         self._ego_edges = [in_edge, out_edge]
+        self._ego_start_lane = self._ego_lanes[0]
+        self._ego_arrival_pos: float | None = None
         self._ego_lane_index = lane.getIndex()
         self._ego_depart_pos = lane.getLength() - ego.start_offset_m
         self._ego_depart_speed = min(ego.target_speed_mps, lane.getSpeed())
+
+    def _plan_file_ego(self) -> None:
+        ego = self.scenario.ego
+        plan = plan_ego(
+            self.topo,
+            ego.approach.value,
+            ego.turn.value,
+            ego.start_offset_m,
+            offset_explicit="start_offset_m" in ego.model_fields_set,
+            radius_m=self.scenario.episode.radius_m,
+        )
+        self.ego_plan = plan
+        self._ego_lanes = plan.movement.lane_ids
+        self._ego_path = plan.lane_path
+        self._ego_stop_s = plan.stop_s_m
+        self._ego_edges = list(plan.edges)
+        self._ego_start_lane = plan.start_lane
+        self._ego_arrival_pos = plan.arrival_pos_m
+        self._ego_lane_index = plan.start_lane_index
+        self._ego_depart_pos = plan.depart_pos_m
+        speed = self.topo.net.getLane(plan.start_lane).getSpeed()
+        self._ego_depart_speed = min(ego.target_speed_mps, speed)
 
     def sumo_args(self, seed: int) -> list[str]:
         """The SUMO command line (without the binary) of an episode with ``seed``."""
@@ -235,6 +302,7 @@ class SumoWorld:
         self._builder.reset()
         self._ego_state = "absent"
         self._ego_speed = 0.0
+        self._ego_factor = 1.0
         radius = ep.radius_m
         libsumo.junction.subscribeContext(
             self.junction_id, tc.CMD_GET_VEHICLE_VARIABLE, radius, list(VEHICLE_VARS)
@@ -246,6 +314,11 @@ class SumoWorld:
         if self.scenario.ego.enabled:
             self._ego_state = "scheduled"
             self._ego_depart_t = self._t0 + self.scenario.ego.depart_s
+        if not self.generated:
+            net = self.scenario.network
+            apply_program(
+                self._tls_ids, net.signal_program, net.signal_cycle_scale, net.signal_offset_s
+            )
         if warm_steps > 1:
             libsumo.simulationStep(self._t0 - self.dt_s)
         self._advance()
@@ -262,7 +335,7 @@ class SumoWorld:
             v0 = self._ego_depart_speed
             front = insert_ego(
                 self._ego_edges,
-                self._ego_lanes[0],
+                self._ego_start_lane,
                 self._ego_lane_index,
                 self._ego_depart_pos,
                 v0,
@@ -273,7 +346,7 @@ class SumoWorld:
                 self.ego_depart_t_s, self.ego_start_pos_m = t_next, front
             elif t_next >= self._t_end - 1e-6:
                 raise SimError(
-                    f"cannot insert the ego: its lane {self._ego_lanes[0]} stayed occupied "
+                    f"cannot insert the ego: its lane {self._ego_start_lane} stayed occupied "
                     f"near its start (lane position {self._ego_depart_pos:.1f} m) until the end"
                 )
         libsumo.simulationStep()
@@ -307,6 +380,8 @@ class SumoWorld:
         try:
             if self._ego_state == "active":
                 a = 0.0 if ego_accel_mps2 is None else float(ego_accel_mps2)
+                if self._ego_factor != 1.0:  # ``a`` is in drawn metres (see snapshot.py)
+                    a = a / self._ego_factor
                 libsumo.vehicle.setSpeed(EGO_ID, max(0.0, self._ego_speed + a * self.dt_s))
             self._advance()
             return self._snapshot()
@@ -323,6 +398,14 @@ class SumoWorld:
         ):
             self._ego_state = "gone"
 
+    def _ego_at_exit(self, ego_vals: dict) -> bool:
+        """Whether the ego reached its planned exit (file networks; SUMO's ``arrivalPos`` is not
+        honoured for a vehicle placed with ``moveTo``)."""
+        if self._ego_arrival_pos is None or not self._ego_path:
+            return False
+        lane = ego_vals.get(tc.VAR_LANE_ID, "")
+        return lane == self._ego_path[-1] and ego_vals[tc.VAR_LANEPOSITION] >= self._ego_arrival_pos
+
     def _snapshot(self) -> Snapshot:
         self._t = libsumo.simulation.getTime()
         self._expected_none = libsumo.simulation.getMinExpectedNumber() <= 0
@@ -331,10 +414,18 @@ class SumoWorld:
         ego_signal = ""
         if self._ego_state == "active":
             ego_vals = libsumo.vehicle.getSubscriptionResults(EGO_ID)
+            if ego_vals and self._ego_at_exit(ego_vals):
+                # its route's end (file networks): gone, as if it had arrived in this step
+                libsumo.vehicle.remove(EGO_ID, tc.REMOVE_ARRIVED)
+                results = {k: v for k, v in results.items() if k != EGO_ID}
+                ego_vals = None
             if ego_vals:
                 results = dict(results)
                 results[EGO_ID] = ego_vals
                 self._ego_speed = ego_vals[tc.VAR_SPEED]
+                if self._lane_factors:
+                    lane = ego_vals.get(tc.VAR_LANE_ID, "")
+                    self._ego_factor = self._lane_factors.get(lane, 1.0)
                 nxt = libsumo.vehicle.getNextTLS(EGO_ID)
                 ego_signal = nxt[0][3] if nxt else ""
             else:
