@@ -14,6 +14,7 @@ import typer
 from detectors.base import DetectorError
 from predictors.base import PredictorError
 from scenarios.errors import ScenarioError
+from sim.cli.interrupt import EXIT_INTERRUPTED, Interrupted
 from sim.errors import SimError
 
 USER_ERRORS = (ScenarioError, PredictorError, DetectorError, SimError)
@@ -44,33 +45,83 @@ for _module in COMMAND_MODULES:
     importlib.import_module(_module).register(app)
 
 
+def _click_classes(name: str) -> tuple[type[BaseException], ...]:
+    """``name`` (``ClickException``, ``Abort``, ``Exit``) from every click the installed Typer
+    may raise: its bundled ``typer._click`` (Typer >= 0.20), the standalone ``click`` (older
+    Typer), and Typer's own exceptions module. Usage errors are caught whichever one it is."""
+    found: list[type[BaseException]] = []
+    for module in ("typer._click.exceptions", "click.exceptions", "typer.exceptions"):
+        try:
+            cls = getattr(importlib.import_module(module), name, None)
+        except ImportError:
+            continue
+        if isinstance(cls, type) and issubclass(cls, BaseException) and cls not in found:
+            found.append(cls)
+    return tuple(found)
+
+
+CLICK_ERRORS = _click_classes("ClickException")
+CLICK_ABORTS = _click_classes("Abort")
+CLICK_EXITS = _click_classes("Exit")
+EXIT_USAGE = 2
+
+
+def _usage_line(exc: BaseException) -> str:
+    """One line for a click usage error: the command, the message, where to read more."""
+    ctx = getattr(exc, "ctx", None)
+    command = getattr(ctx, "command_path", None) or "predguard"
+    if type(exc).__name__ == "NoArgsIsHelpError":  # its message is the whole help text
+        message = "missing command or arguments"
+    else:
+        format_message = getattr(exc, "format_message", None)
+        message = format_message() if callable(format_message) else str(exc)
+    message = " ".join(str(message).split())
+    return f"{command}: error: {message} (see '{command} --help')"
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the console script; returns the exit code."""
+    """Entry point of the console script; returns the exit code.
+
+    0 on success; 2 with one line on stderr for a usage error (click's, whatever click Typer
+    bundles) or a user error of any package (``USER_ERRORS``); 130 with one line saying what
+    was kept when interrupted (Ctrl-C, SIGTERM during a long command). ``--debug`` re-raises
+    user errors with their traceback.
+    """
     args = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in args
     if debug:
         args.remove("--debug")
     try:
-        app(args=args, prog_name="predguard", standalone_mode=False)
+        code = app(args=args, prog_name="predguard", standalone_mode=False)
     except USER_ERRORS as exc:
         if debug:
             raise
-        print(f"predguard: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("predguard: interrupted", file=sys.stderr)
-        return 130
-    except SystemExit as exc:  # typer/click exits (e.g. --help)
+        print(f"predguard: error: {' '.join(str(exc).split())}", file=sys.stderr)
+        return EXIT_USAGE
+    except Interrupted as exc:
+        print(f"predguard: interrupted: {exc}", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except KeyboardInterrupt:  # outside a command's own handler (e.g. while importing)
+        print("predguard: interrupted: nothing was written", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except CLICK_ABORTS:  # an older Typer's spelling of KeyboardInterrupt
+        print("predguard: interrupted: nothing was written", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except CLICK_EXITS as exc:  # typer.Exit / ctx.exit (e.g. --help)
+        return int(getattr(exc, "exit_code", getattr(exc, "code", 0)) or 0)
+    except SystemExit as exc:
         return int(exc.code or 0)
-    except Exception as exc:  # click usage errors come as ClickException
-        import click
-
-        if isinstance(exc, click.exceptions.ClickException):
-            exc.show()
-            return 2
-        if isinstance(exc, click.exceptions.Abort):
-            return 130
-        raise
+    except CLICK_ERRORS as exc:
+        if debug:
+            raise
+        print(_usage_line(exc), file=sys.stderr)
+        return EXIT_USAGE
+    # Non-standalone Typer returns the code of an Exit it caught, including the 130 it makes of
+    # a KeyboardInterrupt it swallowed; our commands themselves return None.
+    if isinstance(code, int) and not isinstance(code, bool) and code != 0:
+        if code == EXIT_INTERRUPTED:
+            print("predguard: interrupted: nothing was written", file=sys.stderr)
+        return code
     return 0
 
 

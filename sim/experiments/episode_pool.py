@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import signal
 from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
@@ -29,13 +30,38 @@ PRELOAD = ("torch", "libsumo", "sim.loop", "sim.experiments.sweep")
 
 
 def one_thread() -> None:
-    """Worker initializer: torch on one thread."""
+    """Worker initializer: torch on one thread, Ctrl-C left to the parent.
+
+    A terminal's Ctrl-C reaches the whole process group; the parent stops the pool itself
+    (:func:`episode_pool`), so workers ignore SIGINT instead of each printing a traceback.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         import torch
 
         torch.set_num_threads(1)
     except ImportError:  # pragma: no cover - torch is a dependency
         pass
+
+
+def _start_fork_server() -> None:
+    """Start the fork server (once per process) with SIGINT ignored, which it inherits.
+
+    It spends seconds importing :data:`PRELOAD` before it ignores SIGINT itself, and a
+    terminal's Ctrl-C reaches it too: it would die printing a traceback. Its children (the
+    workers) inherit the ignored SIGINT as well; the parent ends them (:func:`episode_pool`).
+    """
+    from multiprocessing import forkserver
+
+    try:
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    except ValueError:  # not the main thread: start it as it is
+        forkserver.ensure_running()
+        return
+    try:
+        forkserver.ensure_running()
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 @contextlib.contextmanager
@@ -49,6 +75,7 @@ def episode_pool(workers: int) -> Iterator[ProcessPoolExecutor]:
     os.environ.update(dict.fromkeys(THREAD_VARS, "1"))
     context = get_context("forkserver")
     context.set_forkserver_preload(list(PRELOAD))
+    _start_fork_server()
     pool = ProcessPoolExecutor(
         max_workers=max(1, workers),
         mp_context=context,
@@ -57,6 +84,16 @@ def episode_pool(workers: int) -> Iterator[ProcessPoolExecutor]:
     )
     try:
         yield pool
+    except BaseException:
+        # Ctrl-C, SIGTERM or an error in the parent: the running episodes' results would be
+        # thrown away anyway, so end their processes instead of waiting for them (after
+        # cancelling the queue, so that no replacement worker starts meanwhile).
+        pool.shutdown(wait=False, cancel_futures=True)
+        processes = getattr(pool, "_processes", None) or {}  # pid -> Process (CPython)
+        for process in list(processes.values()):
+            with contextlib.suppress(OSError, AttributeError):
+                process.terminate()
+        raise
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
         for k, v in saved.items():

@@ -14,6 +14,7 @@ from typing import Annotated
 import typer
 
 from detectors.base import DetectorError
+from sim.cli.options import finite
 
 EDL_SCORE_NAMES = ("TE_edl", "DE_edl", "MI_edl", "NMaP_edl", "u")
 
@@ -112,10 +113,12 @@ def register(app: typer.Typer) -> None:
         ],
         weights: Annotated[Path, typer.Option("--weights", help="Weights directory.")],
         rate: Annotated[
-            float, typer.Option("--rate", help="Target false-alarm rate on ID samples.")
+            float,
+            typer.Option("--rate", callback=finite, help="Target false-alarm rate on ID samples."),
         ] = 0.05,
         max_scenes: Annotated[
-            int | None, typer.Option("--max-scenes", help="Use only the first N scenes.")
+            int | None,
+            typer.Option("--max-scenes", min=1, max=10**9, help="Use only the first N scenes."),
         ] = None,
         quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
     ) -> None:

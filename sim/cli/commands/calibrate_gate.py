@@ -15,6 +15,8 @@ from typing import Annotated
 
 import typer
 
+from sim.cli.options import SEED_MAX, check_seed_range, finite
+
 
 def register(app: typer.Typer) -> None:
     """Add the ``calibrate-gate`` command to the CLI."""
@@ -28,25 +30,38 @@ def register(app: typer.Typer) -> None:
             str, typer.Argument(help="In-distribution scenario (preset name or TOML path).")
         ] = "sumo_cross",
         episodes: Annotated[
-            int, typer.Option("--episodes", min=1, help="Closed-loop episodes to run.")
+            int,
+            typer.Option("--episodes", min=1, max=1_000_000, help="Closed-loop episodes to run."),
         ] = 16,
         seed: Annotated[
-            int, typer.Option("--seed", help="First seed (keep them apart from test seeds).")
+            int,
+            typer.Option(
+                "--seed", min=0, max=SEED_MAX, help="First seed (keep them apart from test seeds)."
+            ),
         ] = 1000,
         rate: Annotated[
-            float, typer.Option("--rate", help="Target fraction of alarmed steps at level 0.")
+            float,
+            typer.Option(
+                "--rate", callback=finite, help="Target fraction of alarmed steps at level 0."
+            ),
         ] = 0.05,
-        workers: Annotated[int, typer.Option("--workers", min=1, help="Worker processes.")] = 1,
+        workers: Annotated[
+            int, typer.Option("--workers", min=1, max=256, help="Worker processes.")
+        ] = 1,
         duration_s: Annotated[
             float | None,
-            typer.Option("--duration-s", help="Override the episode duration (seconds)."),
+            typer.Option(
+                "--duration-s", callback=finite, help="Override the episode duration (seconds)."
+            ),
         ] = None,
         predict_every: Annotated[
-            int, typer.Option("--predict-every", min=1, help="Predict every N steps.")
+            int, typer.Option("--predict-every", min=1, max=1000, help="Predict every N steps.")
         ] = 1,
     ) -> None:
         """Calibrate the gate's per-step maximum at --rate alarms on in-distribution episodes."""
         from detectors.calibration import load_calibration
+
+        check_seed_range(seed, episodes)
         from sim.errors import SimError
         from sim.experiments.gate_calibration import calibrate_gate
         from sim.experiments.spec import RunSpec

@@ -42,7 +42,10 @@ def register(app: typer.Typer) -> None:
             typer.Option("--scores", help="Comma-separated scores for the alarm table."),
         ] = None,
         max_scenes: Annotated[
-            int | None, typer.Option("--max-scenes", help="Use only the first N scenes of each.")
+            int | None,
+            typer.Option(
+                "--max-scenes", min=1, max=10**9, help="Use only the first N scenes of each."
+            ),
         ] = None,
         figures: Annotated[
             bool, typer.Option("--figures/--no-figures", help="PNG figures.")

@@ -81,7 +81,9 @@ def register(app: typer.Typer) -> None:
         as_json: Annotated[
             bool, typer.Option("--json", help="Print JSON instead of a table.")
         ] = False,
-        batch_scenes: Annotated[int, typer.Option("--batch-scenes", help="Scenes per pass.")] = 256,
+        batch_scenes: Annotated[
+            int, typer.Option("--batch-scenes", min=1, max=100_000, help="Scenes per pass.")
+        ] = 256,
     ) -> None:
         """Maneuver accuracy, confusion, ADE/FDE (true maneuver) and minADE/minFDE on DATA."""
         results = evaluate_models(weights, data, batch_scenes)

@@ -10,6 +10,8 @@ from typing import Annotated
 import typer
 
 from sim.cli.commands.scenario import ScenarioArg, ShiftAxesOption, ShiftOption
+from sim.cli.interrupt import interruptible
+from sim.cli.options import SEED_MAX
 
 PredictorOption = Annotated[
     str,
@@ -43,7 +45,7 @@ def register(app: typer.Typer) -> None:
         scenario: ScenarioArg,
         shift: ShiftOption = 0.0,
         shift_axes: ShiftAxesOption = None,
-        seed: Annotated[int, typer.Option(help="Episode seed.")] = 0,
+        seed: Annotated[int, typer.Option(min=0, max=SEED_MAX, help="Episode seed.")] = 0,
         policy: Annotated[
             str,
             typer.Option(
@@ -57,7 +59,9 @@ def register(app: typer.Typer) -> None:
         calibration: CalibrationOption = None,
         record: Annotated[Path | None, typer.Option(help="Write a Rerun recording (.rrd).")] = None,
         record_detail: Annotated[str, typer.Option(help="Recording detail: low or full.")] = "low",
-        predict_every: Annotated[int, typer.Option(min=1, help="Predict every N steps.")] = 1,
+        predict_every: Annotated[
+            int, typer.Option(min=1, max=1000, help="Predict every N steps.")
+        ] = 1,
         as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
     ) -> None:
         """Drive the ego through one episode and print the safety metrics."""
@@ -84,21 +88,28 @@ def register(app: typer.Typer) -> None:
             from sim.recording.rerun_recorder import RerunRecorder
 
             recorder = RerunRecorder(record, detail=record_detail)
-        try:
-            res = run_episode(
-                sc,
-                seed,
-                policy,
-                parts.predictor,
-                parts.detector,
-                parts.calibration,
-                recorder,
-                config=LoopConfig(predict_every=spec.predict_every),
-                metadata=recording_properties(prov),
-            )
-        except EpisodeInterrupted as exc:
-            typer.echo(format_metrics(exc.result.metrics), err=True)
-            raise KeyboardInterrupt from None
+
+        def kept() -> str:
+            if record is None:
+                return "episode stopped early; its partial metrics are above, nothing written"
+            return f"episode stopped early; kept the partial recording {record} (closed)"
+
+        with interruptible(kept):
+            try:
+                res = run_episode(
+                    sc,
+                    seed,
+                    policy,
+                    parts.predictor,
+                    parts.detector,
+                    parts.calibration,
+                    recorder,
+                    config=LoopConfig(predict_every=spec.predict_every),
+                    metadata=recording_properties(prov),
+                )
+            except EpisodeInterrupted as exc:
+                typer.echo(format_metrics(exc.result.metrics), err=True)
+                raise KeyboardInterrupt from None
         metrics = {
             "scenario": sc.name,
             "shift_level": sc.shift_level,

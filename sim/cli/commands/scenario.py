@@ -13,12 +13,20 @@ import typer
 
 from scenarios import Scenario, load_scenario, parse_axes
 from scenarios.spec import SHIFT_AXES
+from sim.cli.options import finite
 
 ScenarioArg = Annotated[
     str, typer.Argument(help="Scenario .toml file, or the name of a preset (e.g. sumo_cross).")
 ]
 ShiftOption = Annotated[
-    float, typer.Option("--shift", help="Shift dial level in [0, 1] (0: the file's base values).")
+    float,
+    typer.Option(
+        "--shift",
+        min=0.0,
+        max=1.0,
+        callback=finite,
+        help="Shift dial level in [0, 1] (0: the file's base values).",
+    ),
 ]
 ShiftAxesOption = Annotated[
     str | None,

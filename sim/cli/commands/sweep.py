@@ -10,6 +10,8 @@ import typer
 from scenarios import parse_axes
 from sim.cli.commands.run import CalibrationOption, PredictorOption, WeightsOption
 from sim.cli.commands.scenario import ScenarioArg, ShiftAxesOption
+from sim.cli.interrupt import interruptible
+from sim.cli.options import SEED_MAX
 from sim.errors import SimError
 
 
@@ -29,7 +31,9 @@ def register(app: typer.Typer) -> None:
         scenario: ScenarioArg,
         out: Annotated[Path, typer.Option(help="Output folder (resumed if it has cells).")],
         levels: Annotated[str, typer.Option(help="Shift levels, comma-separated.")] = "0,0.5,1",
-        seeds: Annotated[int, typer.Option(min=1, help="Seeds 0..N-1 per level and policy.")] = 5,
+        seeds: Annotated[
+            int, typer.Option(min=1, max=SEED_MAX, help="Seeds 0..N-1 per level and policy.")
+        ] = 5,
         policies: Annotated[
             str,
             typer.Option(
@@ -39,13 +43,17 @@ def register(app: typer.Typer) -> None:
             ),
         ] = "ungated,gated:TE,fallback",
         shift_axes: ShiftAxesOption = None,
-        workers: Annotated[int, typer.Option(min=1, help="Parallel worker processes.")] = 1,
+        workers: Annotated[
+            int, typer.Option(min=1, max=256, help="Parallel worker processes.")
+        ] = 1,
         executor: Annotated[str, typer.Option(help="local (process pool) or ray.")] = "local",
         address: Annotated[str | None, typer.Option(help="Ray cluster address.")] = None,
         predictor: PredictorOption = "grip",
         weights: WeightsOption = None,
         calibration: CalibrationOption = None,
-        predict_every: Annotated[int, typer.Option(min=1, help="Predict every N steps.")] = 1,
+        predict_every: Annotated[
+            int, typer.Option(min=1, max=1000, help="Predict every N steps.")
+        ] = 1,
     ) -> None:
         """Sweep the shift dial; finished cells are kept, so an interrupted sweep resumes."""
         from sim.experiments.spec import RunSpec
@@ -59,15 +67,24 @@ def register(app: typer.Typer) -> None:
             None if calibration is None else str(calibration),
             predict_every,
         )
-        records = run_sweep(
-            spec,
-            _floats(levels),
-            seeds,
-            policies.split(","),
-            out,
-            workers=workers,
-            executor=executor,
-            address=address,
-        )
+
+        def kept() -> str:
+            from sim.experiments.sweep import read_cells
+
+            cells = read_cells(Path(out)) if Path(out).is_dir() else {}
+            ok = sum(r.get("status") == "ok" for r in cells.values())
+            return f"kept {ok} finished cells in {out}; run the same command again to resume"
+
+        with interruptible(kept):
+            records = run_sweep(
+                spec,
+                _floats(levels),
+                seeds,
+                policies.split(","),
+                out,
+                workers=workers,
+                executor=executor,
+                address=address,
+            )
         failed = sum(r.get("status") != "ok" for r in records)
         typer.echo(f"{len(records)} cells ({failed} failed) -> {out}/report.md, cells.csv, *.png")

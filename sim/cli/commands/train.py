@@ -8,6 +8,8 @@ from typing import Annotated
 
 import typer
 
+from sim.cli.options import SEED_MAX, finite
+
 
 def register(app: typer.Typer) -> None:
     """Add the ``train`` command to the CLI."""
@@ -18,27 +20,62 @@ def register(app: typer.Typer) -> None:
             Path, typer.Argument(help="Data directory written by `predguard collect`.")
         ],
         out: Annotated[Path, typer.Option("--out", help="Checkpoint directory to write.")],
-        members: Annotated[int, typer.Option("--members", help="Ensemble size K.")] = 5,
+        members: Annotated[
+            int, typer.Option("--members", min=1, max=64, help="Ensemble size K.")
+        ] = 5,
         edl: Annotated[bool, typer.Option("--edl", help="Train the EDL model (K = 1).")] = False,
-        epochs: Annotated[int, typer.Option("--epochs", help="Maximum epochs (both stages).")] = 30,
+        epochs: Annotated[
+            int, typer.Option("--epochs", min=1, max=100_000, help="Maximum epochs (both stages).")
+        ] = 30,
         stage1_epochs: Annotated[
-            int, typer.Option("--stage1-epochs", help="Regression-only epochs (-1: a third).")
+            int,
+            typer.Option(
+                "--stage1-epochs", min=-1, max=100_000, help="Regression-only epochs (-1: a third)."
+            ),
         ] = -1,
         lambda_man: Annotated[
-            float, typer.Option("--lambda-man", help="Weight of the maneuver loss (eq. 11).")
+            float,
+            typer.Option(
+                "--lambda-man",
+                min=0.0,
+                max=1e6,
+                callback=finite,
+                help="Weight of the maneuver loss (eq. 11).",
+            ),
         ] = 1.0,
         val_frac: Annotated[
-            float, typer.Option("--val-frac", help="Fraction of episodes held out for validation.")
+            float,
+            typer.Option(
+                "--val-frac",
+                callback=finite,
+                help="Fraction of episodes held out for validation.",
+            ),
         ] = 0.2,
-        seed: Annotated[int, typer.Option("--seed", help="Seed of split, init and shuffling.")] = 0,
-        batch_scenes: Annotated[int, typer.Option("--batch-scenes", help="Scenes per step.")] = 32,
-        lr: Annotated[float, typer.Option("--lr", help="Adam learning rate.")] = 3e-3,
-        patience: Annotated[int, typer.Option("--patience", help="Early-stopping epochs.")] = 6,
-        threads: Annotated[int, typer.Option("--threads", help="Torch threads.")] = 2,
-        blocks: Annotated[int, typer.Option("--blocks", help="Graph-temporal blocks.")] = 2,
-        hidden: Annotated[int, typer.Option("--hidden", help="Graph block width C.")] = 32,
+        seed: Annotated[
+            int,
+            typer.Option("--seed", min=0, max=SEED_MAX, help="Seed of split, init and shuffling."),
+        ] = 0,
+        batch_scenes: Annotated[
+            int, typer.Option("--batch-scenes", min=1, max=100_000, help="Scenes per step.")
+        ] = 32,
+        lr: Annotated[
+            float,
+            typer.Option("--lr", min=1e-8, max=10.0, callback=finite, help="Adam learning rate."),
+        ] = 3e-3,
+        patience: Annotated[
+            int, typer.Option("--patience", min=1, max=100_000, help="Early-stopping epochs.")
+        ] = 6,
+        threads: Annotated[
+            int, typer.Option("--threads", min=1, max=256, help="Torch threads.")
+        ] = 2,
+        blocks: Annotated[
+            int, typer.Option("--blocks", min=1, max=16, help="Graph-temporal blocks.")
+        ] = 2,
+        hidden: Annotated[
+            int, typer.Option("--hidden", min=1, max=1024, help="Graph block width C.")
+        ] = 32,
         decoder_hidden: Annotated[
-            int, typer.Option("--decoder-hidden", help="GRU decoder width H.")
+            int, typer.Option("--decoder-hidden", min=1, max=1024, help="GRU decoder width H.")
         ] = 32,
         quiet: Annotated[bool, typer.Option("--quiet", help="No progress output.")] = False,
     ) -> None:

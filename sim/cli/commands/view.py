@@ -1,13 +1,17 @@
 """``predguard view FILE.rrd [--web] [--port P]``: open a recording in the Rerun viewer.
 
 Runs the ``rerun`` binary bundled with the installed rerun-sdk (so viewer and recording
-versions match). ``--web`` serves the web viewer on localhost only (for headless machines)
-and prints the address to open; Ctrl-C stops it.
+versions match). Both the native viewer's gRPC server and ``--web``'s HTTP and gRPC servers
+listen on localhost only (Rerun's own default is every interface). A recording whose run was
+killed (no footer) is rewritten first so that it verifies (:mod:`sim.recording.rrd_file`).
+Ctrl-C or SIGTERM stops the viewer (the child is also asked to end if this process dies).
 """
 
 from __future__ import annotations
 
-import os
+import contextlib
+import ctypes
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -16,26 +20,17 @@ from urllib.parse import quote
 
 import typer
 
+from sim.cli.interrupt import Interrupted
 from sim.errors import SimError
+from sim.recording.rrd_file import is_footer_problem, repair, rerun_binary, verify_problem
 
 RRD_MAGIC = b"RRF2"
 """First bytes of an ``.rrd`` file written by Rerun >= 0.x (the current stream format)."""
 LOCALHOST = "127.0.0.1"
+PR_SET_PDEATHSIG = 1
+CHILD_STOP_TIMEOUT_S = 10.0
 
-
-def rerun_binary() -> Path:
-    """The ``rerun`` executable shipped in the ``rerun_cli`` package of the installed SDK."""
-    override = os.environ.get("RERUN_CLI_PATH")
-    if override:
-        return Path(override)
-    try:
-        import rerun_cli
-    except ImportError as exc:
-        raise SimError("the rerun viewer is not installed; expected the rerun-sdk package") from exc
-    exe = Path(rerun_cli.__file__).parent / ("rerun.exe" if sys.platform == "win32" else "rerun")
-    if not exe.exists():
-        raise SimError(f"the rerun viewer binary is missing at {exe}; reinstall rerun-sdk")
-    return exe
+__all__ = ["rerun_binary"]
 
 
 def check_recording(path: Path) -> None:
@@ -54,10 +49,10 @@ def check_recording(path: Path) -> None:
 
 
 def viewer_command(path: Path, *, web: bool, port: int, grpc_port: int) -> list[str]:
-    """The argv that opens ``path``: native viewer, or web viewer bound to localhost."""
+    """The argv that opens ``path``: native viewer or web viewer, servers bound to localhost."""
     exe = str(rerun_binary())
     if not web:
-        return [exe, str(path)]
+        return [exe, "--bind", LOCALHOST, "--port", str(grpc_port), str(path)]
     return [
         exe,
         "--serve-web",
@@ -69,6 +64,42 @@ def viewer_command(path: Path, *, web: bool, port: int, grpc_port: int) -> list[
         str(grpc_port),
         str(path),
     ]
+
+
+def ensure_footer(path: Path) -> str | None:
+    """Rewrite a footerless recording (a killed run's) so that it verifies.
+
+    Returns a one-line note when it rewrote the file, None when the file verified as it was.
+    Raises SimError for a recording that is damaged otherwise or cannot be repaired.
+    """
+    problem = verify_problem(path)
+    if problem is None:
+        return None
+    if not is_footer_problem(problem):
+        raise SimError(f"{path}: not a readable Rerun recording: {problem}")
+    size = repair(path)
+    return (
+        f"{path} had no footer (its run was killed before closing it); "
+        f"rewrote it from the data it held ({size} bytes)"
+    )
+
+
+def _die_with_parent() -> None:  # pragma: no cover - runs in the child before exec
+    """Linux: the viewer gets SIGTERM when this process dies, even by SIGKILL."""
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+
+
+def stop_child(child: subprocess.Popen) -> None:
+    """Terminate the viewer and wait for it; kill it if it does not end in time."""
+    if child.poll() is not None:
+        return
+    child.terminate()
+    try:
+        child.wait(timeout=CHILD_STOP_TIMEOUT_S)
+    except subprocess.TimeoutExpired:
+        child.kill()
+        child.wait()
 
 
 def web_address(port: int, grpc_port: int) -> str:
@@ -98,16 +129,27 @@ def register(app: typer.Typer) -> None:
         check_recording(file)
         if web and port == grpc_port:
             raise SimError(f"--port and --grpc-port must differ, both are {port}")
+        note = ensure_footer(file)
+        if note is not None:
+            typer.echo(f"predguard: {note}", err=True)
         argv = viewer_command(file, web=web, port=port, grpc_port=grpc_port)
         if web:
             typer.echo(f"serving {file} at {web_address(port, grpc_port)} (Ctrl-C to stop)")
-        child = subprocess.Popen(argv)
+
+        def on_term(signum, frame):  # SIGTERM ends the viewer too, never orphans it
+            raise KeyboardInterrupt
+
+        previous = signal.signal(signal.SIGTERM, on_term)
+        preexec = _die_with_parent if sys.platform.startswith("linux") else None
+        child = subprocess.Popen(argv, preexec_fn=preexec)
         try:
             code = child.wait()
         except KeyboardInterrupt:
-            child.terminate()
-            child.wait(timeout=10)
-            raise
+            stop_child(child)
+            raise Interrupted(f"viewer stopped; {file} kept as it is") from None
+        finally:
+            signal.signal(signal.SIGTERM, previous)
+            stop_child(child)
         if code != 0:
             hint = " (no display? try --web)" if not web else ""
             raise SimError(f"the rerun viewer exited with code {code}{hint}")
