@@ -1,7 +1,9 @@
 """Load a scenario TOML file into a validated :class:`~scenarios.spec.Scenario`.
 
-Every problem (missing file, TOML syntax, unknown key, wrong type, out-of-range value, bad
-``[shift]`` target) is a :class:`~scenarios.errors.ScenarioError` with one line::
+Every problem (missing file, TOML syntax, unknown key, wrong type, out-of-range or
+non-finite value, nesting deeper than :data:`MAX_DEPTH`, an empty file or one without
+``backend``, bad ``[shift]`` target) is a :class:`~scenarios.errors.ScenarioError` with one
+line::
 
     scenarios/presets/x.toml: behavior.sigma: expected a number between 0 and 1, got 1.5
 """
@@ -63,14 +65,52 @@ def _find(path: str | Path) -> Path:
     )
 
 
+MAX_FILE_BYTES = 1_000_000
+"""A scenario file is a few kB; anything this large is not one."""
+MAX_DEPTH = 8
+"""Deepest nesting of tables and lists a scenario file may have (the spec needs 5:
+``shift.signals.network.signals.cycle_s``)."""
+
+
+def _depth(value: Any) -> int:
+    """Nesting depth of tables and lists, iteratively (no RecursionError on hostile input)."""
+    deepest, stack = 0, [(value, 0)]
+    while stack:
+        item, depth = stack.pop()
+        deepest = max(deepest, depth)
+        if depth > MAX_DEPTH:
+            break
+        children = (
+            item.values() if isinstance(item, dict) else item if isinstance(item, list) else ()
+        )
+        stack.extend((child, depth + 1) for child in children)
+    return deepest
+
+
 def _read(path: Path) -> dict[str, Any]:
     try:
+        if path.stat().st_size > MAX_FILE_BYTES:
+            raise ScenarioError(f"{path}: larger than {MAX_FILE_BYTES} bytes; not a scenario file")
         with path.open("rb") as handle:
-            return tomllib.load(handle)
+            tree = tomllib.load(handle)
     except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: TOML syntax error: {exc}") from None
+        raise ScenarioError(f"{path}: TOML syntax error: {' '.join(str(exc).split())}") from None
+    except RecursionError:
+        raise ScenarioError(f"{path}: nested deeper than {MAX_DEPTH} levels") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise ScenarioError(f"{path}: cannot read: {exc}") from None
+    if _depth(tree) > MAX_DEPTH:
+        raise ScenarioError(f"{path}: nested deeper than {MAX_DEPTH} levels")
+    if not tree:
+        raise ScenarioError(
+            f"{path}: empty scenario file (it needs at least backend = 'sumo' or 'highway')"
+        )
+    if "backend" not in tree:
+        raise ScenarioError(
+            f"{path}: backend: missing required key (expected 'sumo' or 'highway'; every "
+            "other key may be omitted and takes its default)"
+        )
+    return tree
 
 
 def _resolve_sumocfg(tree: dict[str, Any], base_dir: Path) -> None:

@@ -48,9 +48,12 @@ class Node:
         return []
 
     def adapter(self) -> TypeAdapter:
-        return TypeAdapter(
+        """A validator of one value of this node (finite numbers only, as the spec's models)."""
+        annotation = (
             typing.Annotated[self.annotation, *self.metadata] if self.metadata else self.annotation
         )
+        config = None if self.kind == "model" else pydantic.ConfigDict(allow_inf_nan=False)
+        return TypeAdapter(annotation, config=config)
 
 
 def _unwrap(annotation: Any) -> tuple[Any, tuple[Any, ...]]:

@@ -247,7 +247,8 @@ def _set(tree: dict[str, Any], path: Leaf, value: Any) -> None:
 
 
 def _is_number(value: Any) -> bool:
-    return isinstance(value, int | float) and not isinstance(value, bool)
+    """A finite int or float (inf and nan are left for the spec validation to name)."""
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
 
 
 def apply_shift(

@@ -4,25 +4,36 @@ One place for every knob of the simulated traffic. Units are in the field names
 (``_m``, ``_s``, ``_mps``, ``_vph``, ``_deg``, ``_rad``). Backend dicts (SUMO XML, the
 highway-env config) are produced only inside the backend adapters in ``sim/``.
 
-Every model forbids unknown keys and is frozen; :func:`scenarios.loader.load_scenario`
-turns a TOML file into a :class:`Scenario` and reports any problem as one line.
+Every model forbids unknown keys and is frozen; every number is finite and bounded by its
+field type (the bounds below are the documentation). :func:`scenarios.loader.load_scenario`
+turns a TOML file into a :class:`Scenario` and reports any problem as one line. What a file
+may omit: everything but the top-level ``backend`` (an empty or truncated file, or a TOML file
+of another program, is refused); an omitted key takes the default given here, which
+``predguard scenario show`` prints.
 """
 
 from __future__ import annotations
 
 from enum import StrEnum
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 Probability = Annotated[float, Field(ge=0.0, le=1.0)]
-NonNegative = Annotated[float, Field(ge=0.0)]
-Positive = Annotated[float, Field(gt=0.0)]
+
+MAX_FLOW_VPH = 4000.0
+"""Road users per hour per approach: beyond any real arm (a lane carries ~1800 veh/h), and
+SUMO's start-up with such demand already takes many seconds and gigabytes."""
+MAX_FLOW_SCALE = 4.0
+"""Per-approach multiplier of ``flow_vph``."""
 
 
 class _Frozen(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, strict=False, validate_default=True)
+    # allow_inf_nan=False: TOML spells inf and nan; no knob means anything at either
+    model_config = ConfigDict(
+        extra="forbid", frozen=True, strict=False, validate_default=True, allow_inf_nan=False
+    )
 
 
 class Backend(StrEnum):
@@ -136,9 +147,11 @@ class Mix(_Frozen):
 class Demand(_Frozen):
     """How much traffic comes from each approach and where it goes."""
 
-    flow_vph: NonNegative = 500.0
+    flow_vph: Annotated[float, Field(ge=0.0, le=MAX_FLOW_VPH)] = 500.0
     """Road users per hour per approach (all kinds, pedestrians included)."""
-    flow_scale: dict[Approach, NonNegative] = Field(default_factory=dict)
+    flow_scale: dict[Approach, Annotated[float, Field(ge=0.0, le=MAX_FLOW_SCALE)]] = Field(
+        default_factory=dict
+    )
     """Optional per-approach multipliers of ``flow_vph`` (e.g. ``{south = 1.5}``)."""
     turns: TurnRatios = TurnRatios()
     mix: Mix = Mix()
@@ -166,11 +179,27 @@ class Behavior(_Frozen):
     impatience: Probability = 0.0
     jm_ignore_foe_prob: Probability = 0.0
     """Probability of ignoring a foe with right of way at a junction."""
-    jm_drive_after_red_time_s: Annotated[float, Field(ge=-1.0, le=60.0)] = -1.0
-    """Red-light running: drive through a red that started at most this long ago (-1: never)."""
+    red_light_share: Probability = 0.0
+    """Red-light running: the share of road users (drivers, cyclists, pedestrians) who run a
+    red that started at most ``red_light_window_s`` ago; the others never do. A share, not
+    SUMO's ``jmDriveAfterRedTime`` with its -1 "never" sentinel, so that the shift dial moves
+    it smoothly (interpolating from -1 went through values SUMO rejects)."""
+    red_light_window_s: Annotated[float, Field(ge=0.0, le=60.0)] = 4.0
+    """How old a red the runners still drive through, seconds (SUMO's ``jmDriveAfterRedTime``)."""
     jm_ignore_junction_foe_prob: Probability = 0.0
     """Probability of ignoring foes already inside the junction."""
     lc_assertive: Annotated[float, Field(gt=0.0, le=10.0)] = 1.0
+
+    @model_validator(mode="before")
+    @classmethod
+    def _renamed(cls, data: Any) -> Any:
+        if isinstance(data, dict) and "jm_drive_after_red_time_s" in data:
+            raise ValueError(
+                "behavior.jm_drive_after_red_time_s was replaced by red_light_share (the share "
+                "of road users who run reds, 0..1) and red_light_window_s (how old a red they "
+                "run, seconds)"
+            )
+        return data
 
 
 class Sensing(_Frozen):
@@ -190,7 +219,7 @@ class Ego(_Frozen):
     approach: Approach = Approach.SOUTH
     turn: Turn = Turn.LEFT
     target_speed_mps: Annotated[float, Field(gt=0.0, le=30.0)] = 10.0
-    depart_s: NonNegative = 0.0
+    depart_s: Annotated[float, Field(ge=0.0, le=600.0)] = 0.0
     """Departure time after the warm-up, seconds."""
     start_offset_m: Annotated[float, Field(ge=10.0, le=500.0)] = 80.0
     """Distance before the stop line where the ego starts, metres."""

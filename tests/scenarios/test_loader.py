@@ -12,8 +12,9 @@ from scenarios.loader import parse_axes, preset_names, preset_path, scenario_has
 
 
 def write(tmp_path: Path, text: str, name: str = "s.toml") -> Path:
+    """A scenario file of ``text``, with ``backend = "sumo"`` first unless it names one."""
     path = tmp_path / name
-    path.write_text(text)
+    path.write_text(text if "backend" in text else 'backend = "sumo"\n' + text)
     return path
 
 
@@ -34,7 +35,10 @@ def error_of(path: Path, **kwargs) -> str:
             "[sensing]\ndropout_prob = -0.1\n",
             "sensing.dropout_prob: expected a number between 0 and 1, got -0.1",
         ),
-        ("[demand]\nflow_vph = -5.0\n", "demand.flow_vph: expected a number >= 0, got -5.0"),
+        (
+            "[demand]\nflow_vph = -5.0\n",
+            "demand.flow_vph: expected a number between 0 and 4000, got -5.0",
+        ),
         ("[network]\nlanes = 0\n", "network.lanes: expected an integer between 1 and 4, got 0"),
         (
             "[network]\nspeed_limit_mps = 0\n",
@@ -42,7 +46,7 @@ def error_of(path: Path, **kwargs) -> str:
         ),
         (
             "[demand.flow_scale]\nsouth = -1\n",
-            "demand.flow_scale.south: expected a number >= 0, got -1",
+            "demand.flow_scale.south: expected a number between 0 and 4, got -1",
         ),
         # unknown keys
         (
@@ -93,7 +97,7 @@ def test_toml_syntax_error_names_line(tmp_path: Path) -> None:
     path = write(tmp_path, 'name = "x"\n[network\nlanes = 2\n')
     assert error_of(path) == (
         f"{path}: TOML syntax error: Expected ']' at the end of a table declaration "
-        "(at line 2, column 9)"
+        "(at line 3, column 9)"
     )
 
 
@@ -104,7 +108,18 @@ def test_missing_file(tmp_path: Path) -> None:
     assert "sumo_cross" in message  # lists the presets
 
 
-def test_empty_file_is_the_default_scenario(tmp_path: Path) -> None:
+def test_empty_file_and_missing_backend_are_refused(tmp_path: Path) -> None:
+    empty = tmp_path / "empty.toml"
+    empty.write_text("# only a comment\n")
+    assert error_of(empty) == (
+        f"{empty}: empty scenario file (it needs at least backend = 'sumo' or 'highway')"
+    )
+    bare = tmp_path / "bare.toml"
+    bare.write_text("[behavior]\nsigma = 0.2\n")
+    assert error_of(bare).startswith(f"{bare}: backend: missing required key")
+
+
+def test_backend_alone_is_the_default_scenario(tmp_path: Path) -> None:
     path = write(tmp_path, "")
     scenario = load_scenario(path)
     assert scenario.model_dump(exclude={"source"}) == Scenario().model_dump(exclude={"source"})

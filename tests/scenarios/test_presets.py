@@ -36,7 +36,7 @@ def test_sumo_cross_is_the_in_distribution_intersection() -> None:
     assert s.network.crossings and s.network.signals.enabled
     assert s.network.signals.left is LeftTurn.PERMISSIVE
     assert s.demand.mix.pedestrian > 0 and s.demand.mix.bicycle > 0
-    assert s.behavior.jm_drive_after_red_time_s == -1.0 and s.behavior.jm_ignore_foe_prob == 0.0
+    assert s.behavior.red_light_share == 0.0 and s.behavior.jm_ignore_foe_prob == 0.0
     assert (s.ego.approach.value, s.ego.turn.value) == ("south", "left")
     # 120 s: long enough for the ego to cross at every shift level (the level-0 data sets were
     # collected at 60 s; no other level-0 value changed)
@@ -46,7 +46,7 @@ def test_sumo_cross_is_the_in_distribution_intersection() -> None:
 def test_sumo_cross_shift_targets() -> None:
     base = load_scenario(preset_path("sumo_cross"))
     top = load_scenario(preset_path("sumo_cross"), shift_level=1.0)
-    assert top.behavior.jm_drive_after_red_time_s == 4.0
+    assert top.behavior.red_light_share == 1.0 and top.behavior.red_light_window_s == 4.0
     assert top.behavior.jm_ignore_foe_prob == 0.3
     assert top.behavior.jm_ignore_junction_foe_prob == 0.1
     assert top.behavior.speed_factor_dev == 0.3

@@ -52,12 +52,24 @@ def test_show_text_is_sectioned_and_marks_changes(capsys: pytest.CaptureFixture[
 @pytest.mark.parametrize(
     ("args", "expected"),
     [
-        (["--shift", "0.5"], "{path}: behavior.sigma: expected a number between 0 and 1, got 1.5"),
-        (["--shift", "2"], "{path}: shift level: expected a number between 0 and 1, got 2.0"),
+        (
+            ["--shift", "0.5"],
+            "predguard: error: {path}: behavior.sigma: expected a number between 0 and 1, got 1.5",
+        ),
+        (
+            ["--shift", "2"],
+            "predguard scenario show: error: Invalid value for '--shift': Input should be less "
+            "than or equal to 1 (see 'predguard scenario show --help')",
+        ),
+        (
+            ["--shift", "nan"],
+            "predguard scenario show: error: Invalid value for '--shift': Input should be less "
+            "than or equal to 1 (see 'predguard scenario show --help')",
+        ),
         (
             ["--shift-axes", "behavior,bogus"],
-            "--shift-axes: unknown axis 'bogus' (expected one of: behavior, composition, geometry, "
-            "demand, sensing, signals)",
+            "predguard: error: --shift-axes: unknown axis 'bogus' (expected one of: behavior, "
+            "composition, geometry, demand, sensing, signals)",
         ),
     ],
 )
@@ -65,9 +77,9 @@ def test_bad_input_is_one_line_exit_2(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], args: list[str], expected: str
 ) -> None:
     path = tmp_path / "bad.toml"
-    path.write_text("[behavior]\nsigma = 1.5\n")
+    path.write_text('backend = "sumo"\n[behavior]\nsigma = 1.5\n')
     assert main(["scenario", "show", str(path), *args]) == 2
     captured = capsys.readouterr()
     assert captured.out == ""
-    assert captured.err == f"predguard: error: {expected.format(path=path)}\n"
+    assert captured.err == f"{expected.format(path=path)}\n"
     assert "Traceback" not in captured.err

@@ -27,7 +27,7 @@ SUMO knob                   highway-env parameter
 ``jm_ignore_junction_foe``  ignores the yield orders of highway-env's ``RegulatedRoad`` (it does
                             not slow for crossing traffic; it still follows its leader)
 ``impatience``,             not mapped: highway-env's junction has no signals and no gap
-``jm_drive_after_red_time`` acceptance model to make impatient
+``red_light_share``         acceptance model to make impatient
 ==========================  ===================================================================
 """
 

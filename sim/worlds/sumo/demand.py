@@ -1,7 +1,8 @@
 """The routes file of a generated junction: vTypes, vehicle flows and pedestrian flows.
 
 - One vType per road-user kind (``car``, ``truck``, ``bus``, ``motorcycle``, ``bicycle``;
-  ``pedestrian`` for persons) with the spec's behaviour knobs; kind-specific size, maximum
+  ``pedestrian`` for persons) with the spec's behaviour knobs (a ``vTypeDistribution`` of a
+  red-running and a compliant variant when ``0 < red_light_share < 1``); kind-specific size, maximum
   speed, vClass and scale factors of accel/decel (:data:`KIND_TYPES`). ``speedFactor`` is
   ``normc(mean, dev, 0.2, 2)``. ``jmIgnoreFoeSpeed`` is set high so ``jmIgnoreFoeProb``
   really applies to moving foes (SUMO's default 0 would only let drivers ignore stopped ones).
@@ -56,30 +57,51 @@ VEHICLE_KINDS = ("car", "truck", "bus", "motorcycle", "bicycle")
 
 
 def vtype_xml(kind: str, behavior: Behavior) -> str:
-    """The ``<vType>`` of ``kind`` with the behaviour knobs."""
+    """The ``<vType>`` of ``kind`` with the behaviour knobs; with ``0 < red_light_share < 1``
+    a ``<vTypeDistribution id=kind>`` of a red-running and a compliant variant instead.
+
+    A share of 0 or 1 gives one plain vType (exactly what the former
+    ``jm_drive_after_red_time_s`` of -1, resp. the window, gave), so SUMO draws the same
+    random numbers as before at those levels.
+    """
+    share = behavior.red_light_share
+    runs = f"{behavior.red_light_window_s:.3f}"
+    if share <= 0.0:
+        return _vtype_xml(kind, kind, behavior, "-1.000")
+    if share >= 1.0:
+        return _vtype_xml(kind, kind, behavior, runs)
+    runner = _vtype_xml(f"{kind}_runs_red", kind, behavior, runs, f"{share:.6f}")
+    keeper = _vtype_xml(f"{kind}_stops_at_red", kind, behavior, "-1.000", f"{1.0 - share:.6f}")
+    return f'  <vTypeDistribution id="{kind}">\n  {runner}\n  {keeper}\n  </vTypeDistribution>'
+
+
+def _vtype_xml(
+    type_id: str, kind: str, behavior: Behavior, after_red: str, probability: str | None = None
+) -> str:
     kt = KIND_TYPES[kind]
     b = behavior
     speed = f"normc({b.speed_factor_mean:.4f},{b.speed_factor_dev:.4f},0.2,2)"
+    prob = "" if probability is None else f' probability="{probability}"'
     if kind == "pedestrian":
         return (
-            f'  <vType id="pedestrian" vClass="pedestrian" length="{kt.length_m}" '
+            f'  <vType id="{type_id}" vClass="pedestrian" length="{kt.length_m}" '
             f'width="{kt.width_m}" maxSpeed="{kt.max_speed_mps}" speedFactor="{speed}" '
             f'impatience="{b.impatience:.4f}" '
-            f'jmDriveAfterRedTime="{b.jm_drive_after_red_time_s:.3f}" '
-            f'jmIgnoreFoeProb="{b.jm_ignore_foe_prob:.4f}" jmIgnoreFoeSpeed="50"/>'
+            f'jmDriveAfterRedTime="{after_red}" '
+            f'jmIgnoreFoeProb="{b.jm_ignore_foe_prob:.4f}" jmIgnoreFoeSpeed="50"{prob}/>'
         )
     accel = b.accel_mps2 * kt.accel_scale
     decel = b.decel_mps2 * kt.decel_scale
     return (
-        f'  <vType id="{kind}" vClass="{kt.vclass}" guiShape="{kt.shape}" '
+        f'  <vType id="{type_id}" vClass="{kt.vclass}" guiShape="{kt.shape}" '
         f'length="{kt.length_m}" width="{kt.width_m}" maxSpeed="{kt.max_speed_mps}" '
         f'sigma="{b.sigma:.4f}" tau="{b.tau_s:.4f}" speedFactor="{speed}" '
         f'accel="{accel:.4f}" decel="{decel:.4f}" emergencyDecel="{max(9.0, decel):.4f}" '
         f'minGap="{b.min_gap_m * kt.min_gap_scale:.4f}" impatience="{b.impatience:.4f}" '
         f'jmIgnoreFoeProb="{b.jm_ignore_foe_prob:.4f}" jmIgnoreFoeSpeed="50" '
-        f'jmDriveAfterRedTime="{b.jm_drive_after_red_time_s:.3f}" '
+        f'jmDriveAfterRedTime="{after_red}" '
         f'jmIgnoreJunctionFoeProb="{b.jm_ignore_junction_foe_prob:.4f}" '
-        f'lcAssertive="{b.lc_assertive:.4f}"/>'
+        f'lcAssertive="{b.lc_assertive:.4f}"{prob}/>'
     )
 
 

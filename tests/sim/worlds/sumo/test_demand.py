@@ -29,7 +29,8 @@ def test_vtypes_carry_behavior_knobs() -> None:
         speed_factor_mean=1.1,
         speed_factor_dev=0.2,
         jm_ignore_foe_prob=0.25,
-        jm_drive_after_red_time_s=2.0,
+        red_light_share=1.0,
+        red_light_window_s=2.0,
         lc_assertive=2.0,
     )
     root = _routes(Scenario(behavior=behavior))
