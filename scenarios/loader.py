@@ -119,6 +119,16 @@ def _resolve_sumocfg(tree: dict[str, Any], base_dir: Path) -> None:
         network["sumocfg"] = str((base_dir / network["sumocfg"]).resolve())
 
 
+def _validate(tree: dict[str, Any], found: Path) -> Scenario:
+    tree = dict(tree)
+    tree.setdefault("source", str(found.resolve()))
+    _resolve_sumocfg(tree, found.resolve().parent)
+    try:
+        return validate_strict(Scenario, tree)
+    except ValidationError as exc:
+        raise ScenarioError(describe_error(Scenario, exc.errors()[0])) from None
+
+
 def load_scenario(
     path: str | Path, shift_level: float = 0.0, shift_axes: Sequence[str] | None = None
 ) -> Scenario:
@@ -145,15 +155,16 @@ def load_scenario(
                     f"{key}: set by the loader (--shift / --shift-axes), not in the file"
                 )
         level = check_level(shift_level)
+        if level > 0.0:
+            # the file's own (level-0) values must be valid too, even where a shift target
+            # overrides them at this level: a bad base is a bad file at every level
+            _validate(apply_shift(tree, 0.0, shift_axes), found)
         shifted = apply_shift(tree, level, shift_axes)
         shifted["shift_level"] = level
         shifted["shift_axes"] = list(moved_axes(tree, level, shift_axes))
         shifted["source"] = str(found.resolve())
         _resolve_sumocfg(shifted, found.resolve().parent)
-        try:
-            scenario = validate_strict(Scenario, shifted)
-        except ValidationError as exc:
-            raise ScenarioError(describe_error(Scenario, exc.errors()[0])) from None
+        scenario = _validate(shifted, found)
         network = scenario.network
         if network.type is NetworkType.FILE and not Path(network.sumocfg).is_file():
             raise ScenarioError(f"network.sumocfg: no such file: {network.sumocfg}")
