@@ -5,7 +5,11 @@ holds ``format_version``, ``model`` (``grip_ensemble`` or ``grip_edl``), ``membe
 ``arch`` (:class:`~predictors.grip.model.GripConfig`), ``normalisation`` (frame and scales of
 ``features.py``), ``kinds``, ``maneuvers``, ``th``/``tf``/``frame_dt_s``,
 ``data_manifest_hash`` (:func:`predictors.data.dataset.manifest_hash` of the training data),
-``training`` (the :class:`~predictors.grip.train.TrainConfig`) and ``metrics``.
+``training`` (the :class:`~predictors.grip.train.TrainConfig`), ``metrics`` and
+``weights_sha256`` (checked at load when present; the shipped weights predate it, their
+calibration's weight hash covers them). Loading refuses, with one line, anything that is
+not such a checkpoint: wrong JSON types, sizes out of bounds, truncated or garbage
+safetensors, wrong tensor names, shapes or dtypes, and NaN or infinite weights.
 
 Shipped layout (``default_weights_dir()`` = ``predictors/weights``; the layout of a weights
 root is defined in :mod:`predictors.registry`)::
@@ -17,7 +21,9 @@ root is defined in :mod:`predictors.registry`)::
 
 from __future__ import annotations
 
+import hashlib
 import json
+import math
 from dataclasses import fields
 from pathlib import Path
 
@@ -61,6 +67,7 @@ def save_checkpoint(
     tensors = {name: t.detach().contiguous().clone() for name, t in net.state().items()}
     save_file(tensors, str(out / WEIGHTS))
     config = {
+        "weights_sha256": _sha256(out / WEIGHTS),
         "format_version": FORMAT_VERSION,
         "model": "grip_edl" if edl else "grip_ensemble",
         "members": net.members,
@@ -91,6 +98,10 @@ def read_config(model_dir: Path | str) -> dict:
         cfg = json.loads(path.read_text())
     except json.JSONDecodeError as exc:
         raise PredictorError(f"{path}: not valid JSON ({exc.msg} at line {exc.lineno})") from None
+    except (OSError, UnicodeDecodeError, RecursionError) as exc:
+        raise PredictorError(f"{path}: cannot read ({type(exc).__name__})") from None
+    if not isinstance(cfg, dict):
+        raise PredictorError(f"{path}: expected a JSON object, got {type(cfg).__name__}")
     expect = {
         "format_version": FORMAT_VERSION,
         "kinds": list(KINDS),
@@ -108,31 +119,86 @@ def read_config(model_dir: Path | str) -> dict:
     return cfg
 
 
+MAX_MEMBERS = 64
+MAX_WIDTH = 4096
+"""Bounds on ``members`` and on each integer of ``arch``: beyond them a config is corrupt,
+and building the network would allocate without bound."""
+
+
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def _is_int(value: object) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _arch(arch: object, where: Path) -> GripConfig:
+    """``config.json``'s ``arch`` as a GripConfig: exactly its keys, typed and bounded."""
+    known = {f.name: f for f in fields(GripConfig)}
+    if not isinstance(arch, dict) or set(arch) != set(known):
+        keys = sorted(arch) if isinstance(arch, dict) else type(arch).__name__
+        raise PredictorError(f"{where}: arch keys {keys} differ from {sorted(known)}")
+    for name, value in arch.items():
+        if known[name].type in (int, "int"):
+            ok = _is_int(value) and 1 <= value <= MAX_WIDTH
+        else:
+            ok = isinstance(value, int | float) and not isinstance(value, bool)
+            ok = ok and math.isfinite(value) and value > 0
+        if not ok:
+            raise PredictorError(f"{where}: arch.{name} = {value!r} is not a valid size")
+    return GripConfig(**arch)
+
+
 def load_net(model_dir: Path | str) -> tuple[GripNet, dict]:
-    """The stacked network and config of a checkpoint directory."""
+    """The stacked network and config of a checkpoint directory.
+
+    Raises:
+        PredictorError: one line for a missing, unreadable or mistyped ``config.json``, a
+            truncated or garbage ``weights.safetensors``, tensors of the wrong names, shapes
+            or dtype, and tensors holding NaN or infinities.
+    """
     d = Path(model_dir)
     cfg = read_config(d)
-    known = {f.name for f in fields(GripConfig)}
-    arch = cfg.get("arch", {})
-    if not isinstance(arch, dict) or set(arch) != known:
-        raise PredictorError(f"{d / CONFIG}: arch keys {sorted(arch)} differ from {sorted(known)}")
+    arch_cfg = _arch(cfg.get("arch"), d / CONFIG)
     members = cfg.get("members")
-    if not isinstance(members, int) or members < 1:
-        raise PredictorError(f"{d / CONFIG}: members must be a positive integer, got {members!r}")
-    arch_cfg = GripConfig(**arch)
+    if not _is_int(members) or not 1 <= members <= MAX_MEMBERS:
+        raise PredictorError(
+            f"{d / CONFIG}: members must be an integer in 1..{MAX_MEMBERS}, got {members!r}"
+        )
+    want_hash = cfg.get("weights_sha256")
+    if want_hash is not None and (d / WEIGHTS).is_file() and _sha256(d / WEIGHTS) != want_hash:
+        raise PredictorError(
+            f"{d / WEIGHTS}: SHA-256 differs from config.json's weights_sha256 (corrupt or "
+            "replaced weights)"
+        )
     try:
         tensors = load_file(str(d / WEIGHTS))
-    except (FileNotFoundError, SafetensorError, OSError) as exc:
-        raise PredictorError(f"{d / WEIGHTS}: cannot read safetensors weights ({exc})") from None
+    except (FileNotFoundError, SafetensorError, OSError, ValueError, RuntimeError) as exc:
+        reason = " ".join(str(exc).split())[:200]
+        raise PredictorError(f"{d / WEIGHTS}: cannot read safetensors weights ({reason})") from None
     shapes = {n: (members, *s) for n, s in param_shapes(arch_cfg).items()}
     if set(tensors) != set(shapes):
         missing, extra = sorted(set(shapes) - set(tensors)), sorted(set(tensors) - set(shapes))
         raise PredictorError(f"{d / WEIGHTS}: tensors missing {missing} / unexpected {extra}")
     for name, shape in shapes.items():
-        if tuple(tensors[name].shape) != shape:
+        tensor = tensors[name]
+        if tuple(tensor.shape) != shape:
             raise PredictorError(
-                f"{d / WEIGHTS}: tensor {name} has shape {tuple(tensors[name].shape)}, "
+                f"{d / WEIGHTS}: tensor {name} has shape {tuple(tensor.shape)}, "
                 f"the config implies {shape}"
+            )
+        if not tensor.dtype.is_floating_point:
+            raise PredictorError(f"{d / WEIGHTS}: tensor {name} is {tensor.dtype}, not a float")
+        if not bool(torch.isfinite(tensor).all()):
+            bad = int((~torch.isfinite(tensor)).sum())
+            raise PredictorError(
+                f"{d / WEIGHTS}: tensor {name} holds {bad} NaN or infinite values; "
+                "the checkpoint is corrupt (every prediction would be invalid)"
             )
     net = GripNet(arch_cfg, members)
     net.load_state({n: t.to(torch.float32) for n, t in tensors.items()})

@@ -30,12 +30,14 @@ from __future__ import annotations
 
 import hashlib
 import json
+import zipfile
+import zlib
 from dataclasses import dataclass, fields
 from pathlib import Path
 
 import numpy as np
 
-from predictors.base import TF, TH, F, PredictionInput, PredictorError
+from predictors.base import KINDS, MANEUVERS, TF, TH, F, PredictionInput, PredictorError
 
 MANIFEST = "manifest.json"
 SHARD_ARRAYS: tuple[str, ...] = (
@@ -160,31 +162,140 @@ def write_shard(path: Path, windows: SceneWindows) -> dict:
     }
 
 
+SHARD_DTYPES: dict[str, np.dtype] = {
+    "hist": np.dtype(np.float32),
+    "valid": np.dtype(bool),
+    "kind": np.dtype(np.int8),
+    "ids": np.dtype(np.int64),
+    "agent_mask": np.dtype(bool),
+    "future": np.dtype(np.float32),
+    "future_valid": np.dtype(bool),
+    "label": np.dtype(np.int8),
+    "route_maneuver": np.dtype(np.int8),
+    "target": np.dtype(bool),
+    "episode": np.dtype(np.int32),
+    "t_s": np.dtype(np.float32),
+}
+"""The documented dtype of every shard array; a shard's array must be of the same kind
+(float, bool, integer) and is cast to it."""
+MAX_SHARD_BYTES = 4 << 30
+"""Largest uncompressed shard :func:`read_shard` inflates (a zip bomb stops here)."""
+
+
+def _array(z, name: str, path: Path) -> np.ndarray:
+    want = SHARD_DTYPES[name]
+    info = z.zip.getinfo(f"{name}.npy") if hasattr(z, "zip") else None
+    if info is not None and info.file_size > MAX_SHARD_BYTES:
+        raise PredictorError(f"{path}: array {name} inflates to {info.file_size} bytes")
+    a = z[name]
+    if a.dtype.kind != want.kind and not (want.kind == "i" and a.dtype.kind == "u"):
+        raise PredictorError(f"{path}: array {name} is {a.dtype}, expected {want}")
+    if want.kind == "i" and a.size and (a.min() < np.iinfo(want).min or a.max() > np.iinfo(want).max):
+        raise PredictorError(f"{path}: array {name} has values outside {want}")
+    return a.astype(want, copy=False)
+
+
+def _check_values(w: SceneWindows, path: Path) -> None:
+    """The invariants :func:`write_shard`'s callers keep, so that a corrupt shard cannot pass
+    for data: codes in range, finite numbers where they count, targets that are samples."""
+    n_kinds = len(KINDS)
+    if w.kind.size and (w.kind.min() < 0 or w.kind.max() >= n_kinds):
+        raise PredictorError(f"{path}: kind codes outside 0..{n_kinds - 1}")
+    for name in ("label", "route_maneuver"):
+        codes = getattr(w, name)
+        if codes.size and (codes.min() < -1 or codes.max() >= len(MANEUVERS)):
+            raise PredictorError(f"{path}: {name} codes outside -1..{len(MANEUVERS) - 1}")
+    if not np.isfinite(w.t_s).all():
+        raise PredictorError(f"{path}: t_s holds NaN or infinite times")
+    seen = w.valid & w.agent_mask[:, :, None]
+    if not np.isfinite(w.hist[seen]).all():
+        raise PredictorError(f"{path}: hist holds NaN or infinite values in observed frames")
+    known = w.future_valid & w.agent_mask[:, :, None]
+    if not np.isfinite(w.future[known]).all():
+        raise PredictorError(f"{path}: future holds NaN or infinite values in valid frames")
+    bad = w.target & ~(w.agent_mask & w.future_valid.all(axis=-1) & (w.label >= 0))
+    if bad.any():
+        raise PredictorError(
+            f"{path}: {int(bad.sum())} targets lack an agent, a full future or a label"
+        )
+
+
 def read_shard(path: Path) -> SceneWindows:
-    """Read one shard (no pickle)."""
-    with np.load(path, allow_pickle=False) as z:
-        missing = [a for a in SHARD_ARRAYS if a not in z.files]
-        if missing:
-            raise PredictorError(f"{path}: shard lacks arrays {missing}")
-        return SceneWindows(**{name: z[name] for name in SHARD_ARRAYS})
+    """Read one shard (no pickle), checked: its arrays, their dtypes, shapes and invariants.
+
+    Raises:
+        PredictorError: one line for an unreadable, truncated or garbage file, a missing or
+            object array, a wrong dtype or shape, or values no collection writes.
+    """
+    try:
+        z = np.load(path, allow_pickle=False)
+        if not isinstance(z, np.lib.npyio.NpzFile):
+            raise PredictorError(f"{path}: a single .npy array, expected an .npz shard")
+        with z:
+            missing = [a for a in SHARD_ARRAYS if a not in z.files]
+            if missing:
+                raise PredictorError(f"{path}: shard lacks arrays {missing}")
+            w = SceneWindows(**{name: _array(z, name, path) for name in SHARD_ARRAYS})
+    except PredictorError:
+        raise
+    except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as exc:
+        reason = " ".join(str(exc).split())[:160] or type(exc).__name__
+        raise PredictorError(f"{path}: not a readable shard ({reason})") from None
+    if w.agent_mask.ndim != 2:
+        raise PredictorError(f"{path}: agent_mask must be (S, N), got {w.agent_mask.shape}")
+    try:
+        w.validate()
+    except ValueError as exc:
+        raise PredictorError(f"{path}: {exc}") from None
+    _check_values(w, path)
+    return w
 
 
 def read_manifest(data_dir: Path) -> dict:
-    """The manifest of a data directory, or one clear error."""
+    """The manifest of a data directory, or one clear error.
+
+    Its ``shards`` must be a list of entries, each with ``file`` (a file name inside
+    ``data_dir``: no folders, no ``..``), non-negative integer ``num_scenes`` and
+    ``num_samples`` and optionally ``sha256``.
+    """
     path = Path(data_dir) / MANIFEST
     if not path.is_file():
         raise PredictorError(
             f"{data_dir}: no {MANIFEST}; is this a directory written by `predguard collect`?"
         )
     try:
-        return json.loads(path.read_text())
+        manifest = json.loads(path.read_text())
     except json.JSONDecodeError as exc:
         raise PredictorError(f"{path}: not valid JSON ({exc.msg} at line {exc.lineno})") from None
+    except (OSError, UnicodeDecodeError, RecursionError) as exc:
+        raise PredictorError(f"{path}: cannot read ({type(exc).__name__})") from None
+    if not isinstance(manifest, dict):
+        raise PredictorError(f"{path}: expected a JSON object, got {type(manifest).__name__}")
+    shards = manifest.get("shards", [])
+    if not isinstance(shards, list):
+        raise PredictorError(f"{path}: shards must be a list")
+    for i, entry in enumerate(shards):
+        _check_entry(entry, f"{path}: shards[{i}]")
+    return manifest
+
+
+def _check_entry(entry: object, where: str) -> None:
+    if not isinstance(entry, dict):
+        raise PredictorError(f"{where}: expected an object with file, num_scenes, num_samples")
+    name = entry.get("file")
+    if not isinstance(name, str) or not name or Path(name).name != name or name in (".", ".."):
+        raise PredictorError(f"{where}: file must be a file name inside the data folder, got {name!r}")
+    for key in ("num_scenes", "num_samples"):
+        value = entry.get(key)
+        if not isinstance(value, int) or isinstance(value, bool) or value < 0:
+            raise PredictorError(f"{where}: {key} must be a non-negative integer, got {value!r}")
+    if "sha256" in entry and not isinstance(entry["sha256"], str):
+        raise PredictorError(f"{where}: sha256 must be a string")
 
 
 def manifest_hash(manifest: dict) -> str:
     """A stable hash of a manifest's shard list (recorded in checkpoints)."""
-    shards = sorted((s["file"], s["sha256"]) for s in manifest.get("shards", []))
+    shards = sorted((s["file"], s.get("sha256", "")) for s in manifest.get("shards", []))
     return hashlib.sha256(json.dumps(shards).encode()).hexdigest()[:16]
 
 
@@ -206,11 +317,13 @@ def load_dataset(data_dir: Path | str, verify_hash: bool = False) -> tuple[Scene
     parts = []
     for entry in shards:
         path = data_dir / entry["file"]
+        if path.is_symlink() or not path.resolve().is_relative_to(data_dir.resolve()):
+            raise PredictorError(f"{data_dir}: shard {entry['file']} lies outside the data folder")
         if not path.is_file():
             raise PredictorError(
                 f"{data_dir}: shard {entry['file']} is in the manifest but not on disk"
             )
-        if verify_hash and file_sha256(path) != entry["sha256"]:
+        if verify_hash and file_sha256(path) != entry.get("sha256"):
             raise PredictorError(f"{path}: SHA-256 does not match the manifest")
         w = read_shard(path)
         if w.num_scenes != entry["num_scenes"] or w.num_samples != entry["num_samples"]:
