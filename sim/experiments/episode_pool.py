@@ -86,9 +86,10 @@ def episode_pool(workers: int) -> Iterator[ProcessPoolExecutor]:
         yield pool
     except BaseException:
         # Ctrl-C, SIGTERM or an error in the parent: the running episodes' results would be
-        # thrown away anyway, so end their processes instead of waiting for them (after
-        # cancelling the queue, so that no replacement worker starts meanwhile).
-        pool.shutdown(wait=False, cancel_futures=True)
+        # thrown away anyway, so end their processes instead of waiting for them; the pool
+        # then sees them die and the shutdown below returns at once. (Not shutdown(wait=False)
+        # first: it leaves the pool's manager thread waiting forever, and the interpreter's
+        # exit joins it.)
         processes = getattr(pool, "_processes", None) or {}  # pid -> Process (CPython)
         for process in list(processes.values()):
             with contextlib.suppress(OSError, AttributeError):
