@@ -11,6 +11,7 @@ Usage: ``python -m sim.cli.demo [--out logs/demo] [--seeds 3] [--workers 2]``
 from __future__ import annotations
 
 import argparse
+import shutil
 import sys
 import time
 from pathlib import Path
@@ -57,7 +58,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     from sim.experiments.spec import RunSpec
-    from sim.experiments.sweep import run_sweep
+    from sim.experiments.sweep import SweepFolderMismatch, run_sweep
 
     start = time.perf_counter()
     sweep_dir = args.out / "sweep"
@@ -67,9 +68,16 @@ def main(argv: list[str] | None = None) -> int:
         flush=True,
     )
     try:
-        records = run_sweep(
-            RunSpec(SCENARIO), LEVELS, args.seeds, POLICIES, sweep_dir, workers=args.workers
-        )
+        try:
+            records = run_sweep(
+                RunSpec(SCENARIO), LEVELS, args.seeds, POLICIES, sweep_dir, workers=args.workers
+            )
+        except SweepFolderMismatch as exc:  # a demo of older code or weights: start afresh
+            print(f"predguard demo: {exc}; starting {sweep_dir} afresh", flush=True)
+            shutil.rmtree(sweep_dir)
+            records = run_sweep(
+                RunSpec(SCENARIO), LEVELS, args.seeds, POLICIES, sweep_dir, workers=args.workers
+            )
         print(f"recording one shifted gated episode ({RECORDED}) ...", flush=True)
         rrd, metrics = record_episode(args.out, **RECORDED)
     except USER_ERRORS as exc:

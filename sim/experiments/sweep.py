@@ -3,6 +3,14 @@
 - One JSON file per cell in ``OUT/cells/`` written as soon as the cell finishes (atomic
   rename), so an interrupted sweep resumes and skips finished cells; a cell that fails is
   recorded with its error (``status = "error"``) and the sweep goes on (re-run to retry).
+- ``OUT/sweep.json`` says what the cells are computed from (the resolved scenario's SHA-256
+  at each level, the predictor, the weights' and the calibration's SHA-256, the episode
+  overrides, the code version); resuming into a folder of another sweep is refused, as is a
+  folder with cells but no ``sweep.json``. Cell keys are exact in the level. A cell file
+  that cannot be read is run again, with a warning.
+- A worker process that dies is recorded as a failed cell and the pool is restarted
+  (:func:`_local_run`). Bad ``--weights``/``--calibration``, no policy, or a Ray address
+  nobody listens on (checked within :data:`RAY_CONNECT_TIMEOUT_S`) fail before any cell.
 - The same seeds for every policy (paired comparison).
 - ``random:auto`` runs after the other cells of its level: its rate is the mean gate
   fallback fraction of the first ``gated:`` policy of the sweep at that level, from its
@@ -24,9 +32,12 @@ import json
 import math
 import os
 import re
+import socket
+import sys
 import time
 from collections.abc import Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, wait
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -47,8 +58,16 @@ class Cell:
 
     @property
     def key(self) -> str:
+        """The cell's file name: exact in the level (``0.5`` as ``L0.5``; a level ``%g``
+        would round, such as 0.1234561, by its full ``repr``), so no two cells share one."""
         safe = re.sub(r"[^A-Za-z0-9_.-]", "_", self.policy)
-        return f"L{self.level:g}_s{self.seed}_{safe}"
+        return f"L{level_text(self.level)}_s{self.seed}_{safe}"
+
+
+def level_text(level: float) -> str:
+    """``level`` as short text that reads back as exactly the same float."""
+    short = f"{level:g}"
+    return short if float(short) == level else repr(float(level))
 
 
 def run_cell(spec: RunSpec, cell: Cell, policy_name: str) -> dict:
@@ -113,22 +132,91 @@ def write_cell(out: Path, cell: Cell, record: dict) -> Path:
     return path
 
 
-def read_cells(out: Path) -> dict[str, dict]:
+def read_cells(out: Path, unreadable: list[Path] | None = None) -> dict[str, dict]:
+    """Cell key -> record of every cell file in ``out``; a file that is not a JSON object
+    (a torn write, a disk fault) is skipped and appended to ``unreadable``."""
     folder = out / CELLS_DIR
     if not folder.is_dir():
         return {}
-    return {p.stem: json.loads(p.read_text()) for p in sorted(folder.glob("*.json"))}
+    cells: dict[str, dict] = {}
+    for path in sorted(folder.glob("*.json")):
+        try:
+            record = json.loads(path.read_text())
+        except (OSError, UnicodeDecodeError, ValueError, RecursionError):
+            record = None
+        if isinstance(record, dict):
+            cells[path.stem] = record
+        elif unreadable is not None:
+            unreadable.append(path)
+    return cells
 
 
 # ---------------------------------------------------------------------------- executors
+WORKER_DIED = (
+    "the worker process died (killed by a signal: the OOM killer, SIGKILL, or a crash "
+    "inside the simulator)"
+)
+
+
 def _local_run(spec: RunSpec, jobs: list[tuple[Cell, str]], workers: int, on_done) -> None:
-    # every cell in a fresh process, also with one worker (sim/experiments/episode_pool.py says why)
-    with episode_pool(workers) as pool:
-        pending: dict[Future, Cell] = {pool.submit(run_cell, spec, c, n): c for c, n in jobs}
-        while pending:
-            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+    """Run ``jobs`` on fresh processes (sim/experiments/episode_pool.py says why), at most
+    ``workers`` at a time, surviving dead workers.
+
+    A worker that dies (SIGKILL, the OOM killer) breaks the whole pool. With one cell in
+    flight that cell is recorded as failed with :data:`WORKER_DIED` and the others go on in a
+    new pool. With several in flight every one of them fails alike, so they run again one at
+    a time, where a death names its cell (a cell killed once by an outside hand then
+    succeeds on its second run).
+    """
+    queue = list(jobs)
+    suspects: list[tuple[Cell, str]] = []
+    while queue or suspects:
+        if suspects:
+            batch, width = [suspects.pop(0)], 1
+        else:
+            batch, width, queue = queue, workers, []
+        in_flight, not_started = _pool_pass(spec, batch, width, on_done)
+        if len(in_flight) == 1:  # the only cell running: it is the one that died
+            cell, name = in_flight[0]
+            on_done(cell, _died_record(cell, name))
+        else:
+            suspects.extend(in_flight)
+        queue = not_started + queue
+
+
+def _pool_pass(spec, jobs, width: int, on_done) -> tuple[list, list]:
+    """Run ``jobs`` with at most ``width`` in flight until done or the pool breaks; returns
+    ``(in flight when it broke, not started)`` (both empty when every job finished)."""
+    pending = list(reversed(jobs))
+    with episode_pool(width) as pool:
+        running: dict[Future, tuple[Cell, str]] = {}
+        while pending or running:
+            while pending and len(running) < width:
+                job = pending.pop()
+                running[pool.submit(run_cell, spec, *job)] = job
+            done, _ = wait(running, return_when=FIRST_COMPLETED)
             for fut in done:
-                on_done(pending.pop(fut), fut.result())
+                job = running.pop(fut)
+                try:
+                    record = fut.result()
+                except BrokenProcessPool:
+                    return [job, *running.values()], list(reversed(pending))
+                on_done(job[0], record)
+    return [], []
+
+
+def _died_record(cell: Cell, policy_name: str) -> dict:
+    now = time.time()
+    return {
+        "level": cell.level,
+        "seed": cell.seed,
+        "policy": cell.policy,
+        "resolved_policy": policy_name,
+        "status": "error",
+        "error": WORKER_DIED,
+        "started_at": now,
+        "finished_at": now,
+    }
 
 
 def _ray_run(spec, jobs, workers: int, address: str | None, on_done) -> None:
@@ -179,6 +267,126 @@ def auto_rate(records: Sequence[dict], level: float, gated: str) -> float:
     return float(sum(fr) / len(fr)) if fr else 0.0
 
 
+class SweepFolderMismatch(SimError):
+    """``--out`` holds cells of another sweep (or of unknown origin): refused, not reused."""
+
+
+SWEEP_MANIFEST = "sweep.json"
+RAY_CONNECT_TIMEOUT_S = 10.0
+IDENTITY = (
+    "scenario",
+    "shift_axes",
+    "predictor",
+    "predict_every",
+    "overrides",
+    "weights_sha256",
+    "calibration_sha256",
+    "code",
+)
+"""What a sweep folder is for: a resume must match on every one (levels, seeds and policies
+may differ: cells are keyed by them)."""
+
+
+def sweep_manifest(spec: RunSpec, levels: Sequence[float], parts) -> dict:
+    """What the cells of this sweep are computed from: the spec, the SHA-256 of the resolved
+    scenario at each level, of the weights and of the calibration, and the code version."""
+    from sim.experiments.provenance import (
+        file_sha256,
+        git_state,
+        scenario_sha256,
+        software_versions,
+        weights_sha256,
+    )
+
+    cal = (
+        None if parts.calibration_dir is None else Path(parts.calibration_dir) / "calibration.json"
+    )
+    return {
+        "scenario": spec.scenario,
+        "shift_axes": None if spec.shift_axes is None else list(spec.shift_axes),
+        "predictor": spec.predictor,
+        "predict_every": spec.predict_every,
+        "overrides": dict(spec.overrides),
+        "weights_sha256": weights_sha256(parts.model_dir),
+        "calibration_sha256": file_sha256(cal) if cal is not None and cal.is_file() else None,
+        "code": {"predguard": software_versions()["predguard"], "git_commit": git_state()[0]},
+        "scenario_sha256": {
+            level_text(float(lv)): scenario_sha256(spec.scenario_at(float(lv))) for lv in levels
+        },
+    }
+
+
+def _short(value: object) -> str:
+    text = json.dumps(value, sort_keys=True)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def claim_folder(out: Path, manifest: dict) -> None:
+    """Write ``out/sweep.json``, or check that the sweep already in ``out`` is this one.
+
+    Raises:
+        SweepFolderMismatch: the folder holds cells of a sweep with another scenario (at a shared
+            level), predictor, weights, calibration, episode overrides or code version, or
+            cells without a ``sweep.json`` (their origin is unknown).
+    """
+    path = out / SWEEP_MANIFEST
+    has_cells = (out / CELLS_DIR).is_dir() and any((out / CELLS_DIR).glob("*.json"))
+    if path.is_file():
+        try:
+            old = json.loads(path.read_text())
+        except (OSError, UnicodeDecodeError, ValueError):
+            old = None
+        if not isinstance(old, dict):
+            raise SweepFolderMismatch(
+                f"{path} is unreadable; cannot tell what its cells are (use a new --out)"
+            )
+        for key in IDENTITY:
+            if old.get(key) != manifest[key]:
+                raise SweepFolderMismatch(
+                    f"{out} holds a sweep with another {key} ({_short(old.get(key))}, now "
+                    f"{_short(manifest[key])}); use a new --out to keep both"
+                )
+        old_levels = (
+            old.get("scenario_sha256") if isinstance(old.get("scenario_sha256"), dict) else {}
+        )
+        for level, sha in manifest["scenario_sha256"].items():
+            if level in old_levels and old_levels[level] != sha:
+                raise SweepFolderMismatch(
+                    f"{out} holds a sweep of another resolved scenario at level {level} "
+                    "(its SHA-256 differs); use a new --out to keep both"
+                )
+        manifest = {**manifest, "scenario_sha256": {**old_levels, **manifest["scenario_sha256"]}}
+    elif has_cells:
+        raise SweepFolderMismatch(
+            f"{out} holds cells but no {SWEEP_MANIFEST} (an older predguard's sweep?), so "
+            "what they were computed from is unknown; use a new --out"
+        )
+    tmp = path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(jsonable(manifest), indent=1, sort_keys=True))
+    tmp.replace(path)
+
+
+def check_ray_address(address: str | None) -> None:
+    """Refuse, within :data:`RAY_CONNECT_TIMEOUT_S`, a Ray address nobody listens on (``ray.init``
+    would retry for minutes). ``None``, ``auto`` and ``local`` are left to Ray."""
+    if not address or address in ("auto", "local"):
+        return
+    target = address.removeprefix("ray://")
+    host, _, port = target.rpartition(":")
+    if not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise SimError(f"--address {address!r}: expected HOST:PORT or ray://HOST:PORT")
+    try:
+        socket.create_connection(
+            (host.strip("[]"), int(port)), timeout=RAY_CONNECT_TIMEOUT_S
+        ).close()
+    except OSError as exc:
+        reason = exc.strerror or type(exc).__name__
+        raise SimError(
+            f"--address {address}: no Ray cluster reachable within {RAY_CONNECT_TIMEOUT_S:g} s "
+            f"({reason})"
+        ) from None
+
+
 def run_sweep(
     spec: RunSpec,
     levels: Sequence[float],
@@ -198,13 +406,17 @@ def run_sweep(
     Every cell runs in a fresh worker process (see ``_local_run``), also with ``workers = 1``.
 
     Raises:
-        SimError: bad arguments (unknown policy or score, ``random:auto`` without a gated
-            policy, unknown executor). Cell failures are recorded, not raised.
+        SimError: bad arguments (no policy, unknown policy or score, ``random:auto`` without
+            a gated policy, unknown executor, an unreachable Ray address), a folder holding
+            another sweep (:func:`claim_folder`). Cell failures are recorded, not raised.
+        PredictorError, DetectorError: unreadable weights or calibration, before any cell.
         KeyboardInterrupt: on Ctrl-C; the finished cells stay on disk.
     """
     out = Path(out)
     seed_list = list(range(seeds)) if isinstance(seeds, int) else [int(s) for s in seeds]
     policies = [p.strip() for p in policies if p.strip()]
+    if not policies or not seed_list or not levels:
+        raise SimError("a sweep needs at least one policy, one seed and one level")
     gated = [p for p in policies if p.startswith("gated:")]
     for p in policies:  # validate names up front (thresholds are checked in the cells)
         if p == "random:auto":
@@ -212,9 +424,19 @@ def run_sweep(
                 raise SimError("random:auto needs a gated:SCORE policy in the same sweep")
             continue
         check_policy(p)
+    if executor == "ray":
+        check_ray_address(address)
+    elif executor != "local":
+        raise SimError(f"unknown executor {executor!r}; use local or ray")
     spec.scenario_at(float(levels[0]))  # a bad scenario fails here, once
+    # a bad --weights or --calibration fails here, before any cell (not in every cell)
+    parts = build_components(spec, need_calibration=bool(gated))
     out.mkdir(parents=True, exist_ok=True)
-    done = read_cells(out)
+    claim_folder(out, sweep_manifest(spec, levels, parts))
+    unreadable: list[Path] = []
+    done = read_cells(out, unreadable)
+    for path in unreadable:
+        print(f"predguard: warning: {path} is unreadable; running that cell again", file=sys.stderr)
     records = [r for r in done.values() if r.get("status") == "ok"]
     cells = [Cell(float(lv), s, p) for lv in levels for s in seed_list for p in policies]
     todo = [c for c in cells if done.get(c.key, {}).get("status") != "ok"]

@@ -117,9 +117,7 @@ def bad_command_lines(tmp: Path) -> list[BadLine]:
         if any(p.required for p in cmd.params):
             lines.append(BadLine(words, None, "no arguments"))
         lines.append(BadLine((*words, *base, "--no-such-option"), None, "unknown option"))
-        takes_many = any(
-            p.param_type_name == "argument" and p.nargs != 1 for p in cmd.params
-        )
+        takes_many = any(p.param_type_name == "argument" and p.nargs != 1 for p in cmd.params)
         if not takes_many:
             lines.append(BadLine((*words, *base, "extra"), None, "extra argument"))
         for param in cmd.params:

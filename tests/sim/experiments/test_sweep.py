@@ -74,9 +74,13 @@ def test_sweep_resume_skips_finished_cells_and_records_failures(tmp_path, cal_di
     for p in (out / "cells").glob("*.json"):
         if p.name != "L0_s0_ungated.json":
             assert p.stat().st_mtime_ns == stamps[p.name], "a finished cell was re-run"
-    # a failing cell is recorded and the others still run
-    bad = sweep(tmp_path / "bad", cal_dir, predictor="no_such_module:X", policies=["ungated"])
-    assert bad[0]["status"] == "error" and "no_such_module" in bad[0]["error"]
+    # a predictor that cannot be built fails before any cell
+    with pytest.raises(SimError, match="no_such_module"):
+        sweep(tmp_path / "nope", cal_dir, predictor="no_such_module:X", policies=["ungated"])
+    # a cell that fails inside its worker is recorded and the others still run
+    failing = "tests.sim.experiments.faulty:FailingInWorker"
+    bad = sweep(tmp_path / "bad", cal_dir, predictor=failing, policies=["ungated"])
+    assert bad[0]["status"] == "error" and "injected predictor fault" in bad[0]["error"]
     assert "Failed cells" in (tmp_path / "bad" / "report.md").read_text()
 
 
