@@ -74,3 +74,22 @@ def test_tee_stem_renormalises_missing_straight() -> None:
 def test_no_crossings_no_pedestrians() -> None:
     root = _routes(Scenario(network=Network(crossings=False)))
     assert list(root.iter("personFlow")) == []
+
+
+def test_red_light_share_is_a_type_distribution() -> None:
+    from sim.worlds.sumo.demand import vtype_xml
+
+    half = ET.fromstring(f"<r>{vtype_xml('car', Behavior(red_light_share=0.25))}</r>")
+    (dist,) = half.iter("vTypeDistribution")
+    assert dist.get("id") == "car"
+    variants = {t.get("id"): t for t in dist.iter("vType")}
+    runs, stops = variants["car_runs_red"], variants["car_stops_at_red"]
+    assert float(runs.get("probability")) == 0.25 and float(stops.get("probability")) == 0.75
+    assert float(runs.get("jmDriveAfterRedTime")) == 4.0
+    assert float(stops.get("jmDriveAfterRedTime")) == -1.0
+    for share, after_red in ((0.0, -1.0), (1.0, 4.0)):  # the ends: one plain vType
+        root = ET.fromstring(f"<r>{vtype_xml('car', Behavior(red_light_share=share))}</r>")
+        assert not list(root.iter("vTypeDistribution"))
+        (plain,) = root.iter("vType")
+        assert plain.get("id") == "car" and "probability" not in plain.attrib
+        assert float(plain.get("jmDriveAfterRedTime")) == after_red
