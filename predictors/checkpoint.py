@@ -170,12 +170,6 @@ def load_net(model_dir: Path | str) -> tuple[GripNet, dict]:
         raise PredictorError(
             f"{d / CONFIG}: members must be an integer in 1..{MAX_MEMBERS}, got {members!r}"
         )
-    want_hash = cfg.get("weights_sha256")
-    if want_hash is not None and (d / WEIGHTS).is_file() and _sha256(d / WEIGHTS) != want_hash:
-        raise PredictorError(
-            f"{d / WEIGHTS}: SHA-256 differs from config.json's weights_sha256 (corrupt or "
-            "replaced weights)"
-        )
     try:
         tensors = load_file(str(d / WEIGHTS))
     except (FileNotFoundError, SafetensorError, OSError, ValueError, RuntimeError) as exc:
@@ -200,6 +194,13 @@ def load_net(model_dir: Path | str) -> tuple[GripNet, dict]:
                 f"{d / WEIGHTS}: tensor {name} holds {bad} NaN or infinite values; "
                 "the checkpoint is corrupt (every prediction would be invalid)"
             )
+    # last: the checks above name what is wrong with a replaced file; this catches the rest
+    want_hash = cfg.get("weights_sha256")
+    if want_hash is not None and _sha256(d / WEIGHTS) != want_hash:
+        raise PredictorError(
+            f"{d / WEIGHTS}: SHA-256 differs from config.json's weights_sha256 (corrupt or "
+            "replaced weights)"
+        )
     net = GripNet(arch_cfg, members)
     net.load_state({n: t.to(torch.float32) for n, t in tensors.items()})
     return net.eval(), cfg

@@ -63,6 +63,7 @@ def test_evaluate_rejects_data_with_other_shapes(workspace, capsys):
     args = ["evaluate", "--quiet", "--no-alarms", "--weights", str(workspace / "w")]
     assert main([*args, str(workspace / "id"), str(bad)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
+    # refused when the shard is read (predictors.data.dataset checks every shard's shapes)
     assert err == [
-        "predguard: error: data set short_history: hist must be (8, 12, 6, 4), got (8, 12, 4, 4)"
+        f"predguard: error: {bad / 'shard-0.npz'}: hist must be (8, 12, 6, 4), got (8, 12, 4, 4)"
     ]
