@@ -7,7 +7,9 @@ printed as one line on stderr with exit code 2; ``--debug`` shows the traceback 
 from __future__ import annotations
 
 import importlib
+import os
 import sys
+import threading
 
 import typer
 
@@ -79,6 +81,25 @@ def _usage_line(exc: BaseException) -> str:
     return f"{command}: error: {message} (see '{command} --help')"
 
 
+def _exit_now_if_threads_would_hang() -> None:
+    """After an interrupt, leave at once if a worker pool's manager thread is still alive.
+
+    The interpreter joins such (non-daemon) threads at exit, and a process pool whose workers
+    were terminated mid-start can leave its manager thread waiting forever: the command said
+    what it kept and then never ended. Everything worth keeping is on disk by now (cells,
+    shards and manifests are written atomically, recordings closed), so flush and exit.
+    """
+    stray = [
+        t
+        for t in threading.enumerate()
+        if t is not threading.main_thread() and not t.daemon and t.is_alive()
+    ]
+    if stray:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(EXIT_INTERRUPTED)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the console script; returns the exit code.
 
@@ -100,6 +121,7 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_USAGE
     except Interrupted as exc:
         print(f"predguard: interrupted: {exc}", file=sys.stderr)
+        _exit_now_if_threads_would_hang()
         return EXIT_INTERRUPTED
     except KeyboardInterrupt:  # outside a command's own handler (e.g. while importing)
         print("predguard: interrupted: nothing was written", file=sys.stderr)
