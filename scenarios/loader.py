@@ -1,7 +1,9 @@
 """Load a scenario TOML file into a validated :class:`~scenarios.spec.Scenario`.
 
-Every problem (missing file, TOML syntax, unknown key, wrong type, out-of-range value, bad
-``[shift]`` target) is a :class:`~scenarios.errors.ScenarioError` with one line::
+Every problem (missing file, TOML syntax, unknown key, wrong type, out-of-range or
+non-finite value, nesting deeper than :data:`MAX_DEPTH`, an empty file or one without
+``backend``, bad ``[shift]`` target) is a :class:`~scenarios.errors.ScenarioError` with one
+line::
 
     scenarios/presets/x.toml: behavior.sigma: expected a number between 0 and 1, got 1.5
 """
@@ -63,20 +65,68 @@ def _find(path: str | Path) -> Path:
     )
 
 
+MAX_FILE_BYTES = 1_000_000
+"""A scenario file is a few kB; anything this large is not one."""
+MAX_DEPTH = 8
+"""Deepest nesting of tables and lists a scenario file may have (the spec needs 5:
+``shift.signals.network.signals.cycle_s``)."""
+
+
+def _depth(value: Any) -> int:
+    """Nesting depth of tables and lists, iteratively (no RecursionError on hostile input)."""
+    deepest, stack = 0, [(value, 0)]
+    while stack:
+        item, depth = stack.pop()
+        deepest = max(deepest, depth)
+        if depth > MAX_DEPTH:
+            break
+        children = (
+            item.values() if isinstance(item, dict) else item if isinstance(item, list) else ()
+        )
+        stack.extend((child, depth + 1) for child in children)
+    return deepest
+
+
 def _read(path: Path) -> dict[str, Any]:
     try:
+        if path.stat().st_size > MAX_FILE_BYTES:
+            raise ScenarioError(f"{path}: larger than {MAX_FILE_BYTES} bytes; not a scenario file")
         with path.open("rb") as handle:
-            return tomllib.load(handle)
+            tree = tomllib.load(handle)
     except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: TOML syntax error: {exc}") from None
+        raise ScenarioError(f"{path}: TOML syntax error: {' '.join(str(exc).split())}") from None
+    except RecursionError:
+        raise ScenarioError(f"{path}: nested deeper than {MAX_DEPTH} levels") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise ScenarioError(f"{path}: cannot read: {exc}") from None
+    if _depth(tree) > MAX_DEPTH:
+        raise ScenarioError(f"{path}: nested deeper than {MAX_DEPTH} levels")
+    if not tree:
+        raise ScenarioError(
+            f"{path}: empty scenario file (it needs at least backend = 'sumo' or 'highway')"
+        )
+    if "backend" not in tree:
+        raise ScenarioError(
+            f"{path}: backend: missing required key (expected 'sumo' or 'highway'; every "
+            "other key may be omitted and takes its default)"
+        )
+    return tree
 
 
 def _resolve_sumocfg(tree: dict[str, Any], base_dir: Path) -> None:
     network = tree.get("network")
     if isinstance(network, dict) and isinstance(network.get("sumocfg"), str):
         network["sumocfg"] = str((base_dir / network["sumocfg"]).resolve())
+
+
+def _validate(tree: dict[str, Any], found: Path) -> Scenario:
+    tree = dict(tree)
+    tree.setdefault("source", str(found.resolve()))
+    _resolve_sumocfg(tree, found.resolve().parent)
+    try:
+        return validate_strict(Scenario, tree)
+    except ValidationError as exc:
+        raise ScenarioError(describe_error(Scenario, exc.errors()[0])) from None
 
 
 def load_scenario(
@@ -105,15 +155,16 @@ def load_scenario(
                     f"{key}: set by the loader (--shift / --shift-axes), not in the file"
                 )
         level = check_level(shift_level)
+        if level > 0.0:
+            # the file's own (level-0) values must be valid too, even where a shift target
+            # overrides them at this level: a bad base is a bad file at every level
+            _validate(apply_shift(tree, 0.0, shift_axes), found)
         shifted = apply_shift(tree, level, shift_axes)
         shifted["shift_level"] = level
         shifted["shift_axes"] = list(moved_axes(tree, level, shift_axes))
         shifted["source"] = str(found.resolve())
         _resolve_sumocfg(shifted, found.resolve().parent)
-        try:
-            scenario = validate_strict(Scenario, shifted)
-        except ValidationError as exc:
-            raise ScenarioError(describe_error(Scenario, exc.errors()[0])) from None
+        scenario = _validate(shifted, found)
         network = scenario.network
         if network.type is NetworkType.FILE and not Path(network.sumocfg).is_file():
             raise ScenarioError(f"network.sumocfg: no such file: {network.sumocfg}")
