@@ -98,7 +98,9 @@ class LoopConfig:
             predictor's and the detector's cost by the local traffic, not the scene's.
         hold_s: the gate's minimum fallback time per activation.
         stop_when_ego_gone: end the episode once the ego has left the simulation.
-        online_detection: evaluate predictions against the realized future.
+        online_detection: evaluate predictions against the realized future (maneuver
+            predictions only: it is switched off, with an event, at the first prediction of
+            unnamed modes).
         tracking: the predictor and the planners see the tracker's tracks
             (:mod:`sim.perception.tracker`) instead of the raw detections; the episode's
             metrics then include ``mota``, ``id_switches`` and ``track_rmse_m``
@@ -424,6 +426,16 @@ class ClosedLoop:
                     pred = self._pred
                     self._scores = self.detector.score(pred, names=self._step_scores)
                     self._relevant = relevant_agents(obs, route, pred)
+                    if self.online is not None and not pred.has_maneuvers:
+                        # the online detection judges predicted maneuvers against the
+                        # realized ones: latent modes or clusters have none to judge
+                        self.online = None
+                        self._event(
+                            obs.t_s,
+                            "INFO",
+                            f"online failure detection off: {pred.source or 'the predictor'} "
+                            f"predicts {pred.num_modes} unnamed modes, not maneuvers",
+                        )
                     if self.online is not None:  # scored in batches unless all are here
                         full = self._scores if self._step_scores is None else None
                         judged = pred

@@ -300,3 +300,23 @@ def test_tracking_feeds_tracks_and_reports_clear_mot_metrics():
     assert others and min(others) >= TRACK_ID_BASE
     assert 0.8 < m["mota"] <= 1.0 and m["id_switches"] >= 0 and 0.0 < m["track_rmse_m"] < 0.3
     assert m["online_samples"] > 0  # judged against the world agents behind the tracks
+
+
+class _LatentModes:
+    """Constant velocity as ten unnamed, unaligned modes (a CVAE-like output shape)."""
+
+    name = "latent-test"
+
+    def predict(self, inp):
+        from dataclasses import replace as _replace
+
+        base = ConstantVelocityPredictor(members=2).predict(inp)
+        traj = np.repeat(base.traj[:, :, :1], 10, axis=2)  # (K, N, 10, T, 2)
+        probs = np.full((2, inp.num_agents, 10), 0.1)
+        return _replace(base, probs=probs, traj=traj, mode_names=None, source=self.name)
+
+
+def test_unnamed_modes_run_the_loop_without_online_detection():
+    res = run_episode(short(duration_s=3.0), 2, "ungated", _LatentModes())
+    assert res.steps > 20 and "online_samples" not in res.metrics
+    assert any("online failure detection off" in text for _, _, text in res.events)
