@@ -163,3 +163,4 @@ register(
     None,
     "constant velocity / turn rate per maneuver",
 )
+register("pgp", "predictors.pgp.predictor:load_predictor", "pgp", "PGP-style lane-graph ensemble")

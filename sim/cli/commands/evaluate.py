@@ -4,6 +4,10 @@ The first DATA directory is in-distribution, the others shifted, listed by incre
 (the last is "the largest shift" in the findings). Needs the ensemble (``DIR/ensemble``);
 the EDL model (``DIR/edl``) is used when present. By default it also reports alarm rates at
 the calibrated thresholds, which needs ``DIR/calibration.json`` (``--no-alarms`` skips it).
+
+``--predictor pgp`` instead writes Table VIII (``detectors.table_pgp``) for the PGP-style
+ensemble of ``--weights`` on the first DATA directory, beside the kinematic baseline's and
+GRIP+++'s minADE on the same samples.
 """
 
 from __future__ import annotations
@@ -48,8 +52,16 @@ def register(app: typer.Typer) -> None:
             bool, typer.Option("--figures/--no-figures", help="PNG figures.")
         ] = True,
         quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
+        predictor: Annotated[
+            str, typer.Option("--predictor", help="grip (Tables I-VI) or pgp (Table VIII).")
+        ] = "grip",
     ) -> None:
         """Evaluate the failure detector of the weights in --weights on DATA."""
+        if predictor == "pgp":
+            _evaluate_pgp(data[0], weights, out, max_scenes, quiet)
+            return
+        if predictor != "grip":
+            raise DetectorError(f"unknown --predictor {predictor!r}; use grip or pgp")
         from dataclasses import replace
 
         from detectors.calibration import load_calibration
@@ -105,3 +117,86 @@ def register(app: typer.Typer) -> None:
             typer.echo(f"wrote {paths['md']} ({len(report.tables)} tables)")
             for f in report.findings:
                 typer.echo(f"  {f.verdict:13s} {f.claim}")
+
+
+def _evaluate_pgp(data: Path, weights: Path, out: Path, max_scenes: int | None, quiet: bool):
+    """Table VIII of the pgp ensemble in ``weights`` on the target samples of ``data``."""
+    import time
+
+    import numpy as np
+
+    from detectors.table_pgp import table8, write_table8
+    from predictors import registry
+    from predictors.base import Prediction
+    from predictors.data.dataset import read_manifest
+    from predictors.pgp.predictor import load_predictor
+    from sim.cli.commands.calibrate import load_windows
+    from sim.cli.commands.train import network_file
+
+    windows = load_windows(data, max_scenes)
+    pgp = load_predictor(registry.model_dir("pgp", weights), network_file(read_manifest(data)))
+    baselines = {"kinematic": registry.load("kinematic"), "GRIP+++": registry.load("grip")}
+    parts: dict[str, list] = {"per": [], "uc": [], "fut": []}
+    base_ade: dict[str, list] = {name: [] for name in baselines}
+    t0 = time.perf_counter()
+    scenes = range(windows.num_scenes)
+    if not quiet:
+        from tqdm import tqdm
+
+        scenes = tqdm(scenes, desc="pgp scenes", unit="scene")
+    for i in scenes:
+        inp = windows.scene(i)
+        m = windows.agent_mask[i]
+        tgt = windows.target[i, m] & np.isfinite(windows.future[i, m]).all(axis=(1, 2))
+        if not tgt.any():
+            continue
+        samples, ok = pgp.sample(inp)
+        ids = inp.ids[tgt]
+        parts["per"].append(pgp.cluster(samples[:, tgt], ok[tgt], ids, unified=False))
+        parts["uc"].append(pgp.cluster(samples[:, tgt], ok[tgt], ids, unified=True))
+        fut = windows.future[i, m][tgt].astype(np.float64)
+        parts["fut"].append(fut)
+        for name, b in baselines.items():
+            p = b.predict(inp).select(np.flatnonzero(tgt))
+            d = np.linalg.norm(p.traj - fut[None, :, None], axis=-1).mean(-1)
+            base_ade[name].append(d.min(axis=(0, 2)))
+    seconds = time.perf_counter() - t0
+    if not parts["fut"]:
+        raise DetectorError(f"{data}: no target samples to evaluate")
+
+    def joined(preds: list[Prediction]) -> Prediction:
+        return Prediction(
+            probs=np.concatenate([p.probs for p in preds], axis=1),
+            traj=np.concatenate([p.traj for p in preds], axis=1),
+            valid=np.concatenate([p.valid for p in preds]),
+            ids=np.concatenate([p.ids for p in preds]),
+            source=preds[0].source,
+            mode_names=None,
+        )
+
+    per, uc = joined(parts["per"]), joined(parts["uc"])
+    future = np.concatenate(parts["fut"])
+    entries = table8(per, uc, future)
+    by = {(e.row, e.column): e for e in entries}
+    kin = float(np.concatenate(base_ade["kinematic"]).mean())
+    notes = [
+        f"minADE on the same {len(future)} samples: kinematic {kin:.3f} m (4 maneuvers), "
+        f"GRIP+++ {float(np.concatenate(base_ade['GRIP+++']).mean()):.3f} m (K x 4), "
+        f"PGP single member {by[('(mean)minADE', 'single')].metric_mean:.3f} m (10 clusters; "
+        f"{1 - by[('(mean)minADE', 'single')].metric_mean / kin:.0%} below kinematic), "
+        f"PGP minmin {by[('minminADE', 'ensemble')].metric_mean:.3f} m (K x 10), "
+        f"PGP unified {by[('minADE (uc)', 'ensemble')].metric_mean:.3f} m (10 clusters).",
+        f"{pgp.members} members, {pgp.cfg.samples} samples per member, "
+        f"{pgp.cfg.clusters} clusters ({pgp.clustering} K-means, {pgp.n_init} restarts, seed "
+        f"{pgp.seed}); {seconds:.0f} s for {windows.num_scenes} scenes.",
+    ]
+    header = (
+        f"Data: `{data}` ({windows.num_scenes} scenes"
+        + (f", the first {max_scenes}" if max_scenes else "")
+        + f", {len(future)} target samples); weights: `{weights}`."
+    )
+    paths = write_table8(entries, out, header, notes)
+    typer.echo(f"wrote {paths['md']}")
+    for line in Path(paths["md"]).read_text().splitlines():
+        if line.startswith("|") or line.startswith("- "):
+            typer.echo(line)

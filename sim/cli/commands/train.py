@@ -1,4 +1,5 @@
-"""``predguard train``: two-stage training of a GRIP+++ deep ensemble or of the EDL model."""
+"""``predguard train``: two-stage training of a GRIP+++ deep ensemble or of the EDL model, or
+(``--model pgp``) of the PGP-style lane-graph ensemble on the data set's SUMO network."""
 
 from __future__ import annotations
 
@@ -41,8 +42,34 @@ def register(app: typer.Typer) -> None:
             int, typer.Option("--decoder-hidden", help="GRU decoder width H.")
         ] = 32,
         quiet: Annotated[bool, typer.Option("--quiet", help="No progress output.")] = False,
+        model: Annotated[
+            str, typer.Option("--model", help="Model family: grip (GRIP+++) or pgp.")
+        ] = "grip",
+        max_scenes: Annotated[
+            int, typer.Option("--max-scenes", help="pgp: training scenes drawn at most.")
+        ] = 1000,
     ) -> None:
         """Train on DATA and write config.json, weights.safetensors and metrics.json to OUT."""
+        if model == "pgp":
+            _train_pgp(
+                data,
+                out,
+                members,
+                epochs,
+                val_frac,
+                seed,
+                batch_scenes,
+                lr,
+                patience,
+                threads,
+                max_scenes,
+                quiet,
+            )
+            return
+        if model != "grip":
+            from predictors.base import PredictorError
+
+            raise PredictorError(f"unknown --model {model!r}; use grip or pgp")
         from predictors.base import PredictorError
         from predictors.checkpoint import save_checkpoint
         from predictors.data.dataset import load_dataset, manifest_hash
@@ -100,3 +127,74 @@ def register(app: typer.Typer) -> None:
                 + " ".join(f"{a:.2f}" for a in val["fde"])
                 + " m"
             )
+
+
+def network_file(manifest: dict) -> Path:
+    """The SUMO net file of a collected data set's scenario (built into the cache if needed).
+
+    Raises:
+        PredictorError: the data set was not collected on SUMO.
+    """
+    from predictors.base import PredictorError
+    from scenarios.spec import Network
+
+    scenario = manifest.get("scenario") or {}
+    if manifest.get("backend") != "sumo" or "network" not in scenario:
+        raise PredictorError("the pgp predictor needs a data set collected on a SUMO scenario")
+    network = Network.model_validate(scenario["network"])
+    if network.sumocfg:
+        from sim.worlds.sumo.runtime import net_of_sumocfg
+
+        return net_of_sumocfg(Path(network.sumocfg))
+    from sim.worlds.sumo.netgen import build_network
+
+    return build_network(network)
+
+
+def _train_pgp(
+    data,
+    out,
+    members,
+    epochs,
+    val_frac,
+    seed,
+    batch_scenes,
+    lr,
+    patience,
+    threads,
+    max_scenes,
+    quiet,
+) -> None:
+    from predictors.base import PredictorError
+    from predictors.data.dataset import load_dataset, manifest_hash
+    from predictors.pgp.lane_graph import load_lane_graph
+    from predictors.pgp.predictor import save_checkpoint
+    from predictors.pgp.train import TrainConfig, train
+
+    if min(epochs, members, batch_scenes, max_scenes) < 1 or not (0 <= val_frac < 1):
+        raise PredictorError(
+            "need --epochs, --members, --batch-scenes, --max-scenes >= 1 and 0 <= --val-frac < 1"
+        )
+    windows, manifest = load_dataset(data)
+    net_file = network_file(manifest)
+    cfg = TrainConfig(
+        members=members,
+        epochs=epochs,
+        batch_scenes=batch_scenes,
+        lr=lr,
+        val_frac=val_frac,
+        max_scenes=max_scenes,
+        patience=patience,
+        seed=seed,
+        threads=threads,
+    )
+    net, metrics = train(windows, load_lane_graph(net_file), cfg, progress=not quiet)
+    save_checkpoint(
+        net,
+        out,
+        data_manifest_hash=manifest_hash(manifest),
+        training=cfg.to_dict(),
+        metrics={k: v for k, v in metrics.items() if k != "history"},
+    )
+    (Path(out) / "metrics.json").write_text(json.dumps(metrics, indent=2))
+    typer.echo(f"wrote {out} ({metrics['epochs_run']} epochs, {metrics['train_seconds']:.0f} s)")

@@ -1,0 +1,1 @@
+"""PGP-style lane-graph predictor: lane graph, network, features, clustering, training."""

@@ -1,0 +1,298 @@
+"""The PGP-style deep ensemble behind the ``Predictor`` protocol, and its checkpoints.
+
+A :class:`PGPPredictor` needs the lane graph of the network it predicts on. The checkpoint
+holds the weights only (they fit any SUMO network); the map is bound explicitly:
+
+- offline, ``predguard evaluate``/``train`` build the graph of the data set's network (the
+  manifest's scenario; ``sim.cli.commands.train.network_file``) and call :meth:`for_network`;
+- in the closed loop, whoever builds the predictor for an episode calls
+  ``predictor.for_network(net_file)`` with the world's net file (the generated presets' file is
+  ``sim.worlds.sumo.netgen.build_network(scenario.network)``). :func:`needs_network` tells a
+  factory that a predictor wants this.
+
+An unbound predictor refuses to predict (one line), rather than guess a map: a predictor run
+on the wrong network would be silently wrong.
+
+Output (:meth:`PGPPredictor.predict`): per member ``S`` sampled trajectories (``samples``),
+clustered by K-means into ``Z = clusters`` modes (``traj`` = the cluster means, ``probs`` = the
+cluster shares), ``mode_names=None``. With ``unified=True`` all members' samples are clustered
+jointly into ``Z`` modes (the paper's unified clustering); the prediction then has ``K = 1``
+and its ``samples`` hold all ``K x S`` draws.
+
+Randomness: every call draws traversals, latents and K-means seeds from generators seeded
+with ``seed``, so equal inputs give equal outputs.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import fields
+from pathlib import Path
+
+import numpy as np
+import torch
+from safetensors import SafetensorError
+from safetensors.torch import load_file, save_file
+
+from predictors.base import (
+    FRAME_DT_S,
+    KINDS,
+    TF,
+    TH,
+    Prediction,
+    PredictionInput,
+    PredictorError,
+)
+from predictors.pgp.clustering import cluster_trajectories
+from predictors.pgp.features import GraphTables, build_batch, graph_tables
+from predictors.pgp.lane_graph import LaneGraph, load_lane_graph
+from predictors.pgp.model import PGPConfig, PGPNet, param_shapes
+
+FORMAT_VERSION = 1
+MODEL = "pgp_ensemble"
+CONFIG = "config.json"
+WEIGHTS = "weights.safetensors"
+
+
+def needs_network(predictor: object) -> bool:
+    """True for predictors that must be bound to a network with ``for_network(net_file)``."""
+    return callable(getattr(predictor, "for_network", None))
+
+
+class PGPPredictor:
+    """PGP-style ensemble with K-means modes.
+
+    Args:
+        net: the stacked network (``K`` members).
+        graph: the lane graph to predict on, or None (bind later with :meth:`for_network`).
+        unified: cluster all members' samples jointly (output ``K = 1``).
+        clustering: ``"torch"`` (batched, default) or ``"sklearn"``.
+        n_init: K-means restarts.
+        seed: seed of the sampling and the clustering.
+        keep_samples: put the sampled trajectories in ``Prediction.samples``.
+        name: ``Prediction.source``.
+    """
+
+    def __init__(
+        self,
+        net: PGPNet,
+        graph: LaneGraph | None = None,
+        unified: bool = False,
+        clustering: str = "torch",
+        n_init: int = 3,
+        seed: int = 0,
+        keep_samples: bool = True,
+        name: str = "",
+    ) -> None:
+        self.net = net.eval()
+        self.cfg = net.cfg
+        self.unified = unified
+        self.clustering = clustering
+        self.n_init = n_init
+        self.seed = seed
+        self.keep_samples = keep_samples
+        self.name = name or (f"pgp_ens{net.members}" + ("_uc" if unified else ""))
+        self.inference = f"torch/{torch.__version__}"
+        self._tables: GraphTables | None = None
+        self._codes: torch.Tensor | None = None
+        if graph is not None:
+            self._bind(graph)
+
+    @property
+    def members(self) -> int:
+        return self.net.members
+
+    @property
+    def graph(self) -> LaneGraph | None:
+        return None if self._tables is None else self._tables.graph
+
+    def _bind(self, graph: LaneGraph) -> None:
+        self._tables = graph_tables(graph, self.cfg)
+        with torch.inference_mode():
+            self._codes = self.net.encode_nodes(self._tables.node_feats)
+
+    def with_options(self, **changes) -> PGPPredictor:
+        """A copy with other constructor options (``unified``, ``clustering``, ...), sharing
+        the network and the bound graph."""
+        opts = {
+            "unified": self.unified,
+            "clustering": self.clustering,
+            "n_init": self.n_init,
+            "seed": self.seed,
+            "keep_samples": self.keep_samples,
+        } | changes
+        out = PGPPredictor(self.net, None, **opts)
+        out._tables, out._codes = self._tables, self._codes
+        return out
+
+    def for_network(self, net_file: Path | str) -> PGPPredictor:
+        """A copy bound to the lane graph of the SUMO network ``net_file``."""
+        return self.for_graph(load_lane_graph(net_file))
+
+    def for_graph(self, graph: LaneGraph) -> PGPPredictor:
+        """A copy bound to ``graph``."""
+        out = self.with_options()
+        out._bind(graph)
+        return out
+
+    def sample(self, inp: PredictionInput) -> tuple[np.ndarray, np.ndarray]:
+        """``samples (K, N, S, TF, 2)`` world frame and ``valid (N,)``: the sampled
+        trajectories of every member, before clustering."""
+        if self._tables is None or self._codes is None:
+            raise PredictorError(
+                "the pgp predictor has no lane graph: bind it with for_network(net_file)"
+            )
+        hist, valid = inp.hist, inp.valid
+        n = hist.shape[0]
+        ok = np.isfinite(np.where(valid[..., None], hist, 0.0)).all(axis=(1, 2))
+        ok &= np.isfinite(hist[:, -1]).all(axis=1)
+        hist = np.where(ok[:, None, None] & valid[..., None], hist, 0.0).astype(np.float32)
+        valid = valid & ok[:, None]
+        hist[~ok, -1] = 0.0
+        k, s = self.members, self.cfg.samples
+        if n == 0:
+            return np.zeros((k, 0, s, TF, 2), np.float32), np.zeros(0, bool)
+        batch = build_batch(self._tables, self.cfg, hist, valid, inp.kind)
+        gen = torch.Generator().manual_seed(int(self.seed))
+        with torch.inference_mode():
+            enc = self.net.encode(batch, self._codes)
+            visited = self.net.sample_traversals(enc, s, gen)
+            z = torch.randn(k, n, s, self.cfg.latent, generator=gen)
+            local = self.net.decode(enc, visited, z).numpy()  # (K, N, S, TF, 2)
+        now = hist[:, -1].astype(np.float64)
+        c, si = np.cos(now[:, 2]), np.sin(now[:, 2])
+        rot = np.stack([np.stack([c, -si], -1), np.stack([si, c], -1)], -2)  # (N, 2, 2)
+        world = np.einsum("nij,knstj->knsti", rot, local) + now[None, :, None, None, :2]
+        world = world.astype(np.float32)
+        ok &= np.isfinite(world).all(axis=(0, 2, 3, 4))
+        return world, ok
+
+    def predict(self, inp: PredictionInput) -> Prediction:
+        """Cluster modes of every agent (see the module docstring); ``N`` as the input's."""
+        samples, ok = self.sample(inp)
+        return self.cluster(samples, ok, inp.ids, unified=self.unified)
+
+    def cluster(
+        self, samples: np.ndarray, valid: np.ndarray, ids: np.ndarray, unified: bool
+    ) -> Prediction:
+        """The :class:`Prediction` of sampled trajectories ``(K, N, S, TF, 2)``: per member,
+        or (``unified``) all members jointly."""
+        k, n, s = samples.shape[:3]
+        z = self.cfg.clusters
+        x = np.nan_to_num(samples, nan=0.0, posinf=0.0, neginf=0.0)
+        if unified:
+            x = x.transpose(1, 0, 2, 3, 4).reshape(1, n, k * s, TF, 2)
+        km, kn, ks = x.shape[:3]
+        if n == 0:
+            traj = np.zeros((km, 0, z, TF, 2), np.float32)
+            probs = np.zeros((km, 0, z), np.float32)
+        else:
+            t = torch.from_numpy(np.ascontiguousarray(x)).reshape(km * kn, ks, TF, 2)
+            # cluster relative to the mean sample: the same partition, better conditioned
+            origin = t.mean(dim=(1, 2), keepdim=True)
+            centres, shares = cluster_trajectories(
+                t - origin, z, self.clustering, self.n_init, seed=self.seed
+            )
+            traj = (centres + origin).reshape(km, kn, z, TF, 2).numpy()
+            probs = shares.reshape(km, kn, z).numpy()
+        return Prediction(
+            probs=probs.astype(np.float32),
+            traj=traj.astype(np.float32),
+            valid=valid.copy(),
+            ids=np.asarray(ids),
+            source=self.name if not unified or self.unified else self.name + "_uc",
+            mode_names=None,
+            samples=x.astype(np.float32) if self.keep_samples else None,
+        )
+
+
+# ----------------------------------------------------------------------------- checkpoints
+
+
+def save_checkpoint(
+    net: PGPNet,
+    out_dir: Path | str,
+    data_manifest_hash: str = "",
+    training: dict | None = None,
+    metrics: dict | None = None,
+) -> Path:
+    """Write ``config.json`` and ``weights.safetensors`` of ``net`` to ``out_dir``."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    tensors = {n: t.detach().contiguous().clone() for n, t in net.state().items()}
+    save_file(tensors, str(out / WEIGHTS))
+    config = {
+        "format_version": FORMAT_VERSION,
+        "model": MODEL,
+        "members": net.members,
+        "arch": net.cfg.to_dict(),
+        "kinds": list(KINDS),
+        "th": TH,
+        "tf": TF,
+        "frame_dt_s": FRAME_DT_S,
+        "data_manifest_hash": data_manifest_hash,
+        "training": training or {},
+        "metrics": metrics or {},
+    }
+    (out / CONFIG).write_text(json.dumps(config, indent=2))
+    return out
+
+
+def load_net(model_dir: Path | str) -> tuple[PGPNet, dict]:
+    """The stacked network and config of a PGP checkpoint; one-line errors."""
+    d = Path(model_dir)
+    path = d / CONFIG
+    if not path.is_file():
+        raise PredictorError(f"{d}: no {CONFIG}; expected a pgp checkpoint (`predguard train`)")
+    try:
+        cfg = json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise PredictorError(f"{path}: not valid JSON ({exc.msg} at line {exc.lineno})") from None
+    expect = {
+        "format_version": FORMAT_VERSION,
+        "model": MODEL,
+        "kinds": list(KINDS),
+        "th": TH,
+        "tf": TF,
+        "frame_dt_s": FRAME_DT_S,
+    }
+    for key, want in expect.items():
+        if cfg.get(key) != want:
+            raise PredictorError(f"{path}: {key} is {cfg.get(key)!r}, this code expects {want!r}")
+    known = {f.name for f in fields(PGPConfig)}
+    arch = cfg.get("arch")
+    if not isinstance(arch, dict) or set(arch) != known:
+        got = sorted(arch) if isinstance(arch, dict) else arch
+        raise PredictorError(f"{path}: arch keys {got} differ from {sorted(known)}")
+    members = cfg.get("members")
+    if not isinstance(members, int) or members < 1:
+        raise PredictorError(f"{path}: members must be a positive integer, got {members!r}")
+    arch_cfg = PGPConfig(**arch)
+    try:
+        tensors = load_file(str(d / WEIGHTS))
+    except (FileNotFoundError, SafetensorError, OSError) as exc:
+        raise PredictorError(f"{d / WEIGHTS}: cannot read safetensors weights ({exc})") from None
+    shapes = {n: (members, *s) for n, s in param_shapes(arch_cfg).items()}
+    if set(tensors) != set(shapes):
+        missing, extra = sorted(set(shapes) - set(tensors)), sorted(set(tensors) - set(shapes))
+        raise PredictorError(f"{d / WEIGHTS}: tensors missing {missing} / unexpected {extra}")
+    for name, shape in shapes.items():
+        if tuple(tensors[name].shape) != shape:
+            raise PredictorError(
+                f"{d / WEIGHTS}: tensor {name} has shape {tuple(tensors[name].shape)}, "
+                f"the config implies {shape}"
+            )
+    net = PGPNet(arch_cfg, members)
+    net.load_state({n: t.to(torch.float32) for n, t in tensors.items()})
+    return net.eval(), cfg
+
+
+def load_predictor(
+    model_dir: Path | str | None, net_file: Path | str | None = None
+) -> PGPPredictor:
+    """A :class:`PGPPredictor` from a checkpoint, bound to ``net_file`` when given."""
+    if model_dir is None:
+        raise PredictorError("the pgp predictor needs a checkpoint folder")
+    net, _ = load_net(model_dir)
+    pred = PGPPredictor(net)
+    return pred.for_network(net_file) if net_file is not None else pred

@@ -1,0 +1,265 @@
+"""Training of the PGP-style ensemble: behaviour cloning of the lane path plus a
+winner-takes-all trajectory loss, all members in one stacked network.
+
+Per member and batch (the members see the same batches; they differ by their initialisation
+seed and their latent draws):
+
+- ``L_bc``: the mean negative log-likelihood of the true lane path's decisions under the
+  policy (:func:`predictors.pgp.features.true_paths`: the edges it takes, then "end");
+- ``L_ade``: ``train_latents`` trajectories decoded from the *true* traversal with independent
+  latent draws, the smallest ADE among them (the variety loss that lets ``z`` carry the
+  longitudinal spread), averaged over the target agents. Off-graph agents (pedestrians) train
+  the fallback decoder the same way with the off-map context.
+
+The loss is ``L_bc + L_ade``; Adam; split by episode; each member keeps its parameters of its
+best validation epoch (early stopping per member).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+import torch
+
+from predictors.base import PredictorError
+from predictors.data.dataset import SceneWindows
+from predictors.pgp.features import (
+    GraphTables,
+    build_batch,
+    graph_tables,
+    start_nodes,
+    true_paths,
+)
+from predictors.pgp.lane_graph import LaneGraph
+from predictors.pgp.model import PGPBatch, PGPConfig, PGPNet
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Training hyperparameters (stored in the checkpoint's ``config.json``)."""
+
+    members: int = 5
+    epochs: int = 8
+    batch_scenes: int = 16
+    targets_per_batch: int = 128
+    lr: float = 2e-3
+    val_frac: float = 0.2
+    max_scenes: int = 3000
+    patience: int = 3
+    seed: int = 0
+    threads: int = 2
+    arch: PGPConfig = field(default_factory=PGPConfig)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass
+class _Batch:
+    inputs: PGPBatch
+    rows: torch.Tensor  # (M,) target rows of the batch
+    future: torch.Tensor  # (M, TF, 2) agent-frame true future
+    visited: torch.Tensor  # (M, V)
+    node: torch.Tensor  # (M, L)
+    action: torch.Tensor  # (M, L)
+    mask: torch.Tensor  # (M, L)
+
+
+def split_by_episode(w: SceneWindows, val_frac: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """Scene indices of the training and validation episodes."""
+    episodes = np.unique(w.episode)
+    if val_frac <= 0:
+        return np.arange(w.num_scenes), np.zeros(0, dtype=np.int64)
+    if len(episodes) < 2:
+        raise PredictorError(
+            f"the data holds {len(episodes)} episode(s); an episode-wise validation split "
+            "needs at least 2 (or pass --val-frac 0)"
+        )
+    rng = np.random.default_rng(seed)
+    n_val = min(len(episodes) - 1, max(1, round(val_frac * len(episodes))))
+    is_val = np.isin(w.episode, rng.permutation(episodes)[:n_val])
+    return np.flatnonzero(~is_val), np.flatnonzero(is_val)
+
+
+def make_batch(
+    w: SceneWindows,
+    scenes: np.ndarray,
+    tables: GraphTables,
+    cfg: PGPConfig,
+    max_targets: int | None = None,
+    rng: np.random.Generator | None = None,
+) -> _Batch:
+    """The training batch of the real agents of ``scenes``: every agent is encoded (as a
+    neighbour), the losses are taken on at most ``max_targets`` target agents drawn with
+    ``rng`` (all targets when None)."""
+    sub = w.subset(scenes)
+    m = sub.agent_mask
+    scene_of = np.broadcast_to(np.arange(len(scenes))[:, None], m.shape)[m]
+    hist, valid, kind = sub.hist[m], sub.valid[m], sub.kind[m].astype(np.int64)
+    target = sub.target[m] & np.isfinite(sub.future[m]).all(axis=(1, 2))
+    start = start_nodes(tables, hist, kind)
+    inputs = build_batch(tables, cfg, hist, valid, kind, scene=scene_of, start=start)
+    rows = np.flatnonzero(target)
+    if max_targets is not None and len(rows) > max_targets:
+        rows = np.sort((rng or np.random.default_rng(0)).choice(rows, max_targets, replace=False))
+    fut = sub.future[m][rows].astype(np.float64)
+    paths = true_paths(tables, cfg, hist[rows], fut, start[rows])
+    now = hist[rows, -1].astype(np.float64)
+    c, s = np.cos(now[:, 2])[:, None], np.sin(now[:, 2])[:, None]
+    dx, dy = fut[..., 0] - now[:, None, 0], fut[..., 1] - now[:, None, 1]
+    local = np.stack([dx * c + dy * s, -dx * s + dy * c], axis=-1)
+    return _Batch(
+        inputs,
+        torch.from_numpy(rows),
+        torch.from_numpy(local.astype(np.float32)),
+        torch.from_numpy(paths.visited),
+        torch.from_numpy(paths.node),
+        torch.from_numpy(paths.action),
+        torch.from_numpy(paths.mask),
+    )
+
+
+def losses(
+    net: PGPNet, tables: GraphTables, b: _Batch, gen: torch.Generator | None = None
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Per-member ``(L_bc (K,), L_ade (K,))`` of one batch."""
+    codes = net.encode_nodes(tables.node_feats)
+    enc = net.encode(b.inputs, codes, b.rows)
+    k, m = enc.h_a.shape[:2]
+    lp = enc.log_pi  # (K, M, V, E + 1)
+    e1 = lp.shape[-1]
+    at_node = torch.gather(lp, 2, b.node[None, :, :, None].expand(k, -1, -1, e1))
+    chosen = torch.gather(at_node, 3, b.action[None, :, :, None].expand(k, -1, -1, 1))
+    chosen = chosen.squeeze(-1).masked_fill(~b.mask[None], 0.0)
+    l_bc = -chosen.sum(dim=(1, 2)) / b.mask.sum().clamp(min=1)
+    draws = net.cfg.train_latents
+    visited = b.visited[None, :, None].expand(k, -1, draws, -1)
+    z = torch.randn(k, m, draws, net.cfg.latent, generator=gen)
+    traj = net.decode(enc, visited, z)  # (K, M, draws, TF, 2)
+    ade = torch.linalg.vector_norm(traj - b.future[None, :, None], dim=-1).mean(-1)
+    l_ade = ade.min(dim=2).values.mean(dim=1)
+    return l_bc, l_ade
+
+
+def train(
+    windows: SceneWindows, graph: LaneGraph, cfg: TrainConfig, progress: bool = True
+) -> tuple[PGPNet, dict]:
+    """Train ``cfg.members`` members on ``windows`` (on the network of ``graph``).
+
+    Returns:
+        The network (each member at its best validation epoch) and metrics: per-member best
+        validation ``bc`` / ``ade`` losses, epochs run, seconds, sample counts.
+    """
+    if windows.num_scenes == 0:
+        raise PredictorError("no scene windows to train on")
+    old_threads = torch.get_num_threads()
+    torch.set_num_threads(cfg.threads)
+    try:
+        return _train(windows, graph, cfg, progress)
+    finally:
+        torch.set_num_threads(old_threads)
+
+
+def _train(
+    windows: SceneWindows, graph: LaneGraph, cfg: TrainConfig, progress: bool
+) -> tuple[PGPNet, dict]:
+    t0 = time.perf_counter()
+    torch.manual_seed(cfg.seed)
+    rng = np.random.default_rng(cfg.seed)
+    tables = graph_tables(graph, cfg.arch)
+    tr, va = split_by_episode(windows, cfg.val_frac, cfg.seed)
+    if len(tr) > cfg.max_scenes:
+        tr = np.sort(rng.choice(tr, cfg.max_scenes, replace=False))
+    max_val = max(cfg.max_scenes // 5, 1)
+    if len(va) > max_val:
+        va = np.sort(rng.choice(va, max_val, replace=False))
+    bs = cfg.batch_scenes
+
+    def batches(idx: np.ndarray) -> list[_Batch]:
+        return [
+            make_batch(windows, idx[i : i + bs], tables, cfg.arch, cfg.targets_per_batch, rng)
+            for i in range(0, len(idx), bs)
+        ]
+
+    train_b = batches(rng.permutation(tr))
+    val_b = batches(va)
+    n_train = sum(len(b.rows) for b in train_b)
+    n_val = sum(len(b.rows) for b in val_b)
+    on_graph = sum(int(b.inputs.on_graph[b.rows].sum()) for b in train_b)
+    if progress:
+        print(
+            f"pgp: {n_train} training / {n_val} validation targets, {on_graph} on the lane "
+            f"graph; batches prepared in {time.perf_counter() - t0:.0f} s",
+            flush=True,
+        )
+    net = PGPNet(cfg.arch, cfg.members, seeds=[cfg.seed * 1000 + k for k in range(cfg.members)])
+    opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
+    k = cfg.members
+    best = torch.full((k,), float("inf"))
+    best_state = {n: t.clone() for n, t in net.state().items()}
+    best_parts = [(float("nan"), float("nan"))] * k
+    since = torch.zeros(k, dtype=torch.long)
+    history = []
+    epochs_run = 0
+    for epoch in range(cfg.epochs):
+        net.train()
+        tot = torch.zeros(k)
+        for j in rng.permutation(len(train_b)):
+            l_bc, l_ade = losses(net, tables, train_b[j])
+            opt.zero_grad()
+            (l_bc + l_ade).sum().backward()
+            torch.nn.utils.clip_grad_norm_(net.parameters(), 5.0 * k)
+            opt.step()
+            tot += (l_bc + l_ade).detach()
+        net.eval()
+        vb, vd = torch.zeros(k), torch.zeros(k)
+        gen = torch.Generator().manual_seed(cfg.seed + 1)  # the same latents every epoch
+        with torch.no_grad():
+            for b in val_b or train_b[:4]:
+                l_bc, l_ade = losses(net, tables, b, gen)
+                vb += l_bc * len(b.rows)
+                vd += l_ade * len(b.rows)
+        count = max(n_val if val_b else sum(len(b.rows) for b in train_b[:4]), 1)
+        vb, vd = vb / count, vd / count
+        val = vb + vd
+        epochs_run = epoch + 1
+        improved = val < best
+        for m in torch.nonzero(improved).flatten().tolist():
+            best[m] = val[m]
+            best_parts[m] = (float(vb[m]), float(vd[m]))
+            for n, t in net.state().items():
+                best_state[n][m] = t[m]
+        since = torch.where(improved, 0, since + 1)
+        history.append(
+            {
+                "epoch": epoch,
+                "train": (tot / len(train_b)).tolist(),
+                "val_bc": vb.tolist(),
+                "val_ade": vd.tolist(),
+            }
+        )
+        if progress:
+            print(
+                f"epoch {epoch}: train {(tot / len(train_b)).mean():.3f} | val bc "
+                + " ".join(f"{x:.3f}" for x in vb.tolist())
+                + " | val minADE_8 "
+                + " ".join(f"{x:.3f}" for x in vd.tolist())
+                + f" | {time.perf_counter() - t0:.0f} s",
+                flush=True,
+            )
+        if bool((since >= cfg.patience).all()):
+            break
+    net.load_state(best_state)
+    metrics = {
+        "val_bc": [p[0] for p in best_parts],
+        "val_min_ade_8_m": [p[1] for p in best_parts],
+        "epochs_run": epochs_run,
+        "train_seconds": time.perf_counter() - t0,
+        "train_targets": n_train,
+        "val_targets": n_val,
+        "train_targets_on_graph": on_graph,
+        "history": history,
+    }
+    return net.eval(), metrics

@@ -1,0 +1,64 @@
+"""Training on a tiny synthetic data set of cars driving along the tiny network's lanes."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from predictors.base import TF, TH
+from predictors.data.dataset import SceneWindows
+from predictors.pgp.model import PGPConfig
+from predictors.pgp.train import TrainConfig, train
+
+
+def lane_windows(graph, scenes: int = 12, agents: int = 4, seed: int = 0) -> SceneWindows:
+    rng = np.random.default_rng(seed)
+    lanes = [graph.lane_ids.index(x) for x in ("WC_1", "WC_2")]
+    hist = np.zeros((scenes, agents, TH, 4), np.float32)
+    fut = np.zeros((scenes, agents, TF, 2), np.float32)
+    for s in range(scenes):
+        for a in range(agents):
+            y = float(graph.poses[lanes[a % 2], 0, 1])
+            v = rng.uniform(2.0, 10.0)
+            x0 = rng.uniform(-55.0, -40.0)
+            t = np.arange(TH + TF) * 0.5
+            x = x0 + v * t
+            hist[s, a, :, 0], hist[s, a, :, 1], hist[s, a, :, 3] = x[:TH], y, v
+            fut[s, a, :, 0], fut[s, a, :, 1] = x[TH:], y
+    shape = (scenes, agents)
+    return SceneWindows(
+        hist=hist,
+        valid=np.ones((*shape, TH), bool),
+        kind=np.zeros(shape, np.int8),
+        ids=np.tile(np.arange(agents), (scenes, 1)),
+        agent_mask=np.ones(shape, bool),
+        future=fut,
+        future_valid=np.ones((*shape, TF), bool),
+        label=np.zeros(shape, np.int8),
+        route_maneuver=np.zeros(shape, np.int8),
+        target=np.ones(shape, bool),
+        episode=np.arange(scenes, dtype=np.int32) % 3,
+        t_s=np.zeros(scenes, np.float32),
+    )
+
+
+def test_training_lowers_the_losses(tiny_graph):
+    w = lane_windows(tiny_graph)
+    arch = PGPConfig(hidden=16, decoder_hidden=16, max_nodes=12, max_hops=3, train_latents=4)
+    cfg = TrainConfig(
+        members=2,
+        epochs=4,
+        batch_scenes=4,
+        lr=5e-3,
+        seed=0,
+        threads=1,
+        max_scenes=12,
+        patience=4,
+        arch=arch,
+    )
+    net, metrics = train(w, tiny_graph, cfg, progress=False)
+    hist = metrics["history"]
+    assert net.members == 2 and metrics["epochs_run"] == 4
+    assert metrics["train_targets_on_graph"] == metrics["train_targets"]
+    first, last = np.array(hist[0]["train"]), np.array(hist[-1]["train"])
+    assert (last < first).all()
+    assert all(np.isfinite(metrics["val_min_ade_8_m"]))
