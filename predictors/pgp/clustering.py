@@ -59,34 +59,39 @@ def _nearest(
     xt: torch.Tensor, xx: torch.Tensor, centres: torch.Tensor
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """Nearest centre ``(G, S)`` and its squared distance ``(G, S)``; ties go to the lower
-    index (as ``argmin``). A loop over the few centres on contiguous ``(G, S)`` slices: torch's
-    ``argmin`` over a short axis is several times slower."""
-    d2 = _sq_dist(xt, xx, centres)
-    best = d2[:, 0].clone()
-    label = torch.zeros(best.shape, dtype=torch.long)
-    for j in range(1, centres.shape[1]):
-        closer = d2[:, j] < best
-        best = torch.where(closer, d2[:, j], best)
-        label = torch.where(closer, j, label)
+    index (``torch.min`` returns the first minimum). The reduction runs over axis 1 of the
+    ``(G, k, S)`` distances, contiguous along the points: much faster than over a short last
+    axis."""
+    best, label = torch.min(_sq_dist(xt, xx, centres), dim=1)
     return label, best
 
 
 def _lloyd(
-    x: torch.Tensor, xt: torch.Tensor, xx: torch.Tensor, centres: torch.Tensor, max_iter: int
+    x: torch.Tensor,
+    xt: torch.Tensor,
+    xx: torch.Tensor,
+    centres: torch.Tensor,
+    max_iter: int,
+    tol: float,
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     g, s, d = x.shape
     k = centres.shape[1]
     flat = x.reshape(g * s, d)
     offset = (torch.arange(g) * k)[:, None]
+    # scikit-learn's stopping rule: centre shift below tol x the mean per-feature variance
+    limit = tol * x.var(dim=1, unbiased=False).mean(-1)
     labels, _ = _nearest(xt, xx, centres)
     for _ in range(max_iter):
         idx = (labels + offset).reshape(-1)
         counts = torch.bincount(idx, minlength=g * k).reshape(g, k).to(x.dtype)
         sums = torch.zeros(g * k, d, dtype=x.dtype).index_add_(0, idx, flat).reshape(g, k, d)
         # an empty cluster keeps its centre (its share is then 0)
-        centres = torch.where(counts[..., None] > 0, sums / counts.clamp(min=1)[..., None], centres)
+        new_c = torch.where(counts[..., None] > 0, sums / counts.clamp(min=1)[..., None], centres)
+        shift = ((new_c - centres) ** 2).sum(dim=(1, 2))
+        centres = new_c
         new, _ = _nearest(xt, xx, centres)
-        if torch.equal(new, labels):
+        if torch.equal(new, labels) or bool((shift <= limit).all()):
+            labels = new
             break
         labels = new
     labels, d2 = _nearest(xt, xx, centres)
@@ -94,7 +99,12 @@ def _lloyd(
 
 
 def kmeans_torch(
-    x: torch.Tensor, k: int, n_init: int = 3, max_iter: int = 30, seed: int = 0
+    x: torch.Tensor,
+    k: int,
+    n_init: int = 3,
+    max_iter: int = 30,
+    seed: int = 0,
+    tol: float = 1e-4,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """Batched K-means of ``G`` independent point sets.
 
@@ -102,8 +112,10 @@ def kmeans_torch(
         x: ``(G, S, D)`` float points, ``S >= k``.
         k: clusters per set.
         n_init: seeded restarts; the lowest-inertia one is kept per set.
-        max_iter: most Lloyd iterations (stops earlier when no label changes).
+        max_iter: most Lloyd iterations.
         seed: seed of the k-means++ draws.
+        tol: stop when no label changes, or when every set's centres moved (squared, summed)
+            by at most ``tol`` times its mean per-coordinate variance (scikit-learn's rule).
 
     Returns:
         ``centres (G, k, D)`` and ``labels (G, S)``.
@@ -118,7 +130,7 @@ def kmeans_torch(
     xr = x.repeat(n_init, 1, 1).contiguous()  # restart r of set i is row r * G + i
     xt = xr.transpose(1, 2).contiguous()
     xx = (xr * xr).sum(-1)[:, None]
-    centres, labels, inertia = _lloyd(xr, xt, xx, _kmeanspp(xt, xx, k, gen), max_iter)
+    centres, labels, inertia = _lloyd(xr, xt, xx, _kmeanspp(xt, xx, k, gen), max_iter, tol)
     best = inertia.reshape(n_init, g).argmin(0)
     pick = best * g + torch.arange(g)
     return centres[pick], labels[pick]

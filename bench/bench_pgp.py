@@ -1,0 +1,174 @@
+"""PGP-style ensemble speed: one scene of N = 50 agents on ``sumo_cross``'s lane graph, and the
+closed loop with it.
+
+One thread (the loop's setting). The shipped weights (``predictors/weights/pgp``) when they
+exist, else an untrained network of the default architecture (speed does not depend on the
+weights). The scene: 44 vehicles placed on random lane poses of the graph (heading along the
+lane, 0-12 m/s, straight 3 s histories) and 6 pedestrians, seeded. Timed in one interleaved
+loop (a load spike hits every variant alike), medians / p95 / min in ms:
+
+- ``predict_ms``: ``PGPPredictor.predict`` end to end (K = 5 members x 200 samples, per-member
+  batched torch K-means into 10 modes, 3 restarts); bar: <= 30 ms;
+- ``sample_ms``: the network and the sampling alone; ``cluster_ms``: the per-member K-means
+  alone; ``unified_ms``: the unified clustering (50 sets of 1000 samples);
+- ``cluster_n_init1_ms``: the K-means with one restart;
+- ``sklearn_cluster_ms``: scikit-learn ``KMeans`` (3 restarts) per agent and member, the
+  reference (fewer repetitions);
+- ``grip_ms``: the shipped GRIP+++ ensemble at the same N (the baseline of this run), and
+  ``predict_over_grip`` the ratio.
+
+``loop``: one ``sumo_cross`` episode (``duration_s`` 20 s, quick 10 s) with the predictor
+bound to the scenario's network, ``ungated``, predicting every 0.1 s step: ``loop_rtf``
+(simulated over wall seconds of the loop's stages; bar >= 5), the per-stage ms per step, and
+the same episode with the kinematic predictor in the same run (``kinematic_loop_rtf``).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from predictors.base import KINDS, TH, PredictionInput
+
+N_AGENTS = 50
+SCENARIO = "sumo_cross"
+STAGES = ("world", "history", "predict", "detect", "plan", "record")
+
+
+def _stats(ms: list[float]) -> dict:
+    a = np.asarray(ms)
+    return {
+        "median": float(np.median(a)),
+        "p95": float(np.percentile(a, 95)),
+        "min": float(a.min()),
+    }
+
+
+def _predictor():
+    from predictors.pgp.model import PGPConfig, PGPNet
+    from predictors.pgp.predictor import PGPPredictor, load_predictor
+    from predictors.registry import default_weights_root
+    from scenarios.loader import load_scenario
+    from sim.worlds.sumo.netgen import build_network
+
+    net_file = build_network(load_scenario(SCENARIO).network)
+    shipped = default_weights_root() / "pgp"
+    if (shipped / "config.json").is_file():
+        return load_predictor(shipped, net_file), "shipped", net_file
+    return PGPPredictor(PGPNet(PGPConfig(), 5)).for_network(net_file), "untrained", net_file
+
+
+def _scene(graph, seed: int = 0) -> PredictionInput:
+    rng = np.random.default_rng(seed)
+    n_veh = N_AGENTS - 6
+    flat = graph.poses.reshape(-1, 4)
+    pick = rng.choice(len(flat), n_veh, replace=False)
+    pose = flat[pick].astype(np.float64)
+    speed = rng.uniform(0.0, 12.0, n_veh)
+    heading = np.arctan2(pose[:, 3], pose[:, 2])
+    t = (np.arange(TH) - (TH - 1)) * 0.5
+    hist = np.zeros((N_AGENTS, TH, 4), np.float32)
+    hist[:n_veh, :, 0] = pose[:, None, 0] + pose[:, None, 2] * speed[:, None] * t
+    hist[:n_veh, :, 1] = pose[:, None, 1] + pose[:, None, 3] * speed[:, None] * t
+    hist[:n_veh, :, 2] = heading[:, None]
+    hist[:n_veh, :, 3] = speed[:, None]
+    hist[n_veh:, :, 0] = rng.uniform(-12, 12, 6)[:, None]
+    hist[n_veh:, :, 1] = rng.uniform(-12, 12, 6)[:, None]
+    hist[n_veh:, :, 3] = 1.2
+    kind = np.r_[np.zeros(n_veh, np.int64), np.full(6, KINDS.index("pedestrian"))]
+    return PredictionInput(hist, np.ones((N_AGENTS, TH), bool), kind, np.arange(N_AGENTS))
+
+
+def _timing(quick: bool, pgp, inp) -> dict:
+    from predictors import registry
+
+    reps = 5 if quick else 20
+    samples, ok = pgp.sample(inp)
+    n1 = pgp.with_options(n_init=1)
+    fns = {
+        "predict_ms": lambda: pgp.predict(inp),
+        "sample_ms": lambda: pgp.sample(inp),
+        "cluster_ms": lambda: pgp.cluster(samples, ok, inp.ids, unified=False),
+        "unified_ms": lambda: pgp.cluster(samples, ok, inp.ids, unified=True),
+        "cluster_n_init1_ms": lambda: n1.cluster(samples, ok, inp.ids, unified=False),
+    }
+    try:
+        grip = registry.load("grip")
+        fns["grip_ms"] = lambda: grip.predict(inp)
+    except Exception:  # no shipped GRIP weights: no baseline
+        grip = None
+    for fn in fns.values():
+        fn()
+    out: dict[str, list[float]] = {k: [] for k in fns}
+    for _ in range(reps):
+        for name, fn in fns.items():
+            t0 = time.perf_counter()
+            fn()
+            out[name].append((time.perf_counter() - t0) * 1e3)
+    res = {k: _stats(v) for k, v in out.items()}
+    sk = pgp.with_options(clustering="sklearn")
+    sk_ms = []
+    for _ in range(1 if quick else 2):
+        t0 = time.perf_counter()
+        sk.cluster(samples, ok, inp.ids, unified=False)
+        sk_ms.append((time.perf_counter() - t0) * 1e3)
+    res["sklearn_cluster_ms"] = _stats(sk_ms)
+    if grip is not None:
+        res["predict_over_grip"] = res["predict_ms"]["median"] / res["grip_ms"]["median"]
+    return res
+
+
+def _loop(quick: bool, pgp) -> dict:
+    from detectors.detector import FailureDetector
+    from predictors.baselines.kinematic import KinematicPredictor
+    from scenarios.loader import load_scenario
+    from sim.loop import LoopConfig, run_episode
+
+    sc = load_scenario(SCENARIO, shift_level=0.0)
+    ep = sc.episode.model_copy(update={"duration_s": 10.0 if quick else 20.0})
+    sc = sc.model_copy(update={"episode": ep})
+    cfg = LoopConfig(stop_when_ego_gone=False)
+    out = {}
+    for name, pred in (("pgp", pgp), ("kinematic", KinematicPredictor())):
+        res = run_episode(sc, 1, "ungated", pred, FailureDetector(), None, config=cfg)
+        loop_s = sum(res.timings_s[k] for k in STAGES)
+        prefix = "" if name == "pgp" else "kinematic_"
+        out[prefix + "loop_rtf"] = round(res.steps * sc.episode.step_s / loop_s, 3)
+        if name == "pgp":
+            out["steps"] = res.steps
+            out["stage_ms_per_step"] = {
+                k: round(1000 * res.timings_s[k] / max(res.steps, 1), 2) for k in STAGES
+            }
+    return out
+
+
+def run(quick: bool = False) -> dict:
+    """The figures of the module docstring (one torch thread)."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        pgp, weights, net_file = _predictor()
+        inp = _scene(pgp.graph)
+        out = {
+            "weights": weights,
+            "network": str(Path(net_file).name),
+            "n_agents": N_AGENTS,
+            "members": pgp.members,
+            "samples": pgp.cfg.samples,
+            "clusters": pgp.cfg.clusters,
+        }
+        out |= _timing(quick, pgp, inp)
+        out["loop"] = _loop(quick, pgp)
+        return out
+    finally:
+        torch.set_num_threads(threads)
+
+
+if __name__ == "__main__":
+    import json
+    import sys
+
+    print(json.dumps(run(quick="--quick" in sys.argv), indent=2))
