@@ -17,7 +17,7 @@ loop (a load spike hits every variant alike), medians / p95 / min in ms:
 - ``grip_ms``: the shipped GRIP+++ ensemble at the same N (the baseline of this run), and
   ``predict_over_grip`` the ratio.
 
-``loop``: one ``sumo_cross`` episode (``duration_s`` 20 s, quick 10 s) with the predictor
+``loop``: one ``sumo_cross`` episode (``duration_s`` 20 s, quick 4 s) with the predictor
 bound to the scenario's network, ``ungated``, predicting every 0.1 s step: ``loop_rtf``
 (simulated over wall seconds of the loop's stages; bar >= 5), the per-stage ms per step, and
 the same episode with the kinematic predictor in the same run (``kinematic_loop_rtf``).
@@ -128,7 +128,7 @@ def _loop(quick: bool, pgp) -> dict:
     from sim.loop import LoopConfig, run_episode
 
     sc = load_scenario(SCENARIO, shift_level=0.0)
-    ep = sc.episode.model_copy(update={"duration_s": 10.0 if quick else 20.0})
+    ep = sc.episode.model_copy(update={"duration_s": 4.0 if quick else 20.0})
     sc = sc.model_copy(update={"episode": ep})
     cfg = LoopConfig(stop_when_ego_gone=False)
     out = {}

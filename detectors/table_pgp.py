@@ -186,13 +186,14 @@ def reading(entries: list[Entry]) -> list[str]:
     lines = []
     ours = [e.improvement for e in entries if math.isfinite(e.improvement)]
     if ours:
+        med = float(np.median(ours))
         lines.append(
-            f"output-based scores: IS {min(ours):.2f}-{max(ours):.2f} on our data "
-            f"(paper 0.23-0.39); "
+            f"output-based scores: IS {min(ours):.2f} to {max(ours):.2f}, median {med:.2f}, on "
+            "our data (paper 0.23-0.39): "
             + (
                 "weak here too"
-                if max(ours) < 0.5
-                else "not weak here: the paper's reading does not carry over to our data"
+                if med < 0.5
+                else "not weak here, the paper's reading does not carry over to our data"
             )
             + "."
         )

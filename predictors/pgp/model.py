@@ -365,7 +365,10 @@ class PGPNet(nn.Module):
         bidx = torch.arange(b)[None, :, None]
         for _ in range(self.cfg.max_hops):
             pr = torch.gather(probs, 2, cur.unsqueeze(-1).expand(-1, -1, -1, e1))
-            act = torch.multinomial(pr.reshape(-1, e1), 1, generator=gen).reshape(k, b, samples)
+            # inverse-CDF draw (torch.multinomial costs several times more on many short rows);
+            # a zero-probability slot never has the first cumulative sum >= u
+            u = torch.rand(k, b, samples, 1, generator=gen).clamp(min=1e-7)
+            act = (pr.cumsum(-1) < u).sum(-1).clamp(max=e1 - 1)
             ended = act == e1 - 1
             nxt = edges_local[bidx, cur, act.clamp(max=e1 - 2)]
             alive = alive & ~ended & (nxt >= 0)

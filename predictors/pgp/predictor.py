@@ -161,9 +161,12 @@ class PGPPredictor:
             local = self.net.decode(enc, visited, z).numpy()  # (K, N, S, TF, 2)
         now = hist[:, -1].astype(np.float64)
         c, si = np.cos(now[:, 2]), np.sin(now[:, 2])
-        rot = np.stack([np.stack([c, -si], -1), np.stack([si, c], -1)], -2)  # (N, 2, 2)
-        world = np.einsum("nij,knstj->knsti", rot, local) + now[None, :, None, None, :2]
-        world = world.astype(np.float32)
+        c = c.astype(np.float32)[None, :, None, None]
+        si = si.astype(np.float32)[None, :, None, None]
+        lx, ly = local[..., 0], local[..., 1]
+        world = np.empty(local.shape, np.float32)
+        world[..., 0] = c * lx - si * ly + now[None, :, None, None, 0].astype(np.float32)
+        world[..., 1] = si * lx + c * ly + now[None, :, None, None, 1].astype(np.float32)
         ok &= np.isfinite(world).all(axis=(0, 2, 3, 4))
         return world, ok
 

@@ -133,3 +133,24 @@ def test_policy_rows_are_distributions(predictor, tiny_graph):
     with torch.no_grad():
         enc = predictor.net.encode(batch, predictor.net.encode_nodes(tables.node_feats))
     torch.testing.assert_close(enc.log_pi.exp().sum(-1), torch.ones(enc.log_pi.shape[:-1]))
+
+
+def test_traversal_draws_follow_the_policy(tiny_graph):
+    from dataclasses import replace
+
+    cfg = replace(CFG, max_hops=1)
+    net = PGPNet(cfg, members=1, seeds=[5])
+    tables = graph_tables(tiny_graph, cfg)
+    inp = scene(tiny_graph)
+    batch = build_batch(tables, cfg, inp.hist[:1], inp.valid[:1], inp.kind[:1])
+    with torch.no_grad():
+        enc = net.encode(batch, net.encode_nodes(tables.node_feats))
+        visited = net.sample_traversals(enc, 4000, torch.Generator().manual_seed(0))
+    probs = enc.log_pi[0, 0, 0].exp()  # the start node's actions
+    edges = batch.edges[0, 0]
+    for slot, target in enumerate(edges.tolist()):
+        if target >= 0:
+            share = visited[0, 0, :, target].mean()
+            assert abs(float(share) - float(probs[slot])) < 0.03
+    ended = (visited[0, 0].sum(-1) == 1).float().mean()
+    assert abs(float(ended) - float(probs[-1])) < 0.03
