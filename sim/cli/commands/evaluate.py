@@ -46,7 +46,11 @@ def register(app: typer.Typer) -> None:
             typer.Option("--scores", help="Comma-separated scores for the alarm table."),
         ] = None,
         max_scenes: Annotated[
-            int | None, typer.Option("--max-scenes", help="Use only the first N scenes of each.")
+            int | None,
+            typer.Option(
+                "--max-scenes",
+                help="Use only the first N scenes of each (pgp: N scenes evenly spaced).",
+            ),
         ] = None,
         figures: Annotated[
             bool, typer.Option("--figures/--no-figures", help="PNG figures.")
@@ -133,7 +137,11 @@ def _evaluate_pgp(data: Path, weights: Path, out: Path, max_scenes: int | None, 
     from sim.cli.commands.calibrate import load_windows
     from sim.cli.commands.train import network_file
 
-    windows = load_windows(data, max_scenes)
+    windows = load_windows(data, None)
+    if max_scenes is not None and windows.num_scenes > max_scenes:
+        # evenly spaced: every episode of the set contributes, not only the first ones
+        pick = np.linspace(0, windows.num_scenes - 1, max_scenes).round().astype(np.int64)
+        windows = windows.subset(np.unique(pick))
     pgp = load_predictor(registry.model_dir("pgp", weights), network_file(read_manifest(data)))
     baselines = {"kinematic": registry.load("kinematic"), "GRIP+++": registry.load("grip")}
     parts: dict[str, list] = {"per": [], "uc": [], "fut": []}
@@ -192,7 +200,7 @@ def _evaluate_pgp(data: Path, weights: Path, out: Path, max_scenes: int | None, 
     ]
     header = (
         f"Data: `{data}` ({windows.num_scenes} scenes"
-        + (f", the first {max_scenes}" if max_scenes else "")
+        + (" evenly spaced over the set" if max_scenes else "")
         + f", {len(future)} target samples); weights: `{weights}`."
     )
     paths = write_table8(entries, out, header, notes)
