@@ -203,12 +203,20 @@ def weights_hash(weights_dir: Path | str) -> str:
     """16-hex SHA-256 over the relative paths and contents of every weight file.
 
     Only weight files count (``*.safetensors`` and the models' ``config.json``), so
-    calibrating, or editing a model card beside the weights, does not change the hash.
+    calibrating, or editing a model card beside the weights, does not change the hash. Of a
+    weights root (no ``config.json`` of its own) the sub-folders other than the models the
+    calibration covers, ``ensemble/`` and ``edl/`` (as ``predictors.checkpoint.find_models``),
+    do not count, so that shipping or retraining another family beside them (``pgp/``, ...)
+    leaves their calibration valid.
     """
     root = Path(weights_dir)
     h = hashlib.sha256()
+    covered = None if (root / "config.json").is_file() else ("ensemble", "edl")
     for path in sorted(p for p in root.rglob("*") if p.is_file()):
         if not (path.suffix == ".safetensors" or path.name == "config.json"):
+            continue
+        parts = path.relative_to(root).parts
+        if covered is not None and len(parts) > 1 and parts[0] not in covered:
             continue
         h.update(str(path.relative_to(root)).encode())
         with open(path, "rb") as fh:
