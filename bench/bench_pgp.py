@@ -19,7 +19,7 @@ loop (a load spike hits every variant alike), medians / p95 / min in ms:
 
 ``loop``: one ``sumo_cross`` episode (``duration_s`` 20 s, quick 4 s) with the predictor
 bound to the scenario's network, ``ungated``, predicting every 0.1 s step, online detection
-off (it does not yet take predictions whose modes are not the maneuvers): ``loop_rtf``
+off: ``loop_rtf``
 (simulated over wall seconds of the loop's stages; bar >= 5), the per-stage ms per step, and
 the same episode with the kinematic predictor in the same run (``kinematic_loop_rtf``).
 """
@@ -131,8 +131,7 @@ def _loop(quick: bool, pgp) -> dict:
     sc = load_scenario(SCENARIO, shift_level=0.0)
     ep = sc.episode.model_copy(update={"duration_s": 4.0 if quick else 20.0})
     sc = sc.model_copy(update={"episode": ep})
-    # the online detection is off: sim/metrics/online_detection.py keeps predictions without
-    # their mode_names, so it refuses non-maneuver modes (reported to the loop's owner)
+    # online detection off: the figure is the loop with the predictor, not the offline scoring
     cfg = LoopConfig(stop_when_ego_gone=False, online_detection=False)
     out = {}
     for name, pred in (("pgp", pgp), ("kinematic", KinematicPredictor())):
