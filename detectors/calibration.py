@@ -203,17 +203,20 @@ def weights_hash(weights_dir: Path | str) -> str:
     """16-hex SHA-256 over the relative paths and contents of every weight file.
 
     Only weight files count (``*.safetensors`` and the models' ``config.json``), so
-    calibrating, or editing a model card beside the weights, does not change the hash. A
-    sub-folder with a calibration of its own (another family's model folder, e.g.
-    ``trajectron/``) does not count either: adding it leaves the root's calibration valid.
+    calibrating, or editing a model card beside the weights, does not change the hash. Of a
+    weights root (no ``config.json`` of its own) the sub-folders other than the models the
+    calibration covers, ``ensemble/`` and ``edl/`` (as ``predictors.registry.find_models``),
+    do not count, so that shipping or retraining another family beside them (``pgp/``, ...)
+    leaves their calibration valid.
     """
     root = Path(weights_dir)
-    own = {p.parent for p in root.rglob(CALIBRATION_FILE) if p.parent != root}
     h = hashlib.sha256()
+    covered = None if (root / "config.json").is_file() else ("ensemble", "edl")
     for path in sorted(p for p in root.rglob("*") if p.is_file()):
         if not (path.suffix == ".safetensors" or path.name == "config.json"):
             continue
-        if any(d in path.parents for d in own):
+        parts = path.relative_to(root).parts
+        if covered is not None and len(parts) > 1 and parts[0] not in covered:
             continue
         h.update(str(path.relative_to(root)).encode())
         with open(path, "rb") as fh:
