@@ -187,10 +187,12 @@ def test_decoding_distinct_draws_equals_decoding_every_draw(predictor, scene):
 
 
 def test_latent_modes_survive_stacking_and_scoring(predictor, scene):
-    """The loop's online detection stacks predictions and scores them: Z = 10 unnamed modes
-    must stay unnamed (a Prediction rebuilt with the maneuver names does not validate)."""
+    """Z = 10 unnamed modes stay unnamed when stacked and scored (a Prediction rebuilt with the
+    maneuver names would not validate); the online detection, which judges maneuvers, refuses
+    them with one line (the loop switches it off for such predictors)."""
     from detectors.detector import FailureDetector
     from detectors.samples import stack_predictions
+    from sim.errors import SimError
     from sim.metrics.online_detection import OnlineDetection
 
     pred = predictor.predict(scene)
@@ -198,21 +200,19 @@ def test_latent_modes_survive_stacking_and_scoring(predictor, scene):
     assert both.mode_names is None and both.num_agents == 24
     scores = FailureDetector().score(both)
     assert np.isfinite(scores.values["APE_all"]).all()
-    online = OnlineDetection()
-    online.add(0.0, pred, None, np.ones(12, bool))
-    online.flush()
-    assert len(online.records) == 1
+    with pytest.raises(SimError, match="predicts 10 other modes"):
+        OnlineDetection().add(0.0, pred, None, np.ones(12, bool))
 
 
-def test_a_family_folder_with_its_own_calibration_leaves_the_root_hash(tmp_path, predictor):
-    from detectors.calibration import calibrate, weights_hash
+def test_another_family_folder_leaves_the_root_hash(tmp_path, predictor):
+    """A weights root's hash covers the GRIP+++ folders its calibration is for (ensemble/,
+    edl/): shipping or retraining trajectron/ beside them leaves it unchanged."""
+    from detectors.calibration import weights_hash
 
     (tmp_path / "ensemble").mkdir()
     (tmp_path / "ensemble" / "weights.safetensors").write_bytes(b"grip")
     before = weights_hash(tmp_path)
-    model = save_checkpoint(predictor.net, tmp_path / "trajectron")
-    assert weights_hash(tmp_path) != before  # an uncalibrated folder still counts
-    calibrate({"APE_all": np.arange(10.0)}, weights_hash=weights_hash(model)).save(model)
+    save_checkpoint(predictor.net, tmp_path / "trajectron")
     assert weights_hash(tmp_path) == before
     (tmp_path / "ensemble" / "weights.safetensors").write_bytes(b"other")
     assert weights_hash(tmp_path) != before
