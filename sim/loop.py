@@ -305,6 +305,12 @@ class ClosedLoop:
         truth = self.world.reset(world_seed(self.seed))
         self.timings["reset"] = time.perf_counter() - tic  # start-up and warm-up, not a step
         self.road_map = road_map = self.world.road_map
+        # a predictor that needs the map (a lane-graph predictor) is bound to the world's
+        # network here: the weights fit any network, the map is the episode's
+        bind = getattr(self.predictor, "for_network", None)
+        net_file = getattr(self.world, "net_file", None)
+        if bind is not None and net_file is not None:
+            self.predictor = bind(net_file)
         self.route = Route(road_map.ego_route) if road_map.ego_route.shape[0] >= 2 else None
         self.metrics = EpisodeMetrics(road_map, self.dt_s, self.decisions)
         self.sensing.reset(episode_rng(self.seed, "sensing"))

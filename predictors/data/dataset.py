@@ -190,7 +190,11 @@ def _array(z, name: str, path: Path) -> np.ndarray:
     a = z[name]
     if a.dtype.kind != want.kind and not (want.kind == "i" and a.dtype.kind == "u"):
         raise PredictorError(f"{path}: array {name} is {a.dtype}, expected {want}")
-    if want.kind == "i" and a.size and (a.min() < np.iinfo(want).min or a.max() > np.iinfo(want).max):
+    if (
+        want.kind == "i"
+        and a.size
+        and (a.min() < np.iinfo(want).min or a.max() > np.iinfo(want).max)
+    ):
         raise PredictorError(f"{path}: array {name} has values outside {want}")
     return a.astype(want, copy=False)
 
@@ -284,7 +288,9 @@ def _check_entry(entry: object, where: str) -> None:
         raise PredictorError(f"{where}: expected an object with file, num_scenes, num_samples")
     name = entry.get("file")
     if not isinstance(name, str) or not name or Path(name).name != name or name in (".", ".."):
-        raise PredictorError(f"{where}: file must be a file name inside the data folder, got {name!r}")
+        raise PredictorError(
+            f"{where}: file must be a file name inside the data folder, got {name!r}"
+        )
     for key in ("num_scenes", "num_samples"):
         value = entry.get(key)
         if not isinstance(value, int) or isinstance(value, bool) or value < 0:

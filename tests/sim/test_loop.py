@@ -320,3 +320,25 @@ def test_unnamed_modes_run_the_loop_without_online_detection():
     res = run_episode(short(duration_s=3.0), 2, "ungated", _LatentModes())
     assert res.steps > 20 and "online_samples" not in res.metrics
     assert any("online failure detection off" in text for _, _, text in res.events)
+
+
+class _NeedsMap(ConstantVelocityPredictor):
+    """Records the network it was bound to (as a lane-graph predictor would load it)."""
+
+    bound_to = None
+
+    def for_network(self, net_file):
+        bound = _NeedsMap()
+        bound.bound_to = net_file
+        _NeedsMap.last = bound
+        return bound
+
+    def predict(self, inp):
+        assert self.bound_to is not None, "predicted before being bound to the network"
+        return super().predict(inp)
+
+
+def test_a_predictor_that_needs_the_map_is_bound_to_the_worlds_network():
+    res = run_episode(short(duration_s=2.0), 2, "ungated", _NeedsMap())
+    assert res.metrics["faults"] == 0
+    assert str(_NeedsMap.last.bound_to).endswith(".net.xml")

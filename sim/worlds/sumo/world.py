@@ -124,6 +124,7 @@ class SumoWorld:
         self.generated = net.type is not NetworkType.FILE
         if self.generated:
             net_file = build_network(net)
+            self.net_file = Path(net_file)
             self.junction_id = JUNCTION_ID
             self.topo = JunctionTopology.of(read_net(str(net_file)), JUNCTION_ID)
             routes = write_routes(sc, self.topo, self._workdir / "demand.rou.xml")
@@ -143,6 +144,7 @@ class SumoWorld:
 
             inputs = prepare_inputs(cfg, self._workdir, vtype_edit=shift, first_additional=ours)
             self.file_inputs = inputs
+            self.net_file = Path(inputs.net_file)
             self.junction_id = str(net.junction_id)
             self.topo = JunctionTopology.of(
                 read_net(str(inputs.net_file)), self.junction_id, geometric=True

@@ -96,8 +96,13 @@ def dataset_corruptions(count: int, seed: int = 0) -> Iterator[tuple[str, Mutate
     fixed: list[tuple[str, Mutate]] = [
         ("empty shard", _bytes(lambda d, r: b"", rng)),
         ("garbage shard", _bytes(lambda d, r: bytes(r.randrange(256) for _ in range(500)), rng)),
-        ("npy instead of npz", lambda f: np.save(_shards(f)[0].with_suffix(""), np.zeros(3))
-         or _shards(f)[0].write_bytes(_shards(f)[0].with_suffix(".npy").read_bytes())),
+        (
+            "npy instead of npz",
+            lambda f: (
+                np.save(_shards(f)[0].with_suffix(""), np.zeros(3))
+                or _shards(f)[0].write_bytes(_shards(f)[0].with_suffix(".npy").read_bytes())
+            ),
+        ),
         ("object array", _with_array("hist", lambda a: np.array([object()] * 3, dtype=object))),
         ("hist wrong shape", _with_array("hist", lambda a: a[..., :2])),
         ("hist as integers", _with_array("hist", lambda a: a.astype(np.int32))),
@@ -107,8 +112,10 @@ def dataset_corruptions(count: int, seed: int = 0) -> Iterator[tuple[str, Mutate
         ("kind out of range", _with_array("kind", lambda a: np.full_like(a, 17))),
         ("ids overflow", _with_array("ids", lambda a: a.astype(np.float64) * 1e30)),
         ("t_s NaN", _with_array("t_s", lambda a: np.full_like(a, np.nan))),
-        ("target without label", lambda f: _rewrite_array(
-            "label", lambda a: np.full_like(a, -1))(f)),
+        (
+            "target without label",
+            lambda f: _rewrite_array("label", lambda a: np.full_like(a, -1))(f),
+        ),
         ("future NaN in a valid frame", _nan_at_valid("future", "future_valid")),
         ("hist NaN in an observed frame", _nan_at_valid("hist", "valid")),
         ("episode 2-D", _with_array("episode", lambda a: a[:, None])),
@@ -127,13 +134,19 @@ def dataset_corruptions(count: int, seed: int = 0) -> Iterator[tuple[str, Mutate
         ("manifest: file a number", _manifest(_entry(lambda e: e.update(file=3)))),
         ("manifest: file missing", _manifest(_entry(lambda e: e.pop("file")))),
         ("manifest: counts missing", _manifest(_entry(lambda e: e.pop("num_scenes")))),
-        ("manifest: wrong scenes", _manifest(_entry(lambda e: e.update(num_scenes=e["num_scenes"] + 1)))),
+        (
+            "manifest: wrong scenes",
+            _manifest(_entry(lambda e: e.update(num_scenes=e["num_scenes"] + 1))),
+        ),
         ("manifest: wrong samples", _manifest(_entry(lambda e: e.update(num_samples=0)))),
         ("manifest: counts strings", _manifest(_entry(lambda e: e.update(num_scenes="3")))),
         ("manifest: counts booleans", _manifest(_entry(lambda e: e.update(num_samples=True)))),
         ("manifest: negative count", _manifest(_entry(lambda e: e.update(num_scenes=-1)))),
         ("manifest: sha256 a number", _manifest(_entry(lambda e: e.update(sha256=1)))),
-        ("manifest: deep nesting", lambda f: (f / MANIFEST).write_text("[" * 100000 + "]" * 100000)),
+        (
+            "manifest: deep nesting",
+            lambda f: (f / MANIFEST).write_text("[" * 100000 + "]" * 100000),
+        ),
         ("shard is a symlink outside", _symlink_out),
     ]
     for item in fixed[:count]:
@@ -233,12 +246,18 @@ def checkpoint_corruptions(count: int, seed: int = 0) -> Iterator[tuple[str, Mut
         ("NaN weight", _tensor(_set_first(float("nan")))),
         ("Inf weight", _tensor(_set_first(float("inf")))),
         ("-Inf weight", _tensor(_set_first(float("-inf")))),
-        ("integer tensor", _tensor(lambda t: t.update({sorted(t)[0]: t[sorted(t)[0]].to(torch.int32)}))),
+        (
+            "integer tensor",
+            _tensor(lambda t: t.update({sorted(t)[0]: t[sorted(t)[0]].to(torch.int32)})),
+        ),
         ("tensor missing", _tensor(lambda t: t.pop(sorted(t)[0]))),
         ("extra tensor", _tensor(lambda t: t.update(extra=torch.zeros(3)))),
         ("wrong shape", _tensor(lambda t: t.update({sorted(t)[0]: torch.zeros(1)}))),
         ("weights empty", _bytes(lambda d, r: b"", rng, w)),
-        ("weights garbage", _bytes(lambda d, r: bytes(r.randrange(256) for _ in range(300)), rng, w)),
+        (
+            "weights garbage",
+            _bytes(lambda d, r: bytes(r.randrange(256) for _ in range(300)), rng, w),
+        ),
         ("weights missing", lambda f: (f / w).unlink()),
         ("config not JSON", lambda f: (f / "config.json").write_text("{")),
         ("config empty", lambda f: (f / "config.json").write_text("")),
@@ -260,8 +279,12 @@ def checkpoint_corruptions(count: int, seed: int = 0) -> Iterator[tuple[str, Mut
         ("hidden huge", _arch("hidden", 10**9)),
         ("hidden fraction", _arch("hidden", 16.5)),
         ("blocks negative", _arch("blocks", -1)),
-        ("radius NaN", lambda f: (f / "config.json").write_text(
-            (f / "config.json").read_text().replace('"radius_m": 30.0', '"radius_m": NaN'))),
+        (
+            "radius NaN",
+            lambda f: (f / "config.json").write_text(
+                (f / "config.json").read_text().replace('"radius_m": 30.0', '"radius_m": NaN')
+            ),
+        ),
         ("radius a string", _arch("radius_m", "30")),
         ("model unknown", _config(lambda c: {**c, "model": "bogus"})),
         ("format version", _config(lambda c: {**c, "format_version": 99})),
