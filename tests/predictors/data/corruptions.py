@@ -149,8 +149,7 @@ def dataset_corruptions(count: int, seed: int = 0) -> Iterator[tuple[str, Mutate
         ),
         ("shard is a symlink outside", _symlink_out),
     ]
-    for item in fixed[:count]:
-        yield item
+    yield from fixed[:count]
     for i in range(max(0, count - len(fixed))):
         kind = i % 3
         if kind == 0:
@@ -292,8 +291,7 @@ def checkpoint_corruptions(count: int, seed: int = 0) -> Iterator[tuple[str, Mut
         ("horizon changed", _config(lambda c: {**c, "tf": 12})),
         ("weights hash wrong", _config(lambda c: {**c, "weights_sha256": "0" * 64})),
     ]
-    for item in fixed[:count]:
-        yield item
+    yield from fixed[:count]
     for i in range(max(0, count - len(fixed))):
         if i % 2 == 0:
             yield "truncated weights", _bytes(lambda d, r: d[: r.randrange(len(d))], rng, w)
