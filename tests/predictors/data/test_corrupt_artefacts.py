@@ -75,7 +75,8 @@ def test_nan_weights_refused_even_with_a_matching_hash(good_checkpoint, tmp_path
 
 
 def test_shipped_weights_still_load() -> None:
-    from predictors.checkpoint import default_weights_dir, load_predictor
+    from predictors.checkpoint import load_predictor
+    from predictors.registry import default_weights_root
 
     for sub in ("ensemble", "edl"):
-        load_predictor(default_weights_dir() / sub)
+        load_predictor(default_weights_root() / sub)
