@@ -18,7 +18,7 @@ import typer
 from scenarios import Scenario, load_scenario, parse_axes
 from scenarios.shift import axis_effects
 from scenarios.spec import SHIFT_AXES
-from sim.cli.options import finite
+from sim.cli.options import SEED_MAX, finite
 
 ScenarioArg = Annotated[
     str, typer.Argument(help="Scenario .toml file, or the name of a preset (e.g. sumo_cross).")
@@ -184,7 +184,9 @@ def register(app: typer.Typer) -> None:
     def from_osm_command(
         file: Annotated[str, typer.Argument(help="An OpenStreetMap .osm extract.")],
         out: Annotated[str, typer.Option("--out", help="Folder for the network and scenario.")],
-        seed: Annotated[int, typer.Option("--seed", help="Seed of the random demand.")] = 42,
+        seed: Annotated[
+            int, typer.Option("--seed", min=0, max=SEED_MAX, help="Seed of the random demand.")
+        ] = 42,
     ) -> None:
         """Build a SUMO network (urban options), random car/bicycle/pedestrian demand and a ready
         scenario (OUT/scenario.toml) from an OpenStreetMap extract."""

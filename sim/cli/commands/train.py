@@ -83,10 +83,16 @@ def register(app: typer.Typer) -> None:
             str, typer.Option("--model", help="Model family: grip, trajectron or pgp.")
         ] = "grip",
         samples_per_epoch: Annotated[
-            int, typer.Option("--samples-per-epoch", help="trajectron: samples per member.")
+            int,
+            typer.Option(
+                "--samples-per-epoch", min=1, max=10**8, help="trajectron: samples per member."
+            ),
         ] = 6400,
         max_scenes: Annotated[
-            int, typer.Option("--max-scenes", help="pgp: training scenes drawn at most.")
+            int,
+            typer.Option(
+                "--max-scenes", min=1, max=10**8, help="pgp: training scenes drawn at most."
+            ),
         ] = 1000,
     ) -> None:
         """Train on DATA and write config.json, weights.safetensors and metrics.json to OUT."""

@@ -18,4 +18,4 @@ def test_unknown_model_and_non_sumo_data_are_exit_2(tmp_path, capsys):
     assert "collected on a SUMO scenario" in capsys.readouterr().err
     args = ["evaluate", str(tmp_path / "d"), "--weights", str(tmp_path), "--predictor", "x"]
     assert main(args) == 2
-    assert "unknown --predictor 'x'" in capsys.readouterr().err
+    assert "unknown predictor 'x'" in capsys.readouterr().err

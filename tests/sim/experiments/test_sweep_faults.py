@@ -128,7 +128,7 @@ def _workers(pid: int) -> list:
 def test_a_killed_worker_is_a_failed_cell_and_the_sweep_goes_on(tmp_path: Path) -> None:
     out = tmp_path / "sw"
     scenario = tmp_path / "slow.toml"  # cells long enough to be killed mid-way
-    scenario.write_text('backend = "sumo"\n[episode]\nwarmup_s = 5.0\nduration_s = 20.0\n')
+    scenario.write_text('backend = "sumo"\n[episode]\nwarmup_s = 5.0\nduration_s = 120.0\n')
     args = ["sweep", str(scenario), "--predictor", "kinematic", "--levels", "0", "--seeds", "2"]
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     proc = subprocess.Popen(
@@ -143,10 +143,14 @@ def test_a_killed_worker_is_a_failed_cell_and_the_sweep_goes_on(tmp_path: Path) 
     while not _workers(proc.pid):
         assert proc.poll() is None and time.monotonic() - t0 < 120, "no worker started"
         time.sleep(0.1)
-    time.sleep(1.0)  # inside the episode
+    time.sleep(0.3)  # inside the episode (a 120 s episode runs for seconds on a quiet machine)
     try:
-        (victim,) = _workers(proc.pid)
-        victim.send_signal(signal.SIGKILL)
+        victims = _workers(proc.pid)
+        while not victims:  # between a worker's start-up and its cell, or a slow host
+            assert proc.poll() is None and time.monotonic() - t0 < 120, "no worker to kill"
+            time.sleep(0.05)
+            victims = _workers(proc.pid)
+        victims[0].send_signal(signal.SIGKILL)
     except BaseException:
         proc.kill()
         raise

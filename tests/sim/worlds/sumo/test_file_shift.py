@@ -18,6 +18,8 @@ from sim.worlds.sumo.filedemand import VTypeShift
 from tests.sim.worlds.sumo.citynet import build
 
 TOML = """
+backend = "sumo"
+
 [network]
 type = "file"
 sumocfg = "city.sumocfg"
@@ -161,7 +163,7 @@ def test_targets_that_would_not_act_are_refused(city: Path, table: str, knob: st
 
 def test_file_knobs_are_refused_on_generated_networks(tmp_path: Path) -> None:
     path = tmp_path / "gen.toml"
-    path.write_text("[network]\ntype = 'cross'\ndemand_scale = 2.0\n")
+    path.write_text("backend = 'sumo'\n[network]\ntype = 'cross'\ndemand_scale = 2.0\n")
     with pytest.raises(ScenarioError, match="demand_scale acts only on network.type = 'file'"):
         load_scenario(path)
 
