@@ -17,7 +17,7 @@ loop (a load spike hits every variant alike), medians / p95 / min in ms:
 - ``grip_ms``: the shipped GRIP+++ ensemble at the same N (the baseline of this run), and
   ``predict_over_grip`` the ratio.
 
-``loop``: one ``sumo_cross`` episode (``duration_s`` 20 s, quick 4 s) with the predictor
+``loop``: one ``sumo_cross`` episode (``duration_s`` 4 s) with the predictor
 bound to the scenario's network, ``ungated``, predicting every 0.1 s step, online detection
 off: ``loop_rtf``
 (simulated over wall seconds of the loop's stages; bar >= 5), the per-stage ms per step, and
@@ -86,7 +86,7 @@ def _scene(graph, seed: int = 0) -> PredictionInput:
 def _timing(quick: bool, pgp, inp) -> dict:
     from predictors import registry
 
-    reps = 5 if quick else 20
+    reps = 3 if quick else 5  # a pass takes seconds: enough to place it against the 30 ms bar
     samples, ok = pgp.sample(inp)
     n1 = pgp.with_options(n_init=1)
     fns = {
@@ -112,7 +112,7 @@ def _timing(quick: bool, pgp, inp) -> dict:
     res = {k: _stats(v) for k, v in out.items()}
     sk = pgp.with_options(clustering="sklearn")
     sk_ms = []
-    for _ in range(1 if quick else 2):
+    for _ in range(1):  # scikit-learn's reference takes tens of seconds per pass
         t0 = time.perf_counter()
         sk.cluster(samples, ok, inp.ids, unified=False)
         sk_ms.append((time.perf_counter() - t0) * 1e3)
@@ -129,7 +129,7 @@ def _loop(quick: bool, pgp) -> dict:
     from sim.loop import LoopConfig, run_episode
 
     sc = load_scenario(SCENARIO, shift_level=0.0)
-    ep = sc.episode.model_copy(update={"duration_s": 4.0 if quick else 20.0})
+    ep = sc.episode.model_copy(update={"duration_s": 4.0})  # the loop runs at ~1/40 real time
     sc = sc.model_copy(update={"episode": ep})
     # online detection off: the figure is the loop with the predictor, not the offline scoring
     cfg = LoopConfig(stop_when_ego_gone=False, online_detection=False)
