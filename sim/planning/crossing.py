@@ -10,7 +10,9 @@ arrives. This check answers that before the ego enters:
   passing ``ego_s + radius``, widened by ``buffer_s`` on both sides;
 - **the agents' windows**: each hypothesis (``sim.planning.hypotheses``), extended beyond the
   prediction horizon at the velocity of its last predicted step up to ``horizon_s``, occupies a
-  zone while its centre is within the zone's radius plus half its length plus ``margin_m``;
+  zone while its footprint, projected onto the ego's route and grown by its margin plus
+  ``margin_m`` along the route, is inside the ego's corridor (as in the planner's agent check)
+  and overlaps the zone's stretch ``ego_s +- radius`` of the route;
 - **the gap** is accepted when no counted hypothesis occupies a zone inside the ego's window
   of that zone. Counted are hypotheses of agents that are neither the ego's leaders nor trailing
   it (they are in its lane, or must yield to it), and that move (more than 1 m over the
@@ -34,7 +36,7 @@ import numpy as np
 from predictors.base import FRAME_DT_S, KINDS
 from sim.geometry.corridor import corridor
 from sim.geometry.route import Route
-from sim.planning.hypotheses import Hypotheses
+from sim.planning.hypotheses import Hypotheses, on_route
 from sim.types import ConflictZone, Snapshot
 
 _VEHICLES = np.array([KINDS.index(k) for k in ("car", "truck", "bus", "motorcycle")])
@@ -53,6 +55,8 @@ class GapConfig:
         exit_gap_m: room kept past the last zone beyond one ego length (keep clear).
         crawl_speed_mps: a vehicle slower than this past the exit blocks it.
         grid_s: time step of the occupancy check.
+        lat_margin_m, max_lateral_margin_m: the corridor test of the planner's agent check
+            (clearance across the route, and how much of a hypothesis margin counts there).
     """
 
     horizon_s: float = 10.0
@@ -63,6 +67,8 @@ class GapConfig:
     exit_gap_m: float = 2.0
     crawl_speed_mps: float = 2.0
     grid_s: float = 0.1
+    lat_margin_m: float = 0.4
+    max_lateral_margin_m: float = 0.5
 
 
 @dataclass(frozen=True)
@@ -146,37 +152,56 @@ def check_gap(
     if hyp.count == 0:
         return GapCheck(True)
     # the ego's window on each zone: (Zn,) seconds
-    t_in = go_times(ego_s, v0, centre - radius - half_len, c.accel_mps2, c.speed_mps)
-    t_out = go_times(ego_s, v0, centre + radius + half_len, c.accel_mps2, c.speed_mps)
-    lo, hi = t_in - c.buffer_s, t_out + c.buffer_s
-    # which hypotheses count
-    moving = np.hypot(*(hyp.xy[:, -1] - hyp.xy[:, 0]).T) > 1.0  # (H,)
-    zc = np.array([z.center for z in zones], float)  # (Zn, 2)
-    reach = radius[None, :] + 0.5 * hyp.size[:, :1] + c.margin_m  # (H, Zn)
-    now = hyp.xy[:, 0]
-    inside_now = np.hypot(*(now[:, None, :] - zc[None]).transpose(2, 0, 1)) <= reach
-    counted = moving | inside_now.any(axis=1)
+    lo_s, hi_s = centre - radius, centre + radius
+    t_in = go_times(ego_s, v0, lo_s - half_len, c.accel_mps2, c.speed_mps)
+    t_out = go_times(ego_s, v0, hi_s + half_len, c.accel_mps2, c.speed_mps)
+    grid = np.arange(0.0, c.horizon_s + 1e-9, c.grid_s)  # (G,)
+    in_window = (grid[None, :] >= t_in[:, None] - c.buffer_s) & (
+        grid[None, :] <= t_out[:, None] + c.buffer_s
+    )  # (Zn, G)
+    counted = np.ones(hyp.count, bool)
     for mask in (hyp.in_lane, hyp.trailing):
         if mask is not None:
             counted &= ~mask
     if not counted.any():
         return GapCheck(True)
     rows = np.flatnonzero(counted)
-    # the agents' positions on the check's grid, extended beyond the prediction: (H', G, 2)
-    xy = extend(hyp.xy[rows], c.horizon_s)
-    frame_t = np.arange(xy.shape[1]) * FRAME_DT_S
-    grid = np.arange(0.0, c.horizon_s + 1e-9, c.grid_s)
-    gx = np.stack([np.interp(grid, frame_t, p) for p in xy[..., 0]])  # (H', G)
-    gy = np.stack([np.interp(grid, frame_t, p) for p in xy[..., 1]])
-    dist = np.hypot(gx[:, None, :] - zc[None, :, 0, None], gy[:, None, :] - zc[None, :, 1, None])
-    occupied = dist <= reach[rows][:, :, None]  # (H', Zn, G)
-    in_window = (grid[None, :] >= lo[:, None]) & (grid[None, :] <= hi[:, None])  # (Zn, G)
+    fp = on_route(_extended(hyp, rows, c.horizon_s), route, grid)  # (H', G)
+    # as the planner's agent check: inside the ego's corridor, the margin counting across
+    # the route only up to max_lateral_margin_m (the next lane is close)
+    half_wid = 0.5 * float(observed.size[e, 1])
+    lat_grow = np.minimum(fp.margin, c.max_lateral_margin_m)
+    in_corridor = np.abs(fp.d) < half_wid + fp.lat + c.lat_margin_m + lat_grow
+    grow = fp.margin + c.margin_m
+    a_lo, a_hi = fp.s - fp.ext - grow, fp.s + fp.ext + grow
+    occupied = (
+        (a_lo[:, None] <= hi_s[None, :, None])
+        & (a_hi[:, None] >= lo_s[None, :, None])
+        & in_corridor[:, None]
+    )  # (H', Zn, G)
+    # a road user waiting at the kerb or its red light does not block; one standing in a
+    # zone does
+    moving = np.hypot(*(hyp.xy[rows, -1] - hyp.xy[rows, 0]).T) > 1.0
+    occupied &= (moving | occupied[:, :, 0].any(axis=1))[:, None, None]
     meet = occupied & in_window[None]
     if not meet.any():
         return GapCheck(True)
-    h, z, _ = np.nonzero(meet)
-    first = int(np.argmin(grid[np.nonzero(meet)[2]]))
+    h, z, g = np.nonzero(meet)
+    first = int(np.argmin(g))
     return GapCheck(False, "gap", int(hyp.agent_id[rows[h[first]]]), zones[z[first]].movement)
+
+
+def _extended(hyp: Hypotheses, rows: np.ndarray, horizon_s: float) -> Hypotheses:
+    """Hypotheses ``rows`` continued at their last velocity, heading and margin."""
+    xy = extend(hyp.xy[rows], horizon_s)
+    extra = xy.shape[1] - hyp.xy.shape[1]
+
+    def hold(a: np.ndarray) -> np.ndarray:
+        return np.concatenate([a, np.repeat(a[:, -1:], extra, axis=1)], axis=1)
+
+    return Hypotheses(
+        xy, hold(hyp.heading[rows]), hyp.size[rows], hold(hyp.margin[rows]), hyp.agent_id[rows]
+    )
 
 
 def _exit_blocked(

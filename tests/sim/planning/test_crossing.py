@@ -37,12 +37,13 @@ def scene(agents: list[tuple[float, float, float, float, int]]) -> Snapshot:
     )
 
 
-def hypotheses(trajs: list[np.ndarray], ids: list[int]) -> Hypotheses:
+def hypotheses(trajs: list[np.ndarray], ids: list[int], heading: float = np.pi / 2) -> Hypotheses:
+    """Hypotheses of agents heading north (across the ego's route) by default."""
     xy = np.stack(trajs)  # (H, TF + 1, 2)
     h = xy.shape[0]
     return Hypotheses(
         xy=xy,
-        heading=np.zeros(xy.shape[:2]),
+        heading=np.full(xy.shape[:2], heading),
         size=np.tile([4.5, 1.8], (h, 1)),
         margin=np.zeros(xy.shape[:2]),
         agent_id=np.array(ids, np.int64),
@@ -75,7 +76,7 @@ def test_extend_holds_the_last_velocity():
     ("arrival_s", "clear"),
     [
         (3.5, False),  # arrives while the ego crosses (window 1.5 ... 5.5 s)
-        (5.8, False),  # beyond the 3 s prediction, inside the window: the extension counts
+        (5.6, False),  # beyond the 3 s prediction, inside the window: the extension counts
         (8.0, True),  # well after the ego has left
         (-1.0, True),  # already through
     ],
@@ -112,3 +113,12 @@ def test_keep_clear_needs_room_past_the_exit():
 def _none() -> Hypotheses:
     e = np.zeros((0, TF + 1))
     return Hypotheses(np.zeros((0, TF + 1, 2)), e, np.zeros((0, 2)), e, np.zeros(0, np.int64))
+
+
+def test_a_pedestrian_walking_along_the_sidewalk_does_not_block():
+    t = np.arange(TF + 1) * FRAME_DT_S
+    walk = np.stack([-3.0 + 1.4 * t, np.full_like(t, 5.0)], axis=-1)  # beside the zone
+    obs = scene([(-3.0, 5.0, 0.0, 1.4, PED)])
+    ped = hypotheses([walk], [1], heading=0.0)
+    ped = Hypotheses(ped.xy, ped.heading, np.array([[0.5, 0.5]]), ped.margin, ped.agent_id)
+    assert check_gap(obs, ROUTE, ZONE, ped, EGO_S, CFG).clear
