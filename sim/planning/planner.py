@@ -42,6 +42,7 @@ import numpy as np
 from predictors.base import Prediction
 from sim.geometry.route import Route, RouteCache
 from sim.planning.config import PlannerConfig
+from sim.planning.crossing import GapConfig, check_gap
 from sim.planning.hypotheses import Hypotheses, build_hypotheses, on_route
 from sim.planning.profiles import speed_profiles
 from sim.planning.yielding import zone_claims, zone_ok
@@ -63,8 +64,10 @@ class PlanResult:
         candidate: index into the candidate accelerations; ``len(...)`` is emergency braking,
             -1 when there was nothing to plan (no ego).
         reason: ``"free"``, ``"agent"`` (an agent limited the plan), ``"stop_line"``,
-            ``"yield"`` (a conflict-zone wall), ``"speed_cap"``, ``"emergency"``, ``"hold"``
-            (standing, nothing feasible) or ``"no_ego"``.
+            ``"gap"`` (waiting for a gap over the whole crossing), ``"keep_clear"`` (the
+            junction's exit has no room), ``"yield"`` (a conflict-zone wall),
+            ``"speed_cap"``, ``"emergency"``, ``"hold"`` (standing, nothing feasible) or
+            ``"no_ego"``.
     """
 
     accel_mps2: float
@@ -106,6 +109,15 @@ class SpeedPlanner:
         self.accels = np.array([*c.candidate_accels_mps2, -c.emergency_decel_mps2])  # (C,)
         self._routes = RouteCache()
         self._last_accel = 0.0
+        # the fallback crosses at its junction speed cap, with a longer buffer
+        self.gap = GapConfig(
+            horizon_s=c.gap_horizon_s,
+            accel_mps2=c.gap_accel_mps2,
+            speed_mps=c.junction_speed_mps if conservative else c.target_speed_mps,
+            buffer_s=c.fallback_gap_buffer_s if conservative else c.gap_buffer_s,
+            lat_margin_m=c.lat_margin_m,
+            max_lateral_margin_m=c.max_lateral_margin_m,
+        )
 
     def reset(self) -> None:
         self._last_accel = 0.0
@@ -208,6 +220,21 @@ class SpeedPlanner:
         claims = zone_claims(zones, hyp, route, self.times, half_wid, c, c.zone_buffer_s)
         return zone_ok(s, v, zones, claims, half_len, checked, c)
 
+    def _entry_wall(self, road_map: RoadMap, front0: float, v0: float) -> float | None:
+        """Where the ego waits for a gap (its stop line, else the first zone, less the stop
+        margin), while its front is before it and it can still stop there comfortably;
+        ``None`` once it has entered or passed the point of no return, or without zones."""
+        if not road_map.conflict_zones:
+            return None
+        c = self.config
+        line = float(road_map.ego_stop_s_m)
+        if not np.isfinite(line):
+            line = self._routes.junction_span(road_map, c.junction_radius_m)[0]
+        wall = line - c.stop_margin_m
+        if front0 >= line or not self._can_stop_before(front0, v0, wall):
+            return None
+        return wall
+
     # -- the plan -------------------------------------------------------------------
     def plan(
         self,
@@ -261,6 +288,11 @@ class SpeedPlanner:
             wall = stop_line - c.stop_margin_m
             if sig in STOP_SIGNALS or (sig == "y" and self._can_stop_before(front0, v0, wall)):
                 walls.append(("stop_line", wall))
+        entry = self._entry_wall(road_map, front0, v0)
+        if entry is not None:  # not yet in: enter only when the whole crossing is clear
+            gap = check_gap(observed, win, road_map.conflict_zones, hyp, s0, self.gap)
+            if not gap.clear:
+                walls.append((gap.reason, entry))
         for reason, wall in walls:
             ok = self._wall_ok(s, v, wall, half_len)
             limits.append((reason, ok))

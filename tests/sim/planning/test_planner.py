@@ -86,9 +86,32 @@ def test_fallback_yields_before_zone_a_crossing_agent_reaches():
     pred = cv_prediction(snap)
     fb = fallback_planner().plan(snap, road, pred, GateDecision(fallback=True))
     nom = nominal_planner().plan(snap, road, pred, NOMINAL)
-    assert fb.reason in ("yield", "agent")
+    assert fb.reason in ("yield", "agent", "gap")
     assert fb.planned_s_m[-1] + 2.25 <= 70.0 - 3.0
-    assert fb.planned_s_m[-1] < nom.planned_s_m[-1]
+    # the nominal planner too waits before the junction: the crosser reaches the zone while
+    # the ego would cross it (gap acceptance over the whole crossing)
+    assert nom.reason == "gap"
+    assert nom.planned_s_m[-1] + 2.25 <= 70.0 - 3.0
+
+
+def test_nominal_waits_for_the_gap_then_crosses():
+    zone = ConflictZone(center=np.array([70.0, 0.0]), radius_m=3.0, ego_s_m=70.0, movement="S->N")
+    road = straight_map(zones=(zone,))
+    planner = nominal_planner()
+    planner.reset()
+    x, v, crosser_y, t = 40.0, 8.0, -20.0, 0.0
+    entered_at_y = None
+    for _ in range(200):  # 20 s at 0.1 s
+        snap = scene(t, x, v, [(70.0, crosser_y, np.pi / 2, 6.0)])
+        plan = planner.plan(snap, road, cv_prediction(snap), NOMINAL)
+        v = max(0.0, v + plan.accel_mps2 * 0.1)
+        x += v * 0.1
+        crosser_y += 6.0 * 0.1
+        t += 0.1
+        if entered_at_y is None and x + 2.25 > 67.0:
+            entered_at_y = crosser_y
+    assert entered_at_y is not None and entered_at_y > 3.0  # entered after the crosser passed
+    assert x > 80.0  # and crossed
 
 
 def test_fallback_slower_in_junction():
