@@ -33,10 +33,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from predictors.base import FRAME_DT_S, KINDS
+from predictors.base import KINDS
 from sim.geometry.corridor import corridor
 from sim.geometry.route import Route
-from sim.planning.hypotheses import Hypotheses, on_route
+from sim.planning.hypotheses import Hypotheses, extend, on_route
 from sim.types import ConflictZone, Snapshot
 
 _VEHICLES = np.array([KINDS.index(k) for k in ("car", "truck", "bus", "motorcycle")])
@@ -103,20 +103,6 @@ def go_times(
     d_ramp = v0 * t_ramp + 0.5 * accel_mps2 * t_ramp**2
     t_in_ramp = (np.sqrt(v0**2 + 2.0 * accel_mps2 * np.minimum(d, d_ramp)) - v0) / accel_mps2
     return np.where(d <= d_ramp, t_in_ramp, t_ramp + (d - d_ramp) / max(vmax, 1e-6))
-
-
-def extend(xy: np.ndarray, horizon_s: float, dt_s: float = FRAME_DT_S) -> np.ndarray:
-    """``(H, F', 2)``: trajectories ``xy (H, F, 2)`` sampled every ``dt_s`` from now, continued
-    at the velocity of their last step up to ``horizon_s`` (``F' = horizon_s / dt_s + 1``)."""
-    n_h, n_f = xy.shape[:2]
-    n_out = max(n_f, int(round(horizon_s / dt_s)) + 1)
-    out = np.empty((n_h, n_out, 2))
-    out[:, :n_f] = xy
-    if n_out > n_f:
-        step = xy[:, -1] - xy[:, -2] if n_f >= 2 else np.zeros((n_h, 2))
-        k = np.arange(1, n_out - n_f + 1)[None, :, None]
-        out[:, n_f:] = xy[:, -1:, :] + k * step[:, None, :]
-    return out
 
 
 def check_gap(

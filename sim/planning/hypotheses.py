@@ -156,6 +156,20 @@ VEHICLE_KINDS = np.array([KINDS.index(k) for k in ("car", "truck", "bus", "motor
 """Kinds that wait for a committed ego (pedestrians and bicycles keep their prediction)."""
 
 
+def extend(xy: np.ndarray, horizon_s: float, dt_s: float = FRAME_DT_S) -> np.ndarray:
+    """``(H, F', 2)``: trajectories ``xy (H, F, 2)`` sampled every ``dt_s`` from now, continued
+    at the velocity of their last step up to ``horizon_s`` (``F' = horizon_s / dt_s + 1``)."""
+    n_h, n_f = xy.shape[:2]
+    n_out = max(n_f, int(round(horizon_s / dt_s)) + 1)
+    out = np.empty((n_h, n_out, 2))
+    out[:, :n_f] = xy
+    if n_out > n_f:
+        step = xy[:, -1] - xy[:, -2] if n_f >= 2 else np.zeros((n_h, 2))
+        k = np.arange(1, n_out - n_f + 1)[None, :, None]
+        out[:, n_f:] = xy[:, -1:, :] + k * step[:, None, :]
+    return out
+
+
 def build_hypotheses(
     observed: Snapshot,
     prediction: Prediction | None,
@@ -165,6 +179,7 @@ def build_hypotheses(
     route: Route,
     ego_s: float,
     committed: bool = False,
+    reach_s: float | None = None,
 ) -> Hypotheses:
     """Hypotheses of every agent near the ego (not the ego, not its followers).
 
@@ -176,6 +191,10 @@ def build_hypotheses(
     Agents without a prediction: constant velocity (conservative: with ``invalid_margin_m``
     when the prediction is missing altogether or invalid / non-finite for the agent, not
     when the loop simply did not predict it, e.g. beyond its prediction radius).
+
+    ``reach_s``: keep hypotheses that come near the route only when extended beyond the
+    horizon at their last velocity up to ``reach_s`` seconds (gap acceptance over the whole
+    crossing, :mod:`sim.planning.crossing`).
 
     ``committed`` (the ego is inside the junction): vehicles standing (slower than
     ``config.waiting_speed_mps``) outside the ego's lane are held where they are instead of
@@ -301,8 +320,10 @@ def build_hypotheses(
     src = np.concatenate(rows_of)
     margin = np.concatenate(margins)
     primary = np.concatenate(primaries)
-    # drop hypotheses that never come near the route window (footprint + margin + slack)
-    keep = route.near(xy, 10.0 + margin.max(axis=1, keepdims=True)).any(axis=1)
+    # drop hypotheses that never come near the route window (footprint + margin + slack),
+    # within the horizon or, with reach_s, when extended at their last velocity to reach_s
+    near_xy = xy if reach_s is None else extend(xy, reach_s)
+    keep = route.near(near_xy, 10.0 + margin.max(axis=1, keepdims=True)).any(axis=1)
     xy, src, margin, primary = xy[keep], src[keep], margin[keep], primary[keep]
     return Hypotheses(
         xy=xy,

@@ -153,9 +153,16 @@ class SpeedPlanner:
         return front0 + v0 * ramp_s + v0**2 / (2.0 * c.comfort_decel_mps2) <= wall
 
     def _agent_ok(
-        self, s: np.ndarray, v: np.ndarray, hyp: Hypotheses, route: Route, ego_size: np.ndarray
+        self,
+        s: np.ndarray,
+        v: np.ndarray,
+        hyp: Hypotheses,
+        route: Route,
+        ego_size: np.ndarray,
+        cautious: bool,
     ) -> np.ndarray:
-        """``(C,)`` True where no hypothesis overlaps the ego footprint grown by the margins."""
+        """``(C,)`` True where no hypothesis overlaps the ego footprint grown by the margins
+        (``cautious``: the fallback's extra margin and headway)."""
         n_c = s.shape[0]
         if hyp.count == 0:
             return np.ones(n_c, dtype=bool)
@@ -172,11 +179,11 @@ class SpeedPlanner:
             return np.ones(n_c, dtype=bool)
         hs_t, ext_t, margin_t, in_corridor = (x[rows] for x in (hs_t, ext_t, margin_t, in_corridor))
         ego_rear = s - half_len  # (C, T)
-        headway = c.fallback_headway_s if self.conservative else c.headway_s
+        headway = c.fallback_headway_s if cautious else c.headway_s
         ego_front = s + half_len + c.long_margin_m + headway * v
         # the fallback's extra margin is along the route only: across it, the next lane's
         # traffic is only ~1.4 m away and would otherwise block the ego
-        long_t = margin_t + (c.fallback_margin_m if self.conservative else 0.0)
+        long_t = margin_t + (c.fallback_margin_m if cautious else 0.0)
         a_lo = hs_t - ext_t - long_t  # (H', T)
         a_hi = hs_t + ext_t + long_t
         # agents behind the ego's rear are its followers: not the ego's to avoid; with the
@@ -220,20 +227,15 @@ class SpeedPlanner:
         claims = zone_claims(zones, hyp, route, self.times, half_wid, c, c.zone_buffer_s)
         return zone_ok(s, v, zones, claims, half_len, checked, c)
 
-    def _entry_wall(self, road_map: RoadMap, front0: float, v0: float) -> float | None:
-        """Where the ego waits for a gap (its stop line, else the first zone, less the stop
-        margin), while its front is before it and it can still stop there comfortably;
-        ``None`` once it has entered or passed the point of no return, or without zones."""
+    def _entry_line(self, road_map: RoadMap) -> float | None:
+        """Arc length where the ego enters the junction for gap acceptance (its stop line,
+        else the first zone's start), metres; ``None`` without conflict zones."""
         if not road_map.conflict_zones:
             return None
-        c = self.config
         line = float(road_map.ego_stop_s_m)
         if not np.isfinite(line):
-            line = self._routes.junction_span(road_map, c.junction_radius_m)[0]
-        wall = line - c.stop_margin_m
-        if front0 >= line or not self._can_stop_before(front0, v0, wall):
-            return None
-        return wall
+            line = self._routes.junction_span(road_map, self.config.junction_radius_m)[0]
+        return line
 
     # -- the plan -------------------------------------------------------------------
     def plan(
@@ -255,10 +257,23 @@ class SpeedPlanner:
         v0 = float(observed.speed[e])
         front0 = s0 + half_len
 
+        # the gap wall stands before the entry line while the ego can still stop there
+        # comfortably; past that point of no return, and until its rear is out of the
+        # junction, the ego is clearing it
+        line = self._entry_line(road_map)
+        j_lo, j_hi = self._routes.junction_span(road_map, c.junction_radius_m)
+        entry = None
+        if line is not None and front0 < line:
+            wall = line - c.stop_margin_m
+            entry = wall if self._can_stop_before(front0, v0, wall) else None
+        clearing = line is not None and entry is None and s0 - half_len < j_hi
+        inside = line is not None and front0 >= line and s0 - half_len < j_hi
         caps = [(-np.inf, np.inf, float(road_map.speed_limit_mps))]
         if self.conservative:
-            lo, hi = self._routes.junction_span(road_map, c.junction_radius_m)
-            caps.append((lo, hi, c.junction_speed_mps))
+            # the creep speed in the junction; inside it never slower than now (braking in
+            # the junction would leave the ego in the crossing traffic)
+            cap = max(c.junction_speed_mps, v0) if inside else c.junction_speed_mps
+            caps.append((j_lo, j_hi, cap))
         v, s = self.profiles(s0, v0, caps, half_len)
 
         # only the stretch the ego can reach matters: project onto that window (cheaper)
@@ -277,6 +292,7 @@ class SpeedPlanner:
             route=win,
             ego_s=s0,
             committed=committed,
+            reach_s=c.gap_horizon_s if entry is not None else None,
         )
         feasible = np.ones(self.accels.size, dtype=bool)
         limits: list[tuple[str, np.ndarray]] = []
@@ -288,7 +304,6 @@ class SpeedPlanner:
             wall = stop_line - c.stop_margin_m
             if sig in STOP_SIGNALS or (sig == "y" and self._can_stop_before(front0, v0, wall)):
                 walls.append(("stop_line", wall))
-        entry = self._entry_wall(road_map, front0, v0)
         if entry is not None:  # not yet in: enter only when the whole crossing is clear
             gap = check_gap(observed, win, road_map.conflict_zones, hyp, s0, self.gap)
             if not gap.clear:
@@ -306,7 +321,11 @@ class SpeedPlanner:
                 feasible &= ok
             if hyp.count and hyp.primary is not None and hyp.in_lane is not None:
                 st_hyp = hyp.subset(hyp.primary | hyp.in_lane)
-        ok = self._agent_ok(s, v, st_hyp, win, ego_size)
+        # the minimal-risk rule: while clearing the junction the fallback checks agents as the
+        # nominal planner does, so it stops inside only where the nominal plan would (a
+        # collision otherwise unavoidable), never for its wider margins alone
+        cautious = self.conservative and not clearing
+        ok = self._agent_ok(s, v, st_hyp, win, ego_size, cautious)
         limits.append(("agent", ok))
         feasible &= ok
         feasible[-1] = False  # emergency braking only when nothing else works

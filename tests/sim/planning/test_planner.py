@@ -296,6 +296,38 @@ def test_agent_check_equals_its_plain_definition():
             planner._last_accel = float(rng.uniform(-3.0, 2.0))
             v, s = planner.profiles(30.0, float(rng.uniform(0.0, 12.0)), [], 2.3)
             ego_size = np.array([4.6, 1.9])
-            got = planner._agent_ok(s, v, hyp, route, ego_size)
+            got = planner._agent_ok(s, v, hyp, route, ego_size, planner.conservative)
             want = _reference_agent_ok(planner, s, v, hyp, route, ego_size)
             np.testing.assert_array_equal(got, want)
+
+
+def test_fallback_inside_the_junction_clears_it_rather_than_stopping_in_a_zone():
+    """Triggered with the ego's front already in a zone: crossing traffic predicted to arrive
+    after the ego has left does not make the fallback stop inside (its wider margins alone
+    would), and it keeps at least its speed up to the creep cap."""
+    zone = ConflictZone(center=np.array([70.0, 0.0]), radius_m=3.0, ego_s_m=70.0, movement="S->N")
+    road = straight_map(stop_s=66.0, zones=(zone,))
+    crosser = (70.0, -13.0, np.pi / 2, 5.0)  # in the ego's corridor after ~1.9 s
+    x, v, _, xs = drive(fallback_planner(), road, 66.5, 5.0, others=[crosser], seconds=3.0)
+    assert xs[18] - 2.25 > 73.0  # the rear is out of the zone within 1.9 s
+    speeds = np.diff(xs) / 0.1
+    assert speeds[:18].min() >= 4.9
+
+
+def test_fallback_in_the_junction_still_stops_for_an_obstacle_ahead():
+    zone = ConflictZone(center=np.array([70.0, 0.0]), radius_m=3.0, ego_s_m=70.0, movement="S->N")
+    road = straight_map(stop_s=66.0, zones=(zone,))
+    blocker = (80.0, 0.0, 0.0, 0.0)  # a vehicle standing in the ego's lane just ahead
+    x, v, _, _ = drive(fallback_planner(), road, 67.0, 4.0, others=[blocker], seconds=8.0)
+    assert v < 0.05 and x + 2.25 < 80.0 - 2.25
+
+
+def test_fallback_waits_at_the_stop_line_for_a_gap_over_the_whole_crossing():
+    zone = ConflictZone(center=np.array([70.0, 0.0]), radius_m=3.0, ego_s_m=70.0, movement="S->N")
+    road = straight_map(stop_s=66.0, zones=(zone,))
+    crosser = (70.0, -40.0, np.pi / 2, 6.0)  # reaches the zone in ~6.7 s
+    planner = fallback_planner()
+    planner.reset()
+    snap = scene(0.0, 60.0, 0.0, [crosser])
+    plan = planner.plan(snap, road, cv_prediction(snap), GateDecision(fallback=True))
+    assert plan.reason == "gap" and plan.planned_s_m[-1] + 2.25 <= 66.0
