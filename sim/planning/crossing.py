@@ -16,8 +16,9 @@ arrives. This check answers that before the ego enters:
 - **the gap** is accepted when no counted hypothesis occupies a zone inside the ego's window
   of that zone. Counted are hypotheses of agents that are neither the ego's leaders nor trailing
   it (they are in its lane, or must yield to it), and that move (more than 1 m over the
-  prediction horizon) or stand inside a zone now: a road user waiting at the kerb or at its red
-  light does not block the ego;
+  prediction horizon, and observed at ``waiting_speed_mps`` or faster now) or stand inside a
+  zone now: a road user waiting at the kerb or at its red light does not block the ego, even
+  under a fallback's alternative hypothesis that it might move off;
 - **keep clear**: the ego also waits while a vehicle stands or crawls (below
   ``crawl_speed_mps``) in its lane within one ego length plus ``exit_gap_m`` past the last
   zone: it would have to stop inside the junction behind it.
@@ -57,6 +58,9 @@ class GapConfig:
         grid_s: time step of the occupancy check.
         lat_margin_m, max_lateral_margin_m: the corridor test of the planner's agent check
             (clearance across the route, and how much of a hypothesis margin counts there).
+        waiting_speed_mps: an agent observed slower than this outside the zones is waiting:
+            its hypotheses do not block (the check runs again every step, so the ego does not
+            enter once it moves off).
     """
 
     horizon_s: float = 10.0
@@ -69,6 +73,7 @@ class GapConfig:
     grid_s: float = 0.1
     lat_margin_m: float = 0.4
     max_lateral_margin_m: float = 0.5
+    waiting_speed_mps: float = 0.5
 
 
 @dataclass(frozen=True)
@@ -168,6 +173,7 @@ def check_gap(
     # a road user waiting at the kerb or its red light does not block; one standing in a
     # zone does
     moving = np.hypot(*(hyp.xy[rows, -1] - hyp.xy[rows, 0]).T) > 1.0
+    moving &= _speed_of(observed, hyp.agent_id[rows]) >= c.waiting_speed_mps
     occupied &= (moving | occupied[:, :, 0].any(axis=1))[:, None, None]
     meet = occupied & in_window[None]
     if not meet.any():
@@ -175,6 +181,15 @@ def check_gap(
     h, z, g = np.nonzero(meet)
     first = int(np.argmin(g))
     return GapCheck(False, "gap", int(hyp.agent_id[rows[h[first]]]), zones[z[first]].movement)
+
+
+def _speed_of(observed: Snapshot, ids: np.ndarray) -> np.ndarray:
+    """``(len(ids),)`` observed speed of each agent id, m/s (``inf`` for ids not observed)."""
+    order = observed.ids.argsort()
+    pos = np.minimum(observed.ids[order].searchsorted(ids), max(order.size - 1, 0))
+    rows = order[pos] if order.size else np.zeros(0, np.int64)
+    hit = observed.ids[rows] == ids if order.size else np.zeros(ids.size, bool)
+    return np.where(hit, observed.speed[rows] if order.size else 0.0, np.inf)
 
 
 def _extended(hyp: Hypotheses, rows: np.ndarray, horizon_s: float) -> Hypotheses:

@@ -156,17 +156,41 @@ VEHICLE_KINDS = np.array([KINDS.index(k) for k in ("car", "truck", "bus", "motor
 """Kinds that wait for a committed ego (pedestrians and bicycles keep their prediction)."""
 
 
-def extend(xy: np.ndarray, horizon_s: float, dt_s: float = FRAME_DT_S) -> np.ndarray:
+def extend(
+    xy: np.ndarray, horizon_s: float, dt_s: float = FRAME_DT_S, max_speed_mps: float = 20.0
+) -> np.ndarray:
     """``(H, F', 2)``: trajectories ``xy (H, F, 2)`` sampled every ``dt_s`` from now, continued
-    at the velocity of their last step up to ``horizon_s`` (``F' = horizon_s / dt_s + 1``)."""
+    up to ``horizon_s`` (``F' = horizon_s / dt_s + 1``) along the direction of their last step
+    with the speed and acceleration of their last two steps, the speed kept in ``[0,
+    max_speed_mps]``: an agent predicted to brake comes to a stop (it does not creep on into
+    the junction), one predicted to accelerate does so up to the cap."""
     n_h, n_f = xy.shape[:2]
     n_out = max(n_f, int(round(horizon_s / dt_s)) + 1)
     out = np.empty((n_h, n_out, 2))
     out[:, :n_f] = xy
-    if n_out > n_f:
-        step = xy[:, -1] - xy[:, -2] if n_f >= 2 else np.zeros((n_h, 2))
-        k = np.arange(1, n_out - n_f + 1)[None, :, None]
-        out[:, n_f:] = xy[:, -1:, :] + k * step[:, None, :]
+    if n_out > n_f and n_f >= 2:
+        step = xy[:, -1] - xy[:, -2]  # (H, 2)
+        length = np.hypot(step[:, 0], step[:, 1])
+        v_step = length / dt_s  # the last step's mean speed, half a step before its end
+        prev = xy[:, -2] - xy[:, -3] if n_f >= 3 else step
+        a = (v_step - np.hypot(prev[:, 0], prev[:, 1]) / dt_s) / dt_s  # (H,) m/s^2
+        v = np.maximum(v_step + 0.5 * a * dt_s, 0.0)  # the speed at the last frame
+        unit = np.where(length[:, None] > 1e-9, step / np.maximum(length, 1e-9)[:, None], 0.0)
+        t = np.arange(1, n_out - n_f + 1) * dt_s  # (E,) seconds past the last frame
+        # distance covered under v + a t, clamped to [0, max]: integrate on a fine grid
+        fine = np.linspace(0.0, t[-1], 8 * t.size + 1)
+        speed = np.clip(v[:, None] + a[:, None] * fine[None], 0.0, max(max_speed_mps, 0.0))
+        dist = np.concatenate(
+            [
+                np.zeros((n_h, 1)),
+                np.cumsum(0.5 * (speed[:, 1:] + speed[:, :-1]) * np.diff(fine), 1),
+            ],
+            axis=1,
+        )
+        covered = dist[:, 8 * np.arange(1, t.size + 1)]  # (H, E) at the frame times
+        out[:, n_f:] = xy[:, -1:, :] + covered[..., None] * unit[:, None, :]
+    elif n_out > n_f:
+        out[:, n_f:] = xy[:, -1:, :]
     return out
 
 

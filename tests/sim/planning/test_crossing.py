@@ -69,7 +69,7 @@ def test_go_times_follow_the_ramp_then_the_cap():
 def test_extend_holds_the_last_velocity():
     out = extend(crossing_car(0.0)[None], horizon_s=5.0)
     assert out.shape == (1, 11, 2)
-    assert np.allclose(out[0, :, 1], 10.0 * np.arange(11) * FRAME_DT_S)
+    assert np.allclose(out[0, :, 1], 10.0 * np.arange(11) * FRAME_DT_S)  # steady: as it was
 
 
 @pytest.mark.parametrize(
@@ -122,3 +122,13 @@ def test_a_pedestrian_walking_along_the_sidewalk_does_not_block():
     ped = hypotheses([walk], [1], heading=0.0)
     ped = Hypotheses(ped.xy, ped.heading, np.array([[0.5, 0.5]]), ped.margin, ped.agent_id)
     assert check_gap(obs, ROUTE, ZONE, ped, EGO_S, CFG).clear
+
+
+def test_extension_lets_a_braking_agent_stop_and_keeps_a_steady_one_going():
+    t = np.arange(TF + 1) * FRAME_DT_S
+    # braking at 2 m/s^2 from 7 m/s: 3.5 s to stop, 12.25 m; at 3 s it still moves at 1 m/s
+    braking = np.stack([7.0 * t - t**2, np.zeros_like(t)], axis=-1)
+    out = extend(braking[None], horizon_s=8.0)
+    assert out[0, -1, 0] == pytest.approx(12.25, abs=0.15)
+    steady = np.stack([5.0 * t, np.zeros_like(t)], axis=-1)
+    assert extend(steady[None], horizon_s=8.0)[0, -1, 0] == pytest.approx(40.0)
