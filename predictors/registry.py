@@ -163,3 +163,10 @@ register(
     None,
     "constant velocity / turn rate per maneuver",
 )
+register(
+    "trajectron",
+    "predictors.trajectron:load",
+    "trajectron",
+    "Trajectron++-style CVAE deep ensemble",
+)
+register("pgp", "predictors.pgp.predictor:load_predictor", "pgp", "PGP-style lane-graph ensemble")

@@ -98,7 +98,9 @@ class LoopConfig:
             predictor's and the detector's cost by the local traffic, not the scene's.
         hold_s: the gate's minimum fallback time per activation.
         stop_when_ego_gone: end the episode once the ego has left the simulation.
-        online_detection: evaluate predictions against the realized future.
+        online_detection: evaluate predictions against the realized future (maneuver
+            predictions only: it is switched off, with an event, at the first prediction of
+            unnamed modes).
         tracking: the predictor and the planners see the tracker's tracks
             (:mod:`sim.perception.tracker`) instead of the raw detections; the episode's
             metrics then include ``mota``, ``id_switches`` and ``track_rmse_m``
@@ -303,6 +305,12 @@ class ClosedLoop:
         truth = self.world.reset(world_seed(self.seed))
         self.timings["reset"] = time.perf_counter() - tic  # start-up and warm-up, not a step
         self.road_map = road_map = self.world.road_map
+        # a predictor that needs the map (a lane-graph predictor) is bound to the world's
+        # network here: the weights fit any network, the map is the episode's
+        bind = getattr(self.predictor, "for_network", None)
+        net_file = getattr(self.world, "net_file", None)
+        if bind is not None and net_file is not None:
+            self.predictor = bind(net_file)
         self.route = Route(road_map.ego_route) if road_map.ego_route.shape[0] >= 2 else None
         self.metrics = EpisodeMetrics(road_map, self.dt_s, self.decisions)
         self.sensing.reset(episode_rng(self.seed, "sensing"))
@@ -424,6 +432,16 @@ class ClosedLoop:
                     pred = self._pred
                     self._scores = self.detector.score(pred, names=self._step_scores)
                     self._relevant = relevant_agents(obs, route, pred)
+                    if self.online is not None and not pred.has_maneuvers:
+                        # the online detection judges predicted maneuvers against the
+                        # realized ones: latent modes or clusters have none to judge
+                        self.online = None
+                        self._event(
+                            obs.t_s,
+                            "INFO",
+                            f"online failure detection off: {pred.source or 'the predictor'} "
+                            f"predicts {pred.num_modes} unnamed modes, not maneuvers",
+                        )
                     if self.online is not None:  # scored in batches unless all are here
                         full = self._scores if self._step_scores is None else None
                         judged = pred

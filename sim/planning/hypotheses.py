@@ -237,18 +237,11 @@ def build_hypotheses(
     """
     c = config
     frames = TF if prediction is None else prediction.horizon
-    if prediction is not None:
-        if frames * FRAME_DT_S < c.horizon_s - 1e-9:
-            raise SimError(
-                f"the prediction covers {frames * FRAME_DT_S:g} s, less than the planner's "
-                f"horizon_s {c.horizon_s:g} s"
-            )
-        if not prediction.modes_aligned:
-            raise SimError(
-                f"the planners need the ensemble mean per mode; the {prediction.num_modes} "
-                f"modes of {prediction.source or 'this prediction'} are not aligned across "
-                f"its {prediction.num_members} members"
-            )
+    if prediction is not None and frames * FRAME_DT_S < c.horizon_s - 1e-9:
+        raise SimError(
+            f"the prediction covers {frames * FRAME_DT_S:g} s, less than the planner's "
+            f"horizon_s {c.horizon_s:g} s"
+        )
     e = observed.ego
     rows = np.arange(observed.num_agents - 1)  # every agent but the ego
     rows[e:] += 1
@@ -300,27 +293,43 @@ def build_hypotheses(
         full = np.empty((*traj.shape[:3], frames + 1, 2), np.result_type(now, traj))
         full[:, :, :, 0] = now[None, :, None]  # (K, A, Z, T+1, 2): now, then the future
         full[:, :, :, 1:] = traj
-        z_star = prediction.top_mode()[r_pred]  # (A,)
-        # the member mean of ``full`` (float64 with the current position), not
-        # Prediction.mean_traj (the dtype of ``traj``): the planners' numbers stay as they were
-        mean_z = full.mean(axis=0)  # (A, Z, T+1, 2)
-        mean = mean_z[np.arange(r_obs.size), z_star]  # (A, T+1, 2)
+        a_idx = np.arange(r_obs.size)
+        if prediction.modes_aligned:
+            z_star = prediction.top_mode()[r_pred]  # (A,)
+            # the member mean of ``full`` (float64 with the current position), not
+            # Prediction.mean_traj (the dtype of ``traj``): the planners' numbers stay as were
+            mean_z = full.mean(axis=0)  # (A, Z, T+1, 2)
+            mean = mean_z[a_idx, z_star]  # (A, T+1, 2)
+        else:
+            # latent modes or clusters of separately trained members: mode z of one member
+            # is not mode z of another, so the primary hypothesis is the mean of each
+            # member's own most probable mode
+            z_k = np.argmax(probs, axis=-1)  # (K, A)
+            tops = full[np.arange(full.shape[0])[:, None], a_idx[None, :], z_k]  # (K, A, T+1, 2)
+            mean = tops.mean(axis=0)
         if not conservative:
             xys.append(mean)
             margins.append(np.zeros(mean.shape[:2]))
             rows_of.append(r_obs)
             primaries.append(np.ones(r_obs.size, bool))
         else:
-            # RMS distance of the members from their mean, per mode: (A, Z, T+1)
-            spread = np.sqrt(np.mean(np.sum((full - mean_z[None]) ** 2, axis=-1), axis=0))
-            grow = np.minimum(c.spread_gain * spread, c.max_spread_margin_m)
+            # RMS distance of the members from their mean (per mode when the modes are
+            # aligned, of their own most probable modes otherwise): (A, Z, T+1) / (A, T+1)
+            k_i, a_i, z_i = np.nonzero(probs > c.prob_eps)
+            if prediction.modes_aligned:
+                spread = np.sqrt(np.mean(np.sum((full - mean_z[None]) ** 2, axis=-1), axis=0))
+                grow = np.minimum(c.spread_gain * spread, c.max_spread_margin_m)
+                grow_primary, grow_alt = grow[a_idx, z_star], grow[a_i, z_i]
+            else:
+                spread = np.sqrt(np.mean(np.sum((tops - mean[None]) ** 2, axis=-1), axis=0))
+                grow_primary = np.minimum(c.spread_gain * spread, c.max_spread_margin_m)
+                grow_alt = grow_primary[a_i]
             xys.append(mean)
-            margins.append(grow[np.arange(r_obs.size), z_star])
+            margins.append(grow_primary)
             rows_of.append(r_obs)
             primaries.append(np.ones(r_obs.size, bool))
-            k_i, a_i, z_i = np.nonzero(probs > c.prob_eps)
             xys.append(full[k_i, a_i, z_i])
-            margins.append(grow[a_i, z_i])
+            margins.append(grow_alt)
             rows_of.append(r_obs[a_i])
             primaries.append(np.zeros(a_i.size, bool))
     cv_rows = rows[~has]

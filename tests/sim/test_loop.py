@@ -300,3 +300,45 @@ def test_tracking_feeds_tracks_and_reports_clear_mot_metrics():
     assert others and min(others) >= TRACK_ID_BASE
     assert 0.8 < m["mota"] <= 1.0 and m["id_switches"] >= 0 and 0.0 < m["track_rmse_m"] < 0.3
     assert m["online_samples"] > 0  # judged against the world agents behind the tracks
+
+
+class _LatentModes:
+    """Constant velocity as ten unnamed, unaligned modes (a CVAE-like output shape)."""
+
+    name = "latent-test"
+
+    def predict(self, inp):
+        from dataclasses import replace as _replace
+
+        base = ConstantVelocityPredictor(members=2).predict(inp)
+        traj = np.repeat(base.traj[:, :, :1], 10, axis=2)  # (K, N, 10, T, 2)
+        probs = np.full((2, inp.num_agents, 10), 0.1)
+        return _replace(base, probs=probs, traj=traj, mode_names=None, source=self.name)
+
+
+def test_unnamed_modes_run_the_loop_without_online_detection():
+    res = run_episode(short(duration_s=3.0), 2, "ungated", _LatentModes())
+    assert res.steps > 20 and "online_samples" not in res.metrics
+    assert any("online failure detection off" in text for _, _, text in res.events)
+
+
+class _NeedsMap(ConstantVelocityPredictor):
+    """Records the network it was bound to (as a lane-graph predictor would load it)."""
+
+    bound_to = None
+
+    def for_network(self, net_file):
+        bound = _NeedsMap()
+        bound.bound_to = net_file
+        _NeedsMap.last = bound
+        return bound
+
+    def predict(self, inp):
+        assert self.bound_to is not None, "predicted before being bound to the network"
+        return super().predict(inp)
+
+
+def test_a_predictor_that_needs_the_map_is_bound_to_the_worlds_network():
+    res = run_episode(short(duration_s=2.0), 2, "ungated", _NeedsMap())
+    assert res.metrics["faults"] == 0
+    assert str(_NeedsMap.last.bound_to).endswith(".net.xml")

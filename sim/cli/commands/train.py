@@ -1,4 +1,5 @@
-"""``predguard train``: two-stage training of a GRIP+++ deep ensemble or of the EDL model."""
+"""``predguard train``: two-stage training of a GRIP+++ deep ensemble or of the EDL model, or
+(``--model pgp``) of the PGP-style lane-graph ensemble on the data set's SUMO network."""
 
 from __future__ import annotations
 
@@ -7,6 +8,8 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
+
+from sim.cli.options import SEED_MAX, finite
 
 
 def register(app: typer.Typer) -> None:
@@ -18,31 +21,101 @@ def register(app: typer.Typer) -> None:
             Path, typer.Argument(help="Data directory written by `predguard collect`.")
         ],
         out: Annotated[Path, typer.Option("--out", help="Checkpoint directory to write.")],
-        members: Annotated[int, typer.Option("--members", help="Ensemble size K.")] = 5,
+        members: Annotated[
+            int, typer.Option("--members", min=1, max=64, help="Ensemble size K.")
+        ] = 5,
         edl: Annotated[bool, typer.Option("--edl", help="Train the EDL model (K = 1).")] = False,
-        epochs: Annotated[int, typer.Option("--epochs", help="Maximum epochs (both stages).")] = 30,
+        epochs: Annotated[
+            int, typer.Option("--epochs", min=1, max=100_000, help="Maximum epochs (both stages).")
+        ] = 30,
         stage1_epochs: Annotated[
-            int, typer.Option("--stage1-epochs", help="Regression-only epochs (-1: a third).")
+            int,
+            typer.Option(
+                "--stage1-epochs", min=-1, max=100_000, help="Regression-only epochs (-1: a third)."
+            ),
         ] = -1,
         lambda_man: Annotated[
-            float, typer.Option("--lambda-man", help="Weight of the maneuver loss (eq. 11).")
+            float,
+            typer.Option(
+                "--lambda-man",
+                min=0.0,
+                max=1e6,
+                callback=finite,
+                help="Weight of the maneuver loss (eq. 11).",
+            ),
         ] = 1.0,
         val_frac: Annotated[
-            float, typer.Option("--val-frac", help="Fraction of episodes held out for validation.")
+            float,
+            typer.Option(
+                "--val-frac",
+                callback=finite,
+                help="Fraction of episodes held out for validation.",
+            ),
         ] = 0.2,
-        seed: Annotated[int, typer.Option("--seed", help="Seed of split, init and shuffling.")] = 0,
-        batch_scenes: Annotated[int, typer.Option("--batch-scenes", help="Scenes per step.")] = 32,
-        lr: Annotated[float, typer.Option("--lr", help="Adam learning rate.")] = 3e-3,
-        patience: Annotated[int, typer.Option("--patience", help="Early-stopping epochs.")] = 6,
-        threads: Annotated[int, typer.Option("--threads", help="Torch threads.")] = 2,
-        blocks: Annotated[int, typer.Option("--blocks", help="Graph-temporal blocks.")] = 2,
-        hidden: Annotated[int, typer.Option("--hidden", help="Graph block width C.")] = 32,
+        seed: Annotated[
+            int,
+            typer.Option("--seed", min=0, max=SEED_MAX, help="Seed of split, init and shuffling."),
+        ] = 0,
+        batch_scenes: Annotated[
+            int, typer.Option("--batch-scenes", min=1, max=100_000, help="Scenes per step.")
+        ] = 32,
+        lr: Annotated[
+            float,
+            typer.Option("--lr", min=1e-8, max=10.0, callback=finite, help="Adam learning rate."),
+        ] = 3e-3,
+        patience: Annotated[
+            int, typer.Option("--patience", min=1, max=100_000, help="Early-stopping epochs.")
+        ] = 6,
+        threads: Annotated[
+            int, typer.Option("--threads", min=1, max=256, help="Torch threads.")
+        ] = 2,
+        blocks: Annotated[
+            int, typer.Option("--blocks", min=1, max=16, help="Graph-temporal blocks.")
+        ] = 2,
+        hidden: Annotated[
+            int, typer.Option("--hidden", min=1, max=1024, help="Graph block width C.")
+        ] = 32,
         decoder_hidden: Annotated[
-            int, typer.Option("--decoder-hidden", help="GRU decoder width H.")
+            int, typer.Option("--decoder-hidden", min=1, max=1024, help="GRU decoder width H.")
         ] = 32,
         quiet: Annotated[bool, typer.Option("--quiet", help="No progress output.")] = False,
+        model: Annotated[
+            str, typer.Option("--model", help="Model family: grip, trajectron or pgp.")
+        ] = "grip",
+        samples_per_epoch: Annotated[
+            int,
+            typer.Option(
+                "--samples-per-epoch", min=1, max=10**8, help="trajectron: samples per member."
+            ),
+        ] = 6400,
+        max_scenes: Annotated[
+            int,
+            typer.Option(
+                "--max-scenes", min=1, max=10**8, help="pgp: training scenes drawn at most."
+            ),
+        ] = 1000,
     ) -> None:
         """Train on DATA and write config.json, weights.safetensors and metrics.json to OUT."""
+        if model == "pgp":
+            _train_pgp(
+                data,
+                out,
+                members,
+                epochs,
+                val_frac,
+                seed,
+                batch_scenes,
+                lr,
+                patience,
+                threads,
+                max_scenes,
+                quiet,
+            )
+            return
+        if model != "grip":
+            from predictors.base import PredictorError
+
+            raise PredictorError(f"unknown --model {model!r}; use grip or pgp")
         from predictors.base import PredictorError
         from predictors.checkpoint import save_checkpoint
         from predictors.data.dataset import load_dataset, manifest_hash
@@ -56,6 +129,17 @@ def register(app: typer.Typer) -> None:
                 "need --epochs, --members, --batch-scenes, --blocks, --hidden, --decoder-hidden"
                 " >= 1 and 0 <= --val-frac < 1"
             )
+        if model == "trajectron":
+            from predictors.trajectron import train as tj
+
+            tj_cfg = tj.TrainConfig(
+                members=members, epochs=epochs, samples_per_epoch=samples_per_epoch,
+                val_frac=val_frac, seed=seed, lr=lr, patience=patience, threads=threads,
+            )  # fmt: skip
+            typer.echo(tj.train_to_dir(data, out, tj_cfg, progress=not quiet)[1])
+            return
+        if model != "grip":
+            raise PredictorError(f"unknown --model {model!r}; expected grip or trajectron")
         windows, manifest = load_dataset(data)
         cfg = TrainConfig(
             members=1 if edl else members,
@@ -100,3 +184,74 @@ def register(app: typer.Typer) -> None:
                 + " ".join(f"{a:.2f}" for a in val["fde"])
                 + " m"
             )
+
+
+def network_file(manifest: dict) -> Path:
+    """The SUMO net file of a collected data set's scenario (built into the cache if needed).
+
+    Raises:
+        PredictorError: the data set was not collected on SUMO.
+    """
+    from predictors.base import PredictorError
+    from scenarios.spec import Network
+
+    scenario = manifest.get("scenario") or {}
+    if manifest.get("backend") != "sumo" or "network" not in scenario:
+        raise PredictorError("the pgp predictor needs a data set collected on a SUMO scenario")
+    network = Network.model_validate(scenario["network"])
+    if network.sumocfg:
+        from sim.worlds.sumo.runtime import net_of_sumocfg
+
+        return net_of_sumocfg(Path(network.sumocfg))
+    from sim.worlds.sumo.netgen import build_network
+
+    return build_network(network)
+
+
+def _train_pgp(
+    data,
+    out,
+    members,
+    epochs,
+    val_frac,
+    seed,
+    batch_scenes,
+    lr,
+    patience,
+    threads,
+    max_scenes,
+    quiet,
+) -> None:
+    from predictors.base import PredictorError
+    from predictors.data.dataset import load_dataset, manifest_hash
+    from predictors.pgp.lane_graph import load_lane_graph
+    from predictors.pgp.predictor import save_checkpoint
+    from predictors.pgp.train import TrainConfig, train
+
+    if min(epochs, members, batch_scenes, max_scenes) < 1 or not (0 <= val_frac < 1):
+        raise PredictorError(
+            "need --epochs, --members, --batch-scenes, --max-scenes >= 1 and 0 <= --val-frac < 1"
+        )
+    windows, manifest = load_dataset(data)
+    net_file = network_file(manifest)
+    cfg = TrainConfig(
+        members=members,
+        epochs=epochs,
+        batch_scenes=batch_scenes,
+        lr=lr,
+        val_frac=val_frac,
+        max_scenes=max_scenes,
+        patience=patience,
+        seed=seed,
+        threads=threads,
+    )
+    net, metrics = train(windows, load_lane_graph(net_file), cfg, progress=not quiet)
+    save_checkpoint(
+        net,
+        out,
+        data_manifest_hash=manifest_hash(manifest),
+        training=cfg.to_dict(),
+        metrics={k: v for k, v in metrics.items() if k != "history"},
+    )
+    (Path(out) / "metrics.json").write_text(json.dumps(metrics, indent=2))
+    typer.echo(f"wrote {out} ({metrics['epochs_run']} epochs, {metrics['train_seconds']:.0f} s)")
