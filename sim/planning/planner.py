@@ -260,6 +260,7 @@ class SpeedPlanner:
         # the gap wall stands before the entry line while the ego can still stop there
         # comfortably; past that point of no return, and until its rear is out of the
         # junction, the ego is clearing it
+        rules = c.crossing_rules
         line = self._entry_line(road_map)
         j_lo, j_hi = self._routes.junction_span(road_map, c.junction_radius_m)
         entry = None
@@ -272,7 +273,7 @@ class SpeedPlanner:
         if self.conservative:
             # the creep speed in the junction; inside it never slower than now (braking in
             # the junction would leave the ego in the crossing traffic)
-            cap = max(c.junction_speed_mps, v0) if inside else c.junction_speed_mps
+            cap = max(c.junction_speed_mps, v0) if rules and inside else c.junction_speed_mps
             caps.append((j_lo, j_hi, cap))
         v, s = self.profiles(s0, v0, caps, half_len)
 
@@ -292,7 +293,7 @@ class SpeedPlanner:
             route=win,
             ego_s=s0,
             committed=committed,
-            reach_s=c.gap_horizon_s if entry is not None else None,
+            reach_s=c.gap_horizon_s if rules and entry is not None else None,
         )
         feasible = np.ones(self.accels.size, dtype=bool)
         limits: list[tuple[str, np.ndarray]] = []
@@ -304,7 +305,7 @@ class SpeedPlanner:
             wall = stop_line - c.stop_margin_m
             if sig in STOP_SIGNALS or (sig == "y" and self._can_stop_before(front0, v0, wall)):
                 walls.append(("stop_line", wall))
-        if entry is not None:  # not yet in: enter only when the whole crossing is clear
+        if rules and entry is not None:  # not yet in: enter only when the crossing is clear
             gap = check_gap(observed, win, road_map.conflict_zones, hyp, s0, self.gap)
             if not gap.clear:
                 walls.append((gap.reason, entry))
@@ -324,7 +325,7 @@ class SpeedPlanner:
         # the minimal-risk rule: while clearing the junction the fallback checks agents as the
         # nominal planner does, so it stops inside only where the nominal plan would (a
         # collision otherwise unavoidable), never for its wider margins alone
-        cautious = self.conservative and not clearing
+        cautious = self.conservative and not (rules and clearing)
         ok = self._agent_ok(s, v, st_hyp, win, ego_size, cautious)
         limits.append(("agent", ok))
         feasible &= ok

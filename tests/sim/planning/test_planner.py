@@ -14,6 +14,10 @@ from tests.fakes.sim import cv_prediction, scene, straight_map
 NOMINAL = GateDecision(fallback=False)
 
 
+RULES = PlannerConfig(crossing_rules=True)
+"""Issue 16's crossing rules on (gap acceptance, minimal-risk fallback)."""
+
+
 def drive(planner, road, ego_x, ego_v, others=(), signal="", seconds=12.0, predict=True):
     """Integrate the ego as a point mass on the planner's commands; others stand still."""
     x, v, dt = ego_x, ego_v, 0.1
@@ -86,10 +90,12 @@ def test_fallback_yields_before_zone_a_crossing_agent_reaches():
     pred = cv_prediction(snap)
     fb = fallback_planner().plan(snap, road, pred, GateDecision(fallback=True))
     nom = nominal_planner().plan(snap, road, pred, NOMINAL)
-    assert fb.reason in ("yield", "agent", "gap")
+    assert fb.reason in ("yield", "agent")
     assert fb.planned_s_m[-1] + 2.25 <= 70.0 - 3.0
-    # the nominal planner too waits before the junction: the crosser reaches the zone while
-    # the ego would cross it (gap acceptance over the whole crossing)
+    assert fb.planned_s_m[-1] < nom.planned_s_m[-1]
+    # with the crossing rules the nominal planner too waits before the junction: the crosser
+    # reaches the zone while the ego would cross it (gap acceptance over the whole crossing)
+    nom = nominal_planner(RULES).plan(snap, road, pred, NOMINAL)
     assert nom.reason == "gap"
     assert nom.planned_s_m[-1] + 2.25 <= 70.0 - 3.0
 
@@ -97,7 +103,7 @@ def test_fallback_yields_before_zone_a_crossing_agent_reaches():
 def test_nominal_waits_for_the_gap_then_crosses():
     zone = ConflictZone(center=np.array([70.0, 0.0]), radius_m=3.0, ego_s_m=70.0, movement="S->N")
     road = straight_map(zones=(zone,))
-    planner = nominal_planner()
+    planner = nominal_planner(RULES)
     planner.reset()
     x, v, crosser_y, t = 40.0, 8.0, -20.0, 0.0
     entered_at_y = None
@@ -308,7 +314,7 @@ def test_fallback_inside_the_junction_clears_it_rather_than_stopping_in_a_zone()
     zone = ConflictZone(center=np.array([70.0, 0.0]), radius_m=3.0, ego_s_m=70.0, movement="S->N")
     road = straight_map(stop_s=66.0, zones=(zone,))
     crosser = (70.0, -13.0, np.pi / 2, 5.0)  # in the ego's corridor after ~1.9 s
-    x, v, _, xs = drive(fallback_planner(), road, 66.5, 5.0, others=[crosser], seconds=3.0)
+    x, v, _, xs = drive(fallback_planner(RULES), road, 66.5, 5.0, others=[crosser], seconds=3.0)
     assert xs[18] - 2.25 > 73.0  # the rear is out of the zone within 1.9 s
     speeds = np.diff(xs) / 0.1
     assert speeds[:18].min() >= 4.9
@@ -318,7 +324,7 @@ def test_fallback_in_the_junction_still_stops_for_an_obstacle_ahead():
     zone = ConflictZone(center=np.array([70.0, 0.0]), radius_m=3.0, ego_s_m=70.0, movement="S->N")
     road = straight_map(stop_s=66.0, zones=(zone,))
     blocker = (80.0, 0.0, 0.0, 0.0)  # a vehicle standing in the ego's lane just ahead
-    x, v, _, _ = drive(fallback_planner(), road, 67.0, 4.0, others=[blocker], seconds=8.0)
+    x, v, _, _ = drive(fallback_planner(RULES), road, 67.0, 4.0, others=[blocker], seconds=8.0)
     assert v < 0.05 and x + 2.25 < 80.0 - 2.25
 
 
@@ -326,7 +332,7 @@ def test_fallback_waits_at_the_stop_line_for_a_gap_over_the_whole_crossing():
     zone = ConflictZone(center=np.array([70.0, 0.0]), radius_m=3.0, ego_s_m=70.0, movement="S->N")
     road = straight_map(stop_s=66.0, zones=(zone,))
     crosser = (70.0, -40.0, np.pi / 2, 6.0)  # reaches the zone in ~6.7 s
-    planner = fallback_planner()
+    planner = fallback_planner(RULES)
     planner.reset()
     snap = scene(0.0, 60.0, 0.0, [crosser])
     plan = planner.plan(snap, road, cv_prediction(snap), GateDecision(fallback=True))
