@@ -14,6 +14,10 @@ from tests.fakes.sim import cv_prediction, scene, straight_map
 NOMINAL = GateDecision(fallback=False)
 
 
+RULES = PlannerConfig(crossing_rules=True)
+"""Issue 16's crossing rules on (gap acceptance, minimal-risk fallback)."""
+
+
 def drive(planner, road, ego_x, ego_v, others=(), signal="", seconds=12.0, predict=True):
     """Integrate the ego as a point mass on the planner's commands; others stand still."""
     x, v, dt = ego_x, ego_v, 0.1
@@ -89,6 +93,31 @@ def test_fallback_yields_before_zone_a_crossing_agent_reaches():
     assert fb.reason in ("yield", "agent")
     assert fb.planned_s_m[-1] + 2.25 <= 70.0 - 3.0
     assert fb.planned_s_m[-1] < nom.planned_s_m[-1]
+    # with the crossing rules the nominal planner too waits before the junction: the crosser
+    # reaches the zone while the ego would cross it (gap acceptance over the whole crossing)
+    nom = nominal_planner(RULES).plan(snap, road, pred, NOMINAL)
+    assert nom.reason == "gap"
+    assert nom.planned_s_m[-1] + 2.25 <= 70.0 - 3.0
+
+
+def test_nominal_waits_for_the_gap_then_crosses():
+    zone = ConflictZone(center=np.array([70.0, 0.0]), radius_m=3.0, ego_s_m=70.0, movement="S->N")
+    road = straight_map(zones=(zone,))
+    planner = nominal_planner(RULES)
+    planner.reset()
+    x, v, crosser_y, t = 40.0, 8.0, -20.0, 0.0
+    entered_at_y = None
+    for _ in range(200):  # 20 s at 0.1 s
+        snap = scene(t, x, v, [(70.0, crosser_y, np.pi / 2, 6.0)])
+        plan = planner.plan(snap, road, cv_prediction(snap), NOMINAL)
+        v = max(0.0, v + plan.accel_mps2 * 0.1)
+        x += v * 0.1
+        crosser_y += 6.0 * 0.1
+        t += 0.1
+        if entered_at_y is None and x + 2.25 > 67.0:
+            entered_at_y = crosser_y
+    assert entered_at_y is not None and entered_at_y > 3.0  # entered after the crosser passed
+    assert x > 80.0  # and crossed
 
 
 def test_fallback_slower_in_junction():
@@ -273,6 +302,38 @@ def test_agent_check_equals_its_plain_definition():
             planner._last_accel = float(rng.uniform(-3.0, 2.0))
             v, s = planner.profiles(30.0, float(rng.uniform(0.0, 12.0)), [], 2.3)
             ego_size = np.array([4.6, 1.9])
-            got = planner._agent_ok(s, v, hyp, route, ego_size)
+            got = planner._agent_ok(s, v, hyp, route, ego_size, planner.conservative)
             want = _reference_agent_ok(planner, s, v, hyp, route, ego_size)
             np.testing.assert_array_equal(got, want)
+
+
+def test_fallback_inside_the_junction_clears_it_rather_than_stopping_in_a_zone():
+    """Triggered with the ego's front already in a zone: crossing traffic predicted to arrive
+    after the ego has left does not make the fallback stop inside (its wider margins alone
+    would), and it keeps at least its speed up to the creep cap."""
+    zone = ConflictZone(center=np.array([70.0, 0.0]), radius_m=3.0, ego_s_m=70.0, movement="S->N")
+    road = straight_map(stop_s=66.0, zones=(zone,))
+    crosser = (70.0, -13.0, np.pi / 2, 5.0)  # in the ego's corridor after ~1.9 s
+    x, v, _, xs = drive(fallback_planner(RULES), road, 66.5, 5.0, others=[crosser], seconds=3.0)
+    assert xs[18] - 2.25 > 73.0  # the rear is out of the zone within 1.9 s
+    speeds = np.diff(xs) / 0.1
+    assert speeds[:18].min() >= 4.9
+
+
+def test_fallback_in_the_junction_still_stops_for_an_obstacle_ahead():
+    zone = ConflictZone(center=np.array([70.0, 0.0]), radius_m=3.0, ego_s_m=70.0, movement="S->N")
+    road = straight_map(stop_s=66.0, zones=(zone,))
+    blocker = (80.0, 0.0, 0.0, 0.0)  # a vehicle standing in the ego's lane just ahead
+    x, v, _, _ = drive(fallback_planner(RULES), road, 67.0, 4.0, others=[blocker], seconds=8.0)
+    assert v < 0.05 and x + 2.25 < 80.0 - 2.25
+
+
+def test_fallback_waits_at_the_stop_line_for_a_gap_over_the_whole_crossing():
+    zone = ConflictZone(center=np.array([70.0, 0.0]), radius_m=3.0, ego_s_m=70.0, movement="S->N")
+    road = straight_map(stop_s=66.0, zones=(zone,))
+    crosser = (70.0, -40.0, np.pi / 2, 6.0)  # reaches the zone in ~6.7 s
+    planner = fallback_planner(RULES)
+    planner.reset()
+    snap = scene(0.0, 60.0, 0.0, [crosser])
+    plan = planner.plan(snap, road, cv_prediction(snap), GateDecision(fallback=True))
+    assert plan.reason == "gap" and plan.planned_s_m[-1] + 2.25 <= 66.0
