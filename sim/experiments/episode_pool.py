@@ -30,18 +30,25 @@ PRELOAD = ("torch", "libsumo", "sim.loop", "sim.experiments.sweep")
 
 
 def one_thread() -> None:
-    """Worker initializer: torch on one thread, Ctrl-C left to the parent.
-
-    A terminal's Ctrl-C reaches the whole process group; the parent stops the pool itself
-    (:func:`episode_pool`), so workers ignore SIGINT instead of each printing a traceback.
-    """
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    """Put torch on one thread in this process (the loop predicts one small scene per step,
+    where intra-op threads only add synchronisation). Signals are left as they are: the
+    main process of ``run`` or ``sweep`` calls this too, and must still stop on Ctrl-C."""
     try:
         import torch
 
         torch.set_num_threads(1)
     except ImportError:  # pragma: no cover - torch is a dependency
         pass
+
+
+def worker_init() -> None:
+    """Worker initializer: torch on one thread, Ctrl-C left to the parent.
+
+    A terminal's Ctrl-C reaches the whole process group; the parent stops the pool itself
+    (:func:`episode_pool`), so workers ignore SIGINT instead of each printing a traceback.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    one_thread()
 
 
 def _start_fork_server() -> None:
@@ -79,7 +86,7 @@ def episode_pool(workers: int) -> Iterator[ProcessPoolExecutor]:
     pool = ProcessPoolExecutor(
         max_workers=max(1, workers),
         mp_context=context,
-        initializer=one_thread,
+        initializer=worker_init,
         max_tasks_per_child=1,
     )
     try:

@@ -17,3 +17,15 @@ def test_every_task_runs_in_a_fresh_one_thread_process(monkeypatch):
     assert {threads for _, threads in out} == {"1"}
     assert os.environ["OMP_NUM_THREADS"] == "7"
     assert all(k in THREAD_VARS for k in ("OMP_NUM_THREADS", "MKL_NUM_THREADS"))
+
+
+def test_one_thread_leaves_ctrl_c_to_the_process():
+    """Building components puts torch on one thread in the main process of run and sweep;
+    that must not make them ignore Ctrl-C (only pool workers do)."""
+    import signal
+
+    from sim.experiments.episode_pool import one_thread
+
+    before = signal.getsignal(signal.SIGINT)
+    one_thread()
+    assert signal.getsignal(signal.SIGINT) is before
