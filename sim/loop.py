@@ -47,7 +47,7 @@ import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -223,8 +223,27 @@ class ClosedLoop:
     ``reset()`` starts the world and returns the first step's view; each ``step(accel)``
     advances the world by one step with the ego's command (default: the plan's) and returns
     the next view; ``done`` says when the episode is over; ``finish()`` closes the world and
-    the recorder and returns the :class:`EpisodeResult`. The arguments are those of
-    :func:`run_episode`.
+    the recorder and returns the :class:`EpisodeResult`.
+
+    Args:
+        scenario: the resolved scenario (shift applied).
+        seed: the episode's seed (world, sensing and a random policy draw from it, by
+            :mod:`sim.seeding`).
+        policy: a :class:`~sim.gating.policies.Policy` or its name (``gated:TE`` ...).
+        predictor: the predictor; ``None`` predicts nothing (only for policies that need no
+            prediction, :attr:`Policy.needs_prediction`).
+        detector: the failure detector (default: :class:`FailureDetector` with every score).
+        calibration: thresholds for ``gated:`` policies.
+        recorder: optional Rerun recorder (closed when the episode ends, even on Ctrl-C).
+        config: loop knobs.
+        world: an open world of ``scenario`` to reuse (sweeps); otherwise one is made and
+            closed here.
+        ssm_output: SUMO only: write SUMO's SSM device output for the ego to this file.
+        controller: drives the ego instead of the nominal/fallback planners (it still gets
+            the policy's decision); reset at the episode's start.
+        sink: sees every step's truth and observation (:class:`StepSink`).
+        metadata: extra static properties for the recorder (e.g. provenance), merged into
+            the scenario, seed, policy and predictor it always gets.
 
     Raises:
         SimError: a policy that needs predictions without a predictor; ``step`` before
@@ -502,63 +521,15 @@ def _truth_ids(observed: Snapshot, truth_ids: np.ndarray, ids: np.ndarray) -> np
     return np.asarray(truth_ids)[order[pos]].astype(np.int64)
 
 
-def run_episode(
-    scenario: Scenario,
-    seed: int,
-    policy: Policy | str,
-    predictor: Predictor | None,
-    detector: FailureDetector | None = None,
-    calibration: Calibration | None = None,
-    recorder: Recorder | None = None,
-    *,
-    config: LoopConfig | None = None,
-    world: World | None = None,
-    ssm_output: Path | None = None,
-    controller: Planner | None = None,
-    sink: StepSink | None = None,
-    metadata: Mapping[str, object] | None = None,
-) -> EpisodeResult:
-    """Run one closed-loop episode of ``scenario`` with ``seed`` under ``policy``.
-
-    Args:
-        scenario: the resolved scenario (shift applied).
-        seed: the episode's seed (world, sensing and a random policy draw from it, by
-            :mod:`sim.seeding`).
-        policy: a :class:`~sim.gating.policies.Policy` or its name (``gated:TE`` ...).
-        predictor: the predictor; ``None`` predicts nothing (only for policies that need no
-            prediction, :attr:`Policy.needs_prediction`).
-        detector: the failure detector (default: :class:`FailureDetector` with every score).
-        calibration: thresholds for ``gated:`` policies.
-        recorder: optional Rerun recorder (closed when the episode ends, even on Ctrl-C).
-        config: loop knobs.
-        world: an open world of ``scenario`` to reuse (sweeps); otherwise one is made and
-            closed here.
-        ssm_output: SUMO only: write SUMO's SSM device output for the ego to this file.
-        controller: drives the ego instead of the nominal/fallback planners (it still gets
-            the policy's decision); reset at the episode's start.
-        sink: sees every step's truth and observation (:class:`StepSink`).
-        metadata: extra static properties for the recorder (e.g. provenance), merged into
-            the scenario, seed, policy and predictor it always gets.
+def run_episode(*args: Any, **kwargs: Any) -> EpisodeResult:
+    """Run one closed-loop episode to its end: :class:`ClosedLoop` with the same arguments,
+    each step commanded by the plan in charge.
 
     Raises:
         SimError: a policy that needs predictions without a predictor.
         EpisodeInterrupted: on Ctrl-C, carrying the partial result.
     """
-    loop = ClosedLoop(
-        scenario,
-        seed,
-        policy,
-        predictor,
-        detector,
-        calibration,
-        recorder,
-        config=config,
-        world=world,
-        ssm_output=ssm_output,
-        controller=controller,
-        sink=sink,
-        metadata=metadata,
-    )
+    loop = ClosedLoop(*args, **kwargs)
     try:
         loop.reset()
         while not loop.done:
