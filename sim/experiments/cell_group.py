@@ -10,7 +10,8 @@ Every sweep cell does its work in this order, with or without a shared warm-up:
 
 ``share_warmup`` (SUMO scenarios, the ``local`` executor): step 1 runs once for all the
 policies of the group, and each policy's episode runs in its own fork of the warmed-up
-process (:mod:`sim.experiments.forked`), so all of them start from the same memory image,
+process (:mod:`sim.experiments.forked`; a group of one cell runs in this process and says
+``warmup = "own"``), so all of them start from the same memory image,
 the same as a cell that warmed up alone (tested in ``tests/sim/experiments/test_cell_group.py``).
 Without it a group is one cell and both steps run in this process.
 
@@ -92,19 +93,26 @@ def cell_record(
     cell: Cell,
     policy_name: str,
     warmup: str,
-    warmup_wall_s: float,
+    warmup_s: tuple[float, float],
     started_at: float | None = None,
+    cpu_at_start: float | None = None,
 ) -> dict:
     """Run one cell's episode on ``world`` (warmed up for ``cell.seed``, or fresh) and return
     its JSON record; errors are recorded (``status = "error"``), not raised.
 
-    ``timings.warmup`` is the wall time (s) of the start-up and warm-up the cell started from
-    (shared ones included, once per cell); ``started_at``: when the cell's work began (default:
-    now).
+    Args:
+        warmup_s: ``(wall, cpu)`` seconds of the start-up and warm-up the cell started from
+            (``timings.warmup`` and ``timings.warmup_cpu``; a shared one in every cell of its
+            group).
+        started_at: when the cell's own work began (s since the epoch; default: now).
+        cpu_at_start: this process' CPU time (``time.process_time``) then (default: now);
+            ``timings.cpu`` is the CPU seconds of the cell's own work: its warm-up included
+            when it had its own, not when it shared one (that ran once, in the group's process).
     """
     from sim.experiments.provenance import provenance
     from sim.loop import LoopConfig, run_episode
 
+    cpu0 = time.process_time() if cpu_at_start is None else cpu_at_start
     record = _base_record(cell, policy_name, warmup, spec, started_at)
     try:
         parts = build_components(spec, need_calibration=policy_name.startswith("gated:"))
@@ -123,7 +131,12 @@ def cell_record(
             config=config,
             world=world,
         )
-        timings = {**res.timings_s, "warmup": round(warmup_wall_s, 6)}
+        timings = {
+            **res.timings_s,
+            "warmup": round(warmup_s[0], 6),
+            "warmup_cpu": round(warmup_s[1], 6),
+            "cpu": round(time.process_time() - cpu0, 6),
+        }
         record.update(status="ok", metrics=res.metrics, timings=timings, steps=res.steps)
     except KeyboardInterrupt:
         raise
@@ -172,7 +185,8 @@ def run_group(
         raise SimError("a cell group holds the cells of one level and seed")
     if len(jobs) > 1 and not share_warmup:
         raise SimError("without a shared warm-up a cell group is one cell")
-    warmup = "shared" if share_warmup else "own"
+    forking = share_warmup and len(jobs) > 1  # a group of one has nothing to share
+    warmup = "shared" if forking else "own"
     records: list[dict] = []
 
     def keep(record: dict) -> None:
@@ -182,7 +196,7 @@ def run_group(
 
             write_cell(out, Cell(record["level"], record["seed"], record["policy"]), record)
 
-    tic, t_start = time.perf_counter(), time.time()
+    tic, cpu0, t_start = time.perf_counter(), time.process_time(), time.time()
     try:
         scenario = spec.scenario_at(level)
         if share_warmup:
@@ -193,11 +207,11 @@ def run_group(
             keep({**_base_record(cell, name, warmup, spec, t_start), "status": "error",
                   "error": _error_text(exc), "finished_at": time.time()})  # fmt: skip
         return records
-    warm_s = time.perf_counter() - tic
+    warm_s = (time.perf_counter() - tic, time.process_time() - cpu0)
     try:
-        if not share_warmup:
+        if not forking:
             cell, name = jobs[0]
-            keep(cell_record(spec, scenario, world, cell, name, warmup, warm_s, t_start))
+            keep(cell_record(spec, scenario, world, cell, name, warmup, warm_s, t_start, cpu0))
             return records
 
         def run(job: tuple[Cell, str]) -> dict:
@@ -212,7 +226,12 @@ def run_group(
                           "finished_at": now}  # fmt: skip
             keep(record)
 
-        run_forked(list(jobs), run, on_result)
+        try:
+            run_forked(list(jobs), run, on_result)
+        except Exception as exc:  # the forks could not start: the cells not run fail
+            for cell, name in jobs[len(records) :]:
+                keep({**_base_record(cell, name, warmup, spec), "status": "error",
+                      "error": _error_text(exc), "finished_at": time.time()})  # fmt: skip
         return records
     finally:
         world.close()

@@ -118,10 +118,12 @@ def test_a_sweep_with_a_shared_warm_up_writes_the_same_cells(tmp_path) -> None:
         records = run_sweep(spec, [1.0], [0], policies, out, workers=2, progress=False,
                             share_warmup=share)  # fmt: skip
         assert len(records) == 3 and all(r["status"] == "ok" for r in records), records
-        assert {r["warmup"] for r in records} == {"shared" if share else "own"}
+        # random:auto runs later, alone in its group: it warms up itself
+        want = {p: "shared" if share and p != "random:auto" else "own" for p in policies}
+        assert {r["policy"]: r["warmup"] for r in records} == want
         runs[share] = {r["policy"]: r for r in records}
         rows = list(csv.DictReader((out / "cells.csv").open()))
-        assert {r["warmup"] for r in rows} == {"shared" if share else "own"}
+        assert {r["policy"]: r["warmup"] for r in rows} == want
         assert {r["ended"] for r in rows} <= {"horizon", "ego_left"}
     for p in policies:
         a, b = runs[False][p], runs[True][p]
