@@ -8,9 +8,9 @@ time, in order, as the parent lets each go.
 
 Why an exact image and not just the same inputs: SUMO's traffic at shift levels with
 ``jmIgnoreFoeProb > 0`` depends on where its objects sit in memory (on this machine two runs of
-one episode in fresh processes differ, and the same two under ``setarch -R``, without address
-randomization, agree; so does an allocation made before the world starts). A fork copies the
-addresses with the memory.
+one episode in fresh processes differ, the same two under ``setarch -R``, without address
+randomization, agree, and a large allocation made before the world starts changes the
+traffic too). A fork copies the addresses with the memory.
 
 Each child, before it is let go:
 

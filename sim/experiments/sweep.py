@@ -185,7 +185,10 @@ def _pool_pass(spec, groups, width: int, on_done, share: bool, out: Path) -> tup
         while pending or running:
             while pending and len(running) < width:
                 group = pending.pop()
-                fut = pool.submit(run_group, spec, group, share_warmup=share, out=out)
+                # a shared group writes each cell as it finishes (an interrupted group
+                # keeps them); a single cell comes back to on_done at once
+                fut = pool.submit(run_group, spec, group, share_warmup=share,
+                                  out=out if share else None)  # fmt: skip
                 running[fut] = group
             done, _ = wait(running, return_when=FIRST_COMPLETED)
             for fut in done:

@@ -11,7 +11,7 @@ from scenarios import parse_axes
 from sim.cli.commands.run import CalibrationOption, PredictorOption, WeightsOption
 from sim.cli.commands.scenario import ScenarioArg, ShiftAxesOption
 from sim.cli.interrupt import interruptible
-from sim.cli.options import SEED_MAX
+from sim.cli.options import SEED_MAX, finite
 from sim.errors import SimError
 
 
@@ -58,6 +58,7 @@ def register(app: typer.Typer) -> None:
             float | None,
             typer.Option(
                 min=0.0,
+                callback=finite,
                 help="End each episode this many seconds after the ego cleared the junction "
                 "(default: run to the time limit); cells.csv's `ended` says how each ended.",
             ),
