@@ -4,12 +4,12 @@ components.
 
 Per step each entity gets its footprint outlines (one strip per agent, the ego excluded: it
 is ``world/ego``) and the per-step ``Agent`` components (``speed_mps``; a track's
-``truth_id`` and ``coasting`` too). Labels, colours and the ``Agent`` components ``id`` and
-``kind`` are logged again only when the entity's set of agents changes, or, on the entity the
-prediction is about, when a new prediction is drawn (its ``Prediction`` components: top
-mode, probabilities, scores, relevance; :mod:`sim.recording.agent_info`). Latest-at keeps
-every component aligned with the outlines: whatever is indexed by row is logged anew
-whenever the rows change.
+``coasting`` too). Colours and the ``Agent`` components ``id`` and ``kind`` (a track's
+``truth_id``) are logged again only when they change; labels and, on the entity the
+prediction is about, the ``Prediction`` components (top mode, probabilities, scores,
+relevance; :mod:`sim.recording.agent_info`) when the agents change or a new prediction is
+drawn. Latest-at keeps every component aligned with the outlines: whatever is indexed by row
+is logged anew whenever the rows change.
 
 One label per agent at most, short, and only where it helps: the agents whose predictions
 are drawn (the nearest at low detail) read ``"412 L"``, the others none (their ids are in
@@ -59,7 +59,7 @@ class AgentPainter:
         self.columns = columns
         self.info: PredictionInfo | None = None
         self._version = 0  # bumped by every set_prediction
-        self._logged: dict[str, tuple[bytes, bytes]] = {}  # entity -> ids, kinds logged for
+        self._logged: dict[str, tuple[bytes, ...]] = {}  # entity -> the ids, kinds ... logged
         self._shown: dict[str, int] = {}  # entity -> prediction version its labels show
         self._styled: set[str] = set()
 
@@ -81,7 +81,7 @@ class AgentPainter:
         # Labels always shown (Rerun hides every label of an entity with many instances
         # unless told otherwise): only the agents drawn with a prediction have one.
         self._style(TRUTH, lambda: rr.LineStrips2D.from_fields(show_labels=True))
-        self._log_entity(TRUTH, t_s, truth, predicted_truth, None, outline)
+        self._log_entity(TRUTH, t_s, truth, predicted_truth, outline)
         if tracks is not None:
             self._style(
                 TRACKS,
@@ -91,13 +91,12 @@ class AgentPainter:
             )
             snap = tracks.snapshot
             others = _others(snap)
-            per_step = {
-                "truth_id": np.asarray(tracks.truth_ids, dtype=np.int64)[others],
-                "coasting": np.asarray(tracks.coasting, dtype=bool)[others],
-            }
+            # the world id behind a track changes only with an id switch: logged with the ids
+            truth_id = np.asarray(tracks.truth_ids, dtype=np.int64)[others]
+            per_step = {"coasting": np.asarray(tracks.coasting, dtype=bool)[others]}
             size = snap.size + TRACK_MARGIN_M
             frames = layers.footprints(snap.xy, snap.heading, size)
-            self._log_entity(TRACKS, t_s, snap, True, per_step, frames)
+            self._log_entity(TRACKS, t_s, snap, True, frames, per_step, {"truth_id": truth_id})
 
     def _style(self, entity: str, style: Callable[[], rr.AsComponents]) -> None:
         """The entity's static style, once (built only then: an archetype costs ~0.1 ms)."""
@@ -111,15 +110,20 @@ class AgentPainter:
         t_s: float,
         snap: Snapshot,
         predicted: bool,
-        per_step: dict[str, np.ndarray] | None,
         outline: np.ndarray,
+        per_step: dict[str, np.ndarray] | None = None,
+        with_ids: dict[str, np.ndarray] | None = None,
     ) -> None:
+        """One entity's rows at ``t_s``: ``outline`` ``(N, P, 2)`` for every row of ``snap``
+        (the ego's is dropped), ``per_step`` ``Agent`` components every step, ``with_ids``
+        ``Agent`` components logged with the ids (and part of their change test)."""
         buf, strips = self.columns, rr.LineStrips2D
         others = _others(snap)
         ids, kinds = snap.ids[others], snap.kind[others]
         n = int(ids.shape[0])
         info = self.info if predicted else None
-        agents_key = (ids.tobytes(), kinds.tobytes())
+        extra = with_ids or {}
+        agents_key = (ids.tobytes(), kinds.tobytes(), *(v.tobytes() for v in extra.values()))
         changed = agents_key != self._logged.get(entity)
         if changed:  # colours, ids and kinds follow the rows
             self._logged[entity] = agents_key
@@ -128,7 +132,7 @@ class AgentPainter:
             else:
                 colors = layers.kind_colors(kinds)
             buf.rows(entity, strips, t_s, n, colors=colors)
-            buf.components(entity, "Agent", t_s, n, agent_components(ids, kinds))
+            buf.components(entity, "Agent", t_s, n, agent_components(ids, kinds) | extra)
         if predicted and (changed or self._shown.get(entity) != self._version):
             # one label per agent in the scene: on what was predicted
             self._shown[entity] = self._version
