@@ -219,6 +219,20 @@ def _downstream(
         path.append(lane.getID())
 
 
+def exit_point(
+    topo: JunctionTopology, out_lane_id: str, radius_m: float, vclass: str = EGO_VCLASS
+) -> tuple[str, list[str], float]:
+    """Where an ego whose movement ends on ``out_lane_id`` leaves the simulation:
+    ``(exit edge, lanes after out_lane_id, arrival position in SUMO's lane metres)``,
+    :data:`EXIT_INSIDE_RADIUS_M` inside ``radius_m`` (metres from the junction centre) and at
+    least :data:`EXIT_PAST_JUNCTION_M` past the junction's exit (see the module docstring)."""
+    net = topo.net
+    exit_start = np.asarray(net.getLane(out_lane_id).getShape(), dtype=float)[0, :2]
+    past = float(np.linalg.norm(exit_start - topo.centre)) + EXIT_PAST_JUNCTION_M
+    reach = max(radius_m - EXIT_INSIDE_RADIUS_M, past)
+    return _downstream(net, net.getLane(out_lane_id), vclass, topo.centre, reach)
+
+
 def _route(net: sumolib.net.Net, src: str, dst: str, vclass: str) -> list[str]:
     if src == dst:
         return [src]
@@ -294,12 +308,7 @@ def plan_ego(
     start_at = path.index(start.getID())
     lane_path = path[start_at:]
     stop_s = sum(drawn_length(net.getLane(lid)) for lid in lane_path)
-    exit_start = np.asarray(net.getLane(m.lane_ids[-1]).getShape(), dtype=float)[0, :2]
-    past = float(np.linalg.norm(exit_start - topo.centre)) + EXIT_PAST_JUNCTION_M
-    reach = max(radius_m - EXIT_INSIDE_RADIUS_M, past)
-    exit_edge, down, arrival = _downstream(
-        net, net.getLane(m.lane_ids[-1]), vclass, topo.centre, reach
-    )
+    exit_edge, down, arrival = exit_point(topo, m.lane_ids[-1], radius_m, vclass)
     # upstream: the lane chain's own edges (a router could pick edges the lane chain misses)
     up_edges = [ln.getEdge().getID() for ln in lanes[lanes.index(start) :]]
     down_edges = _route(net, m.out_edge, exit_edge, vclass)

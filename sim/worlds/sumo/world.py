@@ -34,7 +34,9 @@ Design:
   Speed mode 0 and lane-change mode 0: no safety checks, so a bad command really collides.
   ``step(a)``
   sets its speed to ``max(0, v + a * dt)``; ``None`` holds the current speed. The ego is
-  always in the snapshot while it is in the network, even outside the radius. On ``file``
+  always in the snapshot while it is in the network, even outside the radius. It leaves the
+  simulation on its exit, ``EXIT_INSIDE_RADIUS_M`` inside the radius
+  (:func:`sim.worlds.sumo.egoplan.exit_point`), on every network. On ``file``
   networks the ego's route comes from :mod:`sim.worlds.sumo.egoplan` (compass approach, the
   movement's car lane, a start up to several edges upstream, an exit beyond the junction; a
   movement that does not exist is a SimError listing those that do), SUMO runs sanitised
@@ -70,7 +72,7 @@ from scenarios.spec import NetworkType, Scenario
 from sim.errors import SimError
 from sim.types import RoadMap, Snapshot
 from sim.worlds.sumo.demand import write_routes
-from sim.worlds.sumo.egoplan import plan_ego
+from sim.worlds.sumo.egoplan import exit_point, plan_ego
 from sim.worlds.sumo.filedemand import VTypeShift
 from sim.worlds.sumo.netgen import ARM_OF_APPROACH, JUNCTION_ID, build_network
 from sim.worlds.sumo.programs import apply_program, check_program, read_programs
@@ -162,6 +164,8 @@ class SumoWorld:
             self._inputs = ["-c", str(inputs.config)]
         self._ego_lanes: tuple[str, ...] | None = None
         self._ego_path: tuple[str, ...] | None = None
+        self._ego_exit_lane: str | None = None
+        self._ego_arrival_pos: float | None = None
         self._ego_stop_s: float | None = None
         if sc.ego.enabled:
             if self.generated:
@@ -230,7 +234,13 @@ class SumoWorld:
             )
         self._ego_edges = [in_edge, out_edge]
         self._ego_start_lane = self._ego_lanes[0]
-        self._ego_arrival_pos: float | None = None
+        # the ego leaves inside the radius of interest, as on file networks: further on it
+        # drives towards road users the snapshot does not show (seed 5001 of sumo_cross,
+        # going straight, rear-ended a bicycle 40 m outside the radius at 10 m/s)
+        _, down, self._ego_arrival_pos = exit_point(
+            self.topo, self._ego_lanes[-1], self.scenario.episode.radius_m
+        )
+        self._ego_exit_lane = down[-1] if down else self._ego_lanes[-1]
         self._ego_lane_index = lane.getIndex()
         self._ego_depart_pos = lane.getLength() - ego.start_offset_m
         self._ego_depart_speed = min(ego.target_speed_mps, lane.getSpeed())
@@ -248,6 +258,7 @@ class SumoWorld:
         self.ego_plan = plan
         self._ego_lanes = plan.movement.lane_ids
         self._ego_path = plan.lane_path
+        self._ego_exit_lane = plan.lane_path[-1]
         self._ego_stop_s = plan.stop_s_m
         self._ego_edges = list(plan.edges)
         self._ego_start_lane = plan.start_lane
@@ -442,12 +453,12 @@ class SumoWorld:
             self._ego_state = "gone"
 
     def _ego_at_exit(self, ego_vals: dict) -> bool:
-        """Whether the ego reached its planned exit (file networks; SUMO's ``arrivalPos`` is not
-        honoured for a vehicle placed with ``moveTo``)."""
-        if self._ego_arrival_pos is None or not self._ego_path:
+        """Whether the ego reached its exit inside the radius of interest (SUMO's ``arrivalPos``
+        is not honoured for a vehicle placed with ``moveTo``)."""
+        if self._ego_arrival_pos is None or self._ego_exit_lane is None:
             return False
         lane = ego_vals.get(tc.VAR_LANE_ID, "")
-        return lane == self._ego_path[-1] and ego_vals[tc.VAR_LANEPOSITION] >= self._ego_arrival_pos
+        return lane == self._ego_exit_lane and ego_vals[tc.VAR_LANEPOSITION] >= self._ego_arrival_pos
 
     def _snapshot(self) -> Snapshot:
         self._t = libsumo.simulation.getTime()
@@ -458,7 +469,9 @@ class SumoWorld:
         if self._ego_state == "active":
             ego_vals = libsumo.vehicle.getSubscriptionResults(EGO_ID)
             if ego_vals and self._ego_at_exit(ego_vals):
-                # its route's end (file networks): gone, as if it had arrived in this step
+                # its exit inside the radius: gone, as if it had arrived in this step (its
+                # subscription first: SUMO's next step would still look the ego up for it)
+                libsumo.vehicle.unsubscribe(EGO_ID)
                 libsumo.vehicle.remove(EGO_ID, tc.REMOVE_ARRIVED)
                 results = {k: v for k, v in results.items() if k != EGO_ID}
                 ego_vals = None
