@@ -102,9 +102,10 @@ class LoopConfig:
             predictions only: it is switched off, with an event, at the first prediction of
             unnamed modes).
         tracking: the predictor and the planners see the tracker's tracks
-            (:mod:`sim.perception.tracker`) instead of the raw detections; the episode's
-            metrics then include ``mota``, ``id_switches`` and ``track_rmse_m``
-            (:mod:`sim.metrics.tracking`).
+            (:mod:`sim.perception.tracker`) instead of the raw detections (the default: the
+            raw detections at sensing level 1 jitter standing agents into the ego's path);
+            the episode's metrics then include ``mota``, ``id_switches`` and
+            ``track_rmse_m`` (:mod:`sim.metrics.tracking`).
         end_after_cleared_s: end the episode this many seconds after the ego's front
             passed the junction's end (``EpisodeMetrics.cleared_t_s``, the moment
             ``crossed`` counts), ``None``: run to the horizon. Metrics then cover the
@@ -123,7 +124,7 @@ class LoopConfig:
     hold_s: float = 1.0
     stop_when_ego_gone: bool = True
     online_detection: bool = True
-    tracking: bool = False
+    tracking: bool = True
     end_after_cleared_s: float | None = None
 
     def __post_init__(self) -> None:

@@ -127,7 +127,9 @@ def collect_windows(
     scenario = world.scenario
     cutter = WindowCutter(stride_s)
     driver = SpeedKeeper(scenario.ego.target_speed_mps, scenario.behavior)
-    cfg = LoopConfig(stop_when_ego_gone=False, online_detection=False)
+    # the data sets are ground truth; the collection ego keeps the raw detections it was
+    # collected with (the shipped weights were trained on them)
+    cfg = LoopConfig(stop_when_ego_gone=False, online_detection=False, tracking=False)
     result = run_episode(
         scenario, seed, "ungated", None, world=world, config=cfg, controller=driver, sink=cutter
     )

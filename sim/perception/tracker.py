@@ -69,8 +69,9 @@ class TrackerConfig:
         birth_hits: hits that confirm a tentative track.
         max_misses_s: a confirmed track without a hit for longer than this is dropped, seconds.
         coast_s: a confirmed track is reported while it has missed for at most this long, s.
-        min_moving_speed_mps: below this speed a track's heading is its last detected heading
-            (the velocity's direction is noise for a standing agent).
+        min_moving_speed_mps: below this speed a track's heading is not the velocity's
+            direction (noise for a standing agent) but its detected headings averaged ...
+        heading_gain: ... exponentially, with this weight per step on the newest detection.
     """
 
     pos_std_m: float = 0.1
@@ -83,6 +84,7 @@ class TrackerConfig:
     max_misses_s: float = 1.5
     coast_s: float = 0.5
     min_moving_speed_mps: float = 0.5
+    heading_gain: float = 0.1
 
     @classmethod
     def for_sensing(cls, sensing: Sensing) -> TrackerConfig:
@@ -98,6 +100,8 @@ class TrackerConfig:
             raise ValueError("tracker noise levels must be > 0")
         if not 0.0 < self.gate_prob < 1.0:
             raise ValueError(f"gate_prob must be in (0, 1), got {self.gate_prob}")
+        if not 0.0 < self.heading_gain <= 1.0:
+            raise ValueError(f"heading_gain must be in (0, 1], got {self.heading_gain}")
         if self.birth_hits < 1:
             raise ValueError(f"birth_hits must be >= 1, got {self.birth_hits}")
 
@@ -253,7 +257,16 @@ class Tracker:
         """Carry the detections' attributes (kind, size, heading, world id) to their tracks."""
         self._size[rows] = obs.size[det]
         self._accel[rows] = obs.accel[det]
-        self._heading[rows] = obs.heading[det]
+        # heading: the filtered velocity's direction while moving; standing, the detections
+        # averaged (exponentially, HEADING_GAIN per step) from the heading it stopped with: a
+        # standing vehicle does not turn, and its detected heading's noise (0.1 rad at sensing
+        # level 1) tilts a 12 m bus's footprint 0.6 m into the next lane
+        vx, vy = self._x[rows, 2], self._x[rows, 3]
+        moving = np.hypot(vx, vy) >= self.config.min_moving_speed_mps
+        old = self._heading[rows]
+        step = np.angle(np.exp(1j * (obs.heading[det] - old)))
+        standing = old + self.config.heading_gain * step
+        self._heading[rows] = np.where(moving, np.arctan2(vy, vx), standing)
         self._truth[rows] = obs.ids[det]
         if obs.route_maneuver is not None:
             self._route[rows] = obs.route_maneuver[det]
@@ -296,6 +309,7 @@ class Tracker:
         speed = np.hypot(x[:, 2], x[:, 3])
         moving = speed >= self.config.min_moving_speed_mps
         heading = np.where(moving, np.arctan2(x[:, 3], x[:, 2]), self._heading[show])
+        heading = np.angle(np.exp(1j * heading))  # in (-pi, pi]
         coasting = self._misses[show] > 0
         accel = np.where(coasting, 0.0, self._accel[show])
         ego_rows = [obs.ego] if obs.has_ego else []

@@ -41,11 +41,11 @@ class PlannerConfig:
     junction_radius_m: float = JUNCTION_RADIUS_M  # junction extent when no zones exist
     waiting_speed_mps: float = 0.5  # in the junction, vehicles slower than this wait for the ego
     # issue 16's crossing rules: gap acceptance over the whole crossing
-    # (sim.planning.crossing) before the stop line, and the minimal-risk fallback (inside the
-    # junction it clears it: no forced slow-down, the nominal margins). Off by default: on
-    # sumo_cross's permissive left they removed every TTC breach but let the ego cross in
-    # 120 s on 9 of 20 level-0 seeds (11 of 14 without); docs/results/credible_ego/
-    crossing_rules: bool = False
+    # (sim.planning.crossing) and keep-clear before the stop line, and the minimal-risk
+    # fallback (inside the junction it clears it: no forced slow-down, the nominal margins).
+    # Without them an ego could stop inside the junction behind a blocked exit, where it was
+    # hit (docs/results/credible_ego/)
+    crossing_rules: bool = True
     gap_horizon_s: float = 10.0  # hypotheses extended at constant velocity up to this
     gap_accel_mps2: float = 1.5  # the ego's go profile: this acceleration ...
     gap_buffer_s: float = 1.0  # ... time kept between an agent and the ego in a zone

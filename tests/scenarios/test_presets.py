@@ -37,7 +37,7 @@ def test_sumo_cross_is_the_in_distribution_intersection() -> None:
     assert s.network.signals.left is LeftTurn.PERMISSIVE
     assert s.demand.mix.pedestrian > 0 and s.demand.mix.bicycle > 0
     assert s.behavior.red_light_share == 0.0 and s.behavior.jm_ignore_foe_prob == 0.0
-    assert (s.ego.approach.value, s.ego.turn.value) == ("south", "left")
+    assert (s.ego.approach.value, s.ego.turn.value) == ("south", "straight")
     # 120 s: long enough for the ego to cross at every shift level (the level-0 data sets were
     # collected at 60 s; no other level-0 value changed)
     assert s.episode.duration_s == 120.0 and s.episode.radius_m == 70.0

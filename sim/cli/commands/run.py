@@ -67,11 +67,12 @@ def register(app: typer.Typer) -> None:
         tracking: Annotated[
             bool,
             typer.Option(
-                "--tracking",
-                help="Run the tracker: predictor and planners see tracks; adds mota, "
-                "id_switches, track_rmse_m; --record draws the tracks beside ground truth.",
+                "--tracking/--no-tracking",
+                help="Run the tracker (the default): predictor and planners see tracks; adds "
+                "mota, id_switches, track_rmse_m; --record draws the tracks beside ground "
+                "truth. --no-tracking: they see the raw detections.",
             ),
-        ] = False,
+        ] = True,
         as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
     ) -> None:
         """Drive the ego through one episode and print the safety metrics."""
