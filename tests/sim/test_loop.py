@@ -12,6 +12,7 @@ import pytest
 from detectors.calibration import Calibration
 from detectors.detector import FailureDetector
 from scenarios.loader import load_scenario
+from scenarios.spec import Turn
 from sim.cli.app import main
 from sim.errors import SimError
 from sim.loop import LoopConfig, run_episode
@@ -88,6 +89,9 @@ def _ssm_episode(seed: int, out):
     from sim.worlds.sumo.world import SumoWorld
 
     sc = load_scenario("scenarios/presets/sumo_cross.toml", shift_level=0.0)
+    # the permissive left (not the preset's straight ego): it crosses the oncoming traffic,
+    # so both kinds of SSM conflict, following and crossing, are compared
+    sc = sc.model_copy(update={"ego": sc.ego.model_copy(update={"turn": Turn.LEFT})})
     world = SumoWorld(sc, ssm_output=out)
     snap = world.reset(seed)
     planner = nominal_planner(PlannerConfig(target_speed_mps=sc.ego.target_speed_mps))
@@ -244,7 +248,7 @@ def test_closed_loop_recording_verifies_and_reads_back(tmp_path):
     ttc = [v[0] for v in column(data["/ego/min_ttc_s"], "Scalars:scalars")]
     assert len(ttc) == frames and all(0.0 <= x <= 10.0 for x in ttc)
     assert data["/pred/mean"]["times"]  # predictions drawn
-    assert "/world/tracks" not in data  # no tracker, no tracks
+    assert "/world/tracks" in data  # the tracker's tracks beside ground truth (the default)
     props = data["/__properties/run"]
     assert props["static_rows"] == 1
 

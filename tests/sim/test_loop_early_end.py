@@ -12,7 +12,7 @@ from sim.experiments.spec import RunSpec
 from sim.loop import LoopConfig, run_episode
 from tests.fakes.sim import ConstantVelocityPredictor, short
 
-SEED = 2  # crosses at 7.3 s of a 10 s warm-up episode, leaves the simulation at 26 s
+SEED = 2  # the ego appears at 10.6 s, crosses 16.2 s later and leaves on its exit at 30.4 s
 
 
 def _run(margin: float | None):
@@ -25,12 +25,13 @@ def test_an_episode_ends_the_margin_after_the_ego_cleared_the_junction() -> None
     f, e = full.metrics, early.metrics
     assert f["ended"] == "ego_left" and e["ended"] == "cleared"
     assert f["crossed"] and e["crossed"] and e["time_to_cross_s"] == f["time_to_cross_s"]
-    # it ran until 2 s after the step it crossed at (the first step with the ego is t = 10 s)
-    cleared_at = 10.0 + f["time_to_cross_s"]
-    last_t = [t for t, _ in early.decisions][-1]
-    assert last_t == pytest.approx(cleared_at + 2.0)
-    assert e["duration_s"] == pytest.approx(f["time_to_cross_s"] + 2.0 + 0.1)
-    assert early.steps < full.steps / 2
+    # it ran until 2 s after the step it crossed at (time_to_cross_s counts from the first
+    # step with the ego, the first decision; the episode's first step is t = 10 s)
+    times = [t for t, _ in early.decisions]
+    cleared_at = times[0] + f["time_to_cross_s"]
+    assert times[-1] == pytest.approx(cleared_at + 2.0)
+    assert e["duration_s"] == pytest.approx(times[-1] - 10.0 + 0.1)
+    assert early.steps < full.steps
     # the same episode until then: the same decisions, the first steps' metrics agree
     assert list(early.decisions) == list(full.decisions)[: len(early.decisions)]
     assert e["collision"] == f["collision"] is False

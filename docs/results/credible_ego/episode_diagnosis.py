@@ -4,7 +4,9 @@ metrics, the plan's reasons step by step, and where the smallest TTC happened.
 ``python episode_diagnosis.py '{"seed": 5000, "policy": "ungated", "rules": true}'`` (run each
 episode in a fresh process: SUMO's junction-model draws depend on the process at shift > 0).
 Keys: ``seed``, ``policy``, ``level``, ``rules`` (``PlannerConfig.crossing_rules``), ``axes``,
-and any other ``PlannerConfig`` field.
+``turn`` (the ego's movement, default the preset's), ``tracking`` (``LoopConfig.tracking``)
+and any other ``PlannerConfig`` field. The rows before 2026-12-17 13:00 UTC were run when
+``rules`` and ``tracking`` defaulted to False and the preset's ego turned left.
 """
 
 import collections
@@ -15,16 +17,37 @@ import sys
 
 import numpy as np
 
+from scenarios.spec import Turn
 from sim.experiments.spec import RunSpec, build_components
-from sim.loop import ClosedLoop
+from sim.loop import ClosedLoop, LoopConfig
 from sim.planning.planner import fallback_planner, nominal_planner
 
 
-def run(seed: int, policy: str, level: float = 0.0, rules: bool = False, axes=None, **planner):
+def run(
+    seed: int,
+    policy: str,
+    level: float = 0.0,
+    rules: bool = True,
+    axes=None,
+    turn: str | None = None,
+    tracking: bool = True,
+    **planner,
+):
     spec = RunSpec("sumo_cross", shift_axes=axes)
     scenario = spec.scenario_at(level)
+    if turn is not None:
+        ego = scenario.ego.model_copy(update={"turn": Turn(turn)})
+        scenario = scenario.model_copy(update={"ego": ego})
     parts = build_components(spec, need_calibration=policy.startswith(("gated", "task")))
-    loop = ClosedLoop(scenario, seed, policy, parts.predictor, parts.detector, parts.calibration)
+    loop = ClosedLoop(
+        scenario,
+        seed,
+        policy,
+        parts.predictor,
+        parts.detector,
+        parts.calibration,
+        config=LoopConfig(tracking=tracking),
+    )
     cfg = dataclasses.replace(loop.nominal.config, crossing_rules=rules, **planner)
     loop.nominal, loop.fallback = nominal_planner(cfg), fallback_planner(cfg)
     view = loop.reset()
@@ -42,6 +65,8 @@ def run(seed: int, policy: str, level: float = 0.0, rules: bool = False, axes=No
         policy=policy,
         level=level,
         rules=rules,
+        turn=scenario.ego.turn.value,
+        tracking=tracking,
         collision=m.get("collision"),
         coll_t=m.get("collision_time_s"),
         coll_with=m.get("collision_with"),

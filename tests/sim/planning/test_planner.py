@@ -16,6 +16,7 @@ NOMINAL = GateDecision(fallback=False)
 
 
 RULES = PlannerConfig(crossing_rules=True)
+NO_RULES = PlannerConfig(crossing_rules=False)
 """Issue 16's crossing rules on (gap acceptance, minimal-risk fallback)."""
 
 
@@ -103,8 +104,9 @@ def test_fallback_yields_before_zone_a_crossing_agent_reaches():
     crosser = (70.0, -15.0, np.pi / 2, 6.0)
     snap = scene(0.0, 40.0, 10.0, [crosser])
     pred = cv_prediction(snap)
-    fb = fallback_planner().plan(snap, road, pred, GateDecision(fallback=True))
-    nom = nominal_planner().plan(snap, road, pred, NOMINAL)
+    # without the crossing rules (the yielding rule and the agent check alone)
+    fb = fallback_planner(NO_RULES).plan(snap, road, pred, GateDecision(fallback=True))
+    nom = nominal_planner(NO_RULES).plan(snap, road, pred, NOMINAL)
     assert fb.reason in ("yield", "agent")
     assert fb.planned_s_m[-1] + 2.25 <= 70.0 - 3.0
     # the nominal plan keeps 2 s of time to collision to the crosser in its corridor: it
