@@ -21,8 +21,9 @@ hypotheses still guards them.
 
 Which hypotheses claim: those of agents that are neither leaders in the ego's lane nor
 trailing it (going its way beside or behind it: they have to yield to the ego), and only
-those that move (> 1 m over the horizon) or whose centre is inside the zone now; a road user
-waiting at the kerb or at its red light does not block the ego.
+those that move (> 1 m over the horizon) of agents whose main hypothesis moves, or whose
+centre is inside the zone now; a road user waiting at the kerb or at its red light does not
+block the ego, whatever its alternatives say.
 """
 
 from __future__ import annotations
@@ -77,6 +78,13 @@ def zone_claims(
     if hyp.count == 0 or not zones:
         return none
     moving = np.hypot(*(hyp.xy[:, -1] - hyp.xy[:, 0]).T) > 1.0  # (H,)
+    if hyp.primary is not None:
+        # an agent whose main hypothesis stands (waiting at the kerb or its red) claims with
+        # none of its alternatives: else every pedestrian waiting at a crossing the ego
+        # passes would hold the fallback through the whole green (sumo_cross seed 0: 771
+        # steps); once it starts to move its main hypothesis does, a step or two later
+        going = np.unique(hyp.agent_id[hyp.primary & moving])
+        moving &= np.isin(hyp.agent_id, going)
     active = moving.copy()
     for mask in (hyp.in_lane, hyp.trailing):
         if mask is not None:
