@@ -116,8 +116,24 @@ def lloyd(
         ``centres (G, k, D)``, ``labels (G, S)`` int64 (the nearest final centre) and the
         inertia ``(G,)`` (sum of squared distances to it).
     """
-    g, s, d = x.shape
     k = centres.shape[1]
+    out, onehot, sse = lloyd_onehot(x, centres, max_iter, tol, xt, inertia)
+    labels = (onehot * torch.arange(k, dtype=x.dtype).view(1, k, 1)).sum(1).round()
+    return out, labels.to(torch.int64), sse
+
+
+def lloyd_onehot(
+    x: torch.Tensor,
+    centres: torch.Tensor,
+    max_iter: int = 30,
+    tol: float = 1e-4,
+    xt: torch.Tensor | None = None,
+    inertia: bool = True,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
+    """:func:`lloyd` with the final labels as a ``(G, k, S)`` float one-hot (1 at each
+    point's nearest final centre, the lower index on ties) in place of the labels: what
+    the cluster sums and shares are products of, without an integer round trip."""
+    g, s, d = x.shape
     if xt is None:
         xt = x.transpose(1, 2).contiguous()  # (G, D, S)
     # per-coordinate variance over the points (the contiguous last axis of xt)
@@ -154,13 +170,14 @@ def lloyd(
         rest = torch.nonzero(fresh).squeeze(1)
         out[act[rest]] = ca[rest]
     near, best = _assign(xt, out)
-    onehot = _first(near)
-    labels = (onehot * torch.arange(k, dtype=x.dtype).view(1, k, 1)).sum(1).round()
+    # a point equally near two centres counts twice: break such ties (rare) to the lower
+    if bool((near.sum(dim=(1, 2)) > s + 0.5).any()):
+        near = _first(near)
     sse = None
     if inertia:
         xx = (xt * xt).sum(1)  # (G, S)
         sse = (best.squeeze(1) + xx).clamp(min=0).sum(-1)
-    return out, labels.to(torch.int64), sse
+    return out, near, sse
 
 
 def kmeans_torch(
@@ -188,6 +205,21 @@ def kmeans_torch(
     Raises:
         PredictorError: fewer points than clusters.
     """
+    centres, onehot = kmeans_onehot(x, k, n_init, max_iter, seed, tol)
+    labels = (onehot * torch.arange(k, dtype=x.dtype).view(1, k, 1)).sum(1).round()
+    return centres, labels.to(torch.int64)
+
+
+def kmeans_onehot(
+    x: torch.Tensor,
+    k: int,
+    n_init: int = 3,
+    max_iter: int = 30,
+    seed: int = 0,
+    tol: float = 1e-4,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """:func:`kmeans_torch` with the labels as a ``(G, k, S)`` float one-hot
+    (:func:`lloyd_onehot`)."""
     g, s, d = x.shape
     if s < k or k < 1:
         raise PredictorError(f"K-means needs at least k = {k} >= 1 points per set, got {s}")
@@ -196,12 +228,12 @@ def kmeans_torch(
     xt = xr.transpose(1, 2).contiguous()
     xx = (xt * xt).sum(1, keepdim=True)  # (G, 1, S)
     seeds = _kmeanspp(xt, xx, k, gen)
-    centres, labels, inertia = lloyd(xr, seeds, max_iter, tol, xt, inertia=n_init > 1)
+    centres, onehot, inertia = lloyd_onehot(xr, seeds, max_iter, tol, xt, inertia=n_init > 1)
     if n_init == 1:
-        return centres, labels
+        return centres, onehot
     best = inertia.reshape(n_init, g).argmin(0)
     pick = best * g + torch.arange(g)
-    return centres[pick], labels[pick]
+    return centres[pick], onehot[pick]
 
 
 def kmeans_sklearn(
@@ -229,6 +261,7 @@ def cluster_trajectories(
     n_init: int = 3,
     max_iter: int = 30,
     seed: int = 0,
+    frames: tuple[int, ...] | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """Modes of sampled trajectories.
 
@@ -237,23 +270,43 @@ def cluster_trajectories(
         k: modes per set.
         method: ``"torch"`` (:func:`kmeans_torch`) or ``"sklearn"`` (:func:`kmeans_sklearn`).
         n_init, max_iter, seed: as in :func:`kmeans_torch`.
+        frames: cluster on the positions at these frames only (``None``: all ``T``); the
+            modes are then the means of each cluster's full trajectories.
 
     Returns:
         ``traj (G, k, T, 2)`` the cluster means and ``probs (G, k)`` the cluster shares,
         ordered by share (largest first).
+
+    Raises:
+        PredictorError: an unknown method, a frame outside ``0 .. T - 1``, fewer than ``k``
+            samples per set.
     """
     g, s, t, _ = samples.shape
     flat = samples.reshape(g, s, t * 2)
+    feats = flat
+    if frames is not None:
+        if not frames or min(frames) < 0 or max(frames) >= t:
+            raise PredictorError(f"clustering frames {frames} must lie in 0..{t - 1}")
+        feats = samples[:, :, list(frames)].reshape(g, s, 2 * len(frames))
     if method == "torch":
-        centres, labels = kmeans_torch(flat, k, n_init, max_iter, seed)
+        centres, onehot = kmeans_onehot(feats, k, n_init, max_iter, seed)
     elif method == "sklearn":
-        c, lab = kmeans_sklearn(flat.double().numpy(), k, n_init, max_iter, seed)
-        centres, labels = torch.from_numpy(c).to(flat.dtype), torch.from_numpy(lab)
+        c, lab = kmeans_sklearn(feats.double().numpy(), k, n_init, max_iter, seed)
+        centres = torch.from_numpy(c).to(flat.dtype)
+        onehot = torch.zeros(g, k, s, dtype=flat.dtype)
+        onehot.scatter_(1, torch.from_numpy(lab).unsqueeze(1), 1.0)
     else:
         raise PredictorError(f"unknown clustering {method!r}; use torch or sklearn")
-    offset = (torch.arange(g) * k).unsqueeze(1)
-    counts = torch.bincount((labels + offset).reshape(-1), minlength=g * k).reshape(g, k)
-    counts = counts.to(samples.dtype)
+    counts = onehot.sum(-1).to(samples.dtype)  # (G, k)
+    if frames is not None:
+        # the modes over the whole horizon: each cluster's mean full trajectory
+        sums = torch.bmm(onehot.to(flat.dtype), flat)
+        # an empty cluster (share 0; only with repeated points) gets the set's mean
+        centres = torch.where(
+            counts.unsqueeze(-1) > 0,
+            sums / counts.clamp(min=1).unsqueeze(-1),
+            flat.mean(1, keepdim=True),
+        )
     probs = counts / s
     order = torch.argsort(probs, dim=1, descending=True, stable=True)
     centres = torch.gather(centres, 1, order[..., None].expand(-1, -1, t * 2))

@@ -93,6 +93,8 @@ class PGPPredictor:
         seed: int = 0,
         keep_samples: bool = True,
         name: str = "",
+        samples: int | None = None,
+        frames: tuple[int, ...] | None = None,
     ) -> None:
         self.net = net.eval()
         self.cfg = net.cfg
@@ -102,6 +104,8 @@ class PGPPredictor:
         self.max_iter = max_iter
         self.seed = seed
         self.keep_samples = keep_samples
+        self.samples = int(samples) if samples is not None else net.cfg.samples
+        self.frames = None if frames is None else tuple(int(f) for f in frames)
         self.name = name or (f"pgp_ens{net.members}" + ("_uc" if unified else ""))
         self.inference = f"torch/{torch.__version__}"
         self._tables: GraphTables | None = None
@@ -132,6 +136,8 @@ class PGPPredictor:
             "max_iter": self.max_iter,
             "seed": self.seed,
             "keep_samples": self.keep_samples,
+            "samples": self.samples,
+            "frames": self.frames,
         } | changes
         out = PGPPredictor(self.net, None, **opts)
         out._tables, out._codes = self._tables, self._codes
@@ -161,7 +167,7 @@ class PGPPredictor:
         hist = np.where(ok[:, None, None] & valid[..., None], hist, 0.0).astype(np.float32)
         valid = valid & ok[:, None]
         hist[~ok, -1] = 0.0
-        k, s = self.members, self.cfg.samples
+        k, s = self.members, self.samples
         if n == 0:
             return np.zeros((k, 0, s, TF, 2), np.float32), np.zeros(0, bool)
         start = start_nodes(self._tables, hist, inp.kind)
@@ -200,7 +206,13 @@ class PGPPredictor:
             # cluster relative to the mean sample: the same partition, better conditioned
             origin = t.mean(dim=(1, 2), keepdim=True)
             centres, shares = cluster_trajectories(
-                t - origin, z, self.clustering, self.n_init, self.max_iter, seed=self.seed
+                t - origin,
+                z,
+                self.clustering,
+                self.n_init,
+                self.max_iter,
+                seed=self.seed,
+                frames=self.frames,
             )
             traj = (centres + origin).reshape(km, kn, z, TF, 2).numpy()
             probs = shares.reshape(km, kn, z).numpy()
