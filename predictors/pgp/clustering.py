@@ -24,34 +24,30 @@ import torch
 from predictors.base import PredictorError
 
 
-def _sq_dist(xt: torch.Tensor, xx: torch.Tensor, c: torch.Tensor) -> torch.Tensor:
-    """``(G, k, S)`` squared distances of the points ``xt (G, D, S)`` (squared norms
-    ``xx (G, 1, S)``) to the centres ``c (G, k, D)``."""
-    return (xx - 2 * torch.bmm(c, xt) + (c * c).sum(-1, keepdim=True)).clamp(min=0)
-
-
-def _draw(weights: torch.Tensor, gen: torch.Generator) -> torch.Tensor:
-    """One index per row of ``weights (G, S)`` with probability proportional to the weight
-    (inverse CDF; the uniform draw comes from ``gen``)."""
-    cdf = weights.cumsum(-1)
-    u = torch.rand(weights.shape[0], 1, generator=gen, dtype=weights.dtype) * cdf[:, -1:]
-    return torch.searchsorted(cdf, u, right=True).clamp(max=weights.shape[1] - 1).squeeze(1)
-
-
-def _kmeanspp(xt: torch.Tensor, xx: torch.Tensor, k: int, gen: torch.Generator) -> torch.Tensor:
+def _kmeanspp(xt: torch.Tensor, k: int, gen: torch.Generator) -> torch.Tensor:
     """k-means++ seeds ``(G, k, D)`` of the points ``xt (G, D, S)``: the first uniformly, each
-    next one with probability proportional to the squared distance to the nearest seed."""
-    g, _, s = xt.shape
-    rows = torch.arange(g)
-    pts = xt.transpose(1, 2)  # (G, S, D) view
+    next one with probability proportional to the squared distance to the nearest seed.
+
+    The distances to each new seed are the summed squared differences (exact, no
+    cancellation, 3 ops over ``(G, D, S)``), and all the uniforms are drawn at once. When
+    every point lies on a seed (a set of fewer distinct points than ``k``) the next seed is
+    the last point: a copy of a seed wherever it is picked, so the clustering does not
+    depend on which."""
+    g, d, s = xt.shape
+    off = torch.arange(g) * s
+    pts = xt.transpose(1, 2).reshape(g * s, d)  # (G * S, D) rows of the points
     pick = torch.randint(0, s, (g,), generator=gen)
-    centres = [pts[rows, pick]]
-    d2 = _sq_dist(xt, xx, centres[0][:, None])[:, 0]
-    for _ in range(1, k):
-        w = d2 + (d2.sum(-1, keepdim=True) <= 0).to(d2.dtype)  # all points equal: uniform
-        c = pts[rows, _draw(w, gen)]
+    u = torch.rand(max(k - 1, 0), g, 1, generator=gen, dtype=xt.dtype)
+    c = pts.index_select(0, pick + off)  # (G, D)
+    centres = [c]
+    d2 = (xt - c.unsqueeze(-1)).square_().sum(1)  # (G, S)
+    for i in range(1, k):
+        cdf = d2.cumsum(-1)
+        idx = torch.searchsorted(cdf, u[i - 1] * cdf[:, -1:], right=True).squeeze(1)
+        c = pts.index_select(0, idx.clamp_(max=s - 1) + off)
         centres.append(c)
-        d2 = torch.minimum(d2, _sq_dist(xt, xx, c[:, None])[:, 0])
+        if i < k - 1:
+            d2 = torch.minimum(d2, (xt - c.unsqueeze(-1)).square_().sum(1))
     return torch.stack(centres, dim=1)
 
 
@@ -226,8 +222,7 @@ def kmeans_onehot(
     gen = torch.Generator().manual_seed(int(seed))
     xr = x.repeat(n_init, 1, 1) if n_init > 1 else x  # restart r of set i is row r * G + i
     xt = xr.transpose(1, 2).contiguous()
-    xx = (xt * xt).sum(1, keepdim=True)  # (G, 1, S)
-    seeds = _kmeanspp(xt, xx, k, gen)
+    seeds = _kmeanspp(xt, k, gen)
     centres, onehot, inertia = lloyd_onehot(xr, seeds, max_iter, tol, xt, inertia=n_init > 1)
     if n_init == 1:
         return centres, onehot
@@ -262,6 +257,7 @@ def cluster_trajectories(
     max_iter: int = 30,
     seed: int = 0,
     frames: tuple[int, ...] | None = None,
+    origin: torch.Tensor | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """Modes of sampled trajectories.
 
@@ -272,6 +268,8 @@ def cluster_trajectories(
         n_init, max_iter, seed: as in :func:`kmeans_torch`.
         frames: cluster on the positions at these frames only (``None``: all ``T``); the
             modes are then the means of each cluster's full trajectories.
+        origin: ``(G, 1, 1, 2)`` a point of each set (metres) the K-means works relative
+            to (better conditioned sums; the partition is the same); ``None``: the origin.
 
     Returns:
         ``traj (G, k, T, 2)`` the cluster means and ``probs (G, k)`` the cluster shares,
@@ -283,11 +281,13 @@ def cluster_trajectories(
     """
     g, s, t, _ = samples.shape
     flat = samples.reshape(g, s, t * 2)
-    feats = flat
-    if frames is not None:
+    if frames is None:
+        feats = flat if origin is None else (samples - origin).reshape(g, s, t * 2)
+    else:
         if not frames or min(frames) < 0 or max(frames) >= t:
             raise PredictorError(f"clustering frames {frames} must lie in 0..{t - 1}")
-        feats = samples[:, :, list(frames)].reshape(g, s, 2 * len(frames))
+        feats = samples[:, :, list(frames)]
+        feats = (feats if origin is None else feats - origin).reshape(g, s, 2 * len(frames))
     if method == "torch":
         centres, onehot = kmeans_onehot(feats, k, n_init, max_iter, seed)
     elif method == "sklearn":
@@ -307,6 +307,8 @@ def cluster_trajectories(
             sums / counts.clamp(min=1).unsqueeze(-1),
             flat.mean(1, keepdim=True),
         )
+    elif origin is not None:
+        centres = (centres.view(g, k, t, 2) + origin).view(g, k, t * 2)
     probs = counts / s
     order = torch.argsort(probs, dim=1, descending=True, stable=True)
     centres = torch.gather(centres, 1, order[..., None].expand(-1, -1, t * 2))

@@ -69,7 +69,8 @@ class PGPConfig:
         max_hops: edges a traversal may take (and the local graph's radius in edges).
         neighbours: road users each node attends to besides the agent.
         neighbour_radius_m: farthest neighbour considered.
-        samples: trajectories sampled per agent and member at inference (``S``).
+        samples: trajectories sampled per agent and member at inference (``S``; 100 since
+            12-17: on Table VIII's data 200 gave the same minADE, 50 a worse one).
         clusters: K-means clusters, the modes ``Z`` of the output.
         train_latents: latent draws per agent in training (winner-takes-all ADE).
     """
@@ -82,7 +83,7 @@ class PGPConfig:
     max_hops: int = 4
     neighbours: int = 6
     neighbour_radius_m: float = 30.0
-    samples: int = 200
+    samples: int = 100
     clusters: int = 10
     train_latents: int = 8
 

@@ -51,13 +51,15 @@ from predictors.pgp.sampling import decode_world, draw_paths
 
 FORMAT_VERSION = 1
 MODEL = "pgp_ensemble"
-# K-means defaults: one k-means++ start, at most 10 Lloyd updates. On the Table VIII data
-# (120 scenes, 5108 samples, seeds 0-2) against 3 starts and 30 updates: minADE 0.403-0.404
-# vs 0.400-0.402 m, unified 0.394-0.396 vs 0.392-0.394 m, IS of the single-member and meanAPE
-# rows about 0.03 lower (seed noise about 0.01), at a third of the clustering time
-# (docs/results/offline/table8_pgp.md). n_init=3 restores the old figures.
+# K-means defaults: one k-means++ start, at most 5 Lloyd updates, on the positions at 1.5 s
+# and 3 s (frames 2 and 5 of TF = 6; the modes are the cluster means of the whole
+# trajectories). On the Table VIII data (120 scenes, 5108 samples, seeds 0 and 1, 100
+# samples per member) against the same on all 12 coordinates with 10 updates, or 3 starts:
+# minADE 0.404-0.406 vs 0.404 (10 updates) and 0.402-0.404 m (3 starts), IS within the seed
+# noise (docs/results/offline/table8_pgp.md); the K-means costs a third of the 3 starts'.
 N_INIT = 1
-MAX_ITER = 10
+MAX_ITER = 5
+FRAMES = (2, 5)
 CONFIG = "config.json"
 WEIGHTS = "weights.safetensors"
 
@@ -80,6 +82,8 @@ class PGPPredictor:
         seed: seed of the sampling and the clustering.
         keep_samples: put the sampled trajectories in ``Prediction.samples``.
         name: ``Prediction.source``.
+        samples: trajectories per agent and member (``S``; default the config's).
+        frames: the frames whose positions the K-means clusters (``None``: all ``TF``).
     """
 
     def __init__(
@@ -94,7 +98,7 @@ class PGPPredictor:
         keep_samples: bool = True,
         name: str = "",
         samples: int | None = None,
-        frames: tuple[int, ...] | None = None,
+        frames: tuple[int, ...] | None = FRAMES,
     ) -> None:
         self.net = net.eval()
         self.cfg = net.cfg
@@ -194,7 +198,9 @@ class PGPPredictor:
         or (``unified``) all members jointly."""
         k, n, s = samples.shape[:3]
         z = self.cfg.clusters
-        x = np.nan_to_num(samples, nan=0.0, posinf=0.0, neginf=0.0)
+        x = samples
+        if not np.isfinite(x).all():  # invalid agents' samples: zeros, not NaN sums
+            x = np.nan_to_num(x, nan=0.0, posinf=0.0, neginf=0.0)
         if unified:
             x = x.transpose(1, 0, 2, 3, 4).reshape(1, n, k * s, TF, 2)
         km, kn, ks = x.shape[:3]
@@ -204,21 +210,21 @@ class PGPPredictor:
         else:
             t = torch.from_numpy(np.ascontiguousarray(x)).reshape(km * kn, ks, TF, 2)
             # cluster relative to the mean sample: the same partition, better conditioned
-            origin = t.mean(dim=(1, 2), keepdim=True)
             centres, shares = cluster_trajectories(
-                t - origin,
+                t,
                 z,
                 self.clustering,
                 self.n_init,
                 self.max_iter,
                 seed=self.seed,
                 frames=self.frames,
+                origin=t.mean(dim=(1, 2), keepdim=True),
             )
-            traj = (centres + origin).reshape(km, kn, z, TF, 2).numpy()
+            traj = centres.reshape(km, kn, z, TF, 2).numpy()
             probs = shares.reshape(km, kn, z).numpy()
         return Prediction(
-            probs=probs.astype(np.float32),
-            traj=traj.astype(np.float32),
+            probs=probs.astype(np.float32, copy=False),
+            traj=traj.astype(np.float32, copy=False),
             valid=valid.copy(),
             ids=np.asarray(ids),
             source=self.name if not unified or self.unified else self.name + "_uc",
