@@ -8,6 +8,7 @@ footprint and a safety margin that may grow with time.
 from __future__ import annotations
 
 import functools
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -17,6 +18,7 @@ from sim.errors import SimError
 from sim.geometry.corridor import corridor
 from sim.geometry.route import Route, wrap_angle
 from sim.planning.config import PlannerConfig
+from sim.planning.cover import MAX_SAMPLED_ALTERNATIVES, cover_alternatives
 from sim.types import Snapshot
 
 
@@ -219,6 +221,11 @@ def build_hypotheses(
     ``config.prob_eps`` (alternatives), all with a margin of ``spread_gain`` times the RMS
     distance of the members from their mean under that mode (capped at
     ``max_spread_margin_m``); the planner adds ``fallback_margin_m`` along the route.
+    When the members' modes are not aligned (latent samples or per-member clusters, e.g.
+    Trajectron++'s 5 x 10 draws), each agent's alternatives are reduced to at most
+    :data:`~sim.planning.cover.MAX_SAMPLED_ALTERNATIVES` representatives that cover the
+    others through grown margins (:func:`~sim.planning.cover.cover_alternatives`); aligned
+    predictions (GRIP+++, the kinematic baseline, unified clusters) keep every alternative.
     Agents without a prediction: constant velocity (conservative: with ``invalid_margin_m``
     when the prediction is missing altogether or invalid / non-finite for the agent, not
     when the loop simply did not predict it, e.g. beyond its prediction radius).
@@ -266,6 +273,13 @@ def build_hypotheses(
         lane_of[rows] = lanes.in_lane
         trailing_of[rows] = lanes.trailing
         rows = rows[~lanes.follower]
+
+    def comes_near(xy: np.ndarray, margin: np.ndarray) -> np.ndarray:
+        """``(H,)`` the hypotheses ``xy (H, F, 2)`` with ``margin (H, F)`` come near the
+        route window (footprint + margin + slack), within the horizon or, with reach_s,
+        extended at their last velocity to reach_s."""
+        near_xy = xy if reach_s is None else extend(xy, reach_s)
+        return route.near(near_xy, 10.0 + margin.max(axis=1, keepdims=True)).any(axis=1)
 
     xys: list[np.ndarray] = []
     margins: list[np.ndarray] = []
@@ -330,7 +344,9 @@ def build_hypotheses(
             else:
                 spread = np.sqrt(np.mean(np.sum((tops - mean[None]) ** 2, axis=-1), axis=0))
                 grow_primary = np.minimum(c.spread_gain * spread, c.max_spread_margin_m)
-                grow_alt = grow_primary[a_i]
+                k_i, a_i, z_i, grow_alt = _covered(
+                    full, probs, grow_primary, observed, r_obs, (k_i, a_i, z_i), comes_near
+                )
             xys.append(mean)
             margins.append(grow_primary)
             rows_of.append(r_obs)
@@ -360,10 +376,7 @@ def build_hypotheses(
     src = np.concatenate(rows_of)
     margin = np.concatenate(margins)
     primary = np.concatenate(primaries)
-    # drop hypotheses that never come near the route window (footprint + margin + slack),
-    # within the horizon or, with reach_s, when extended at their last velocity to reach_s
-    near_xy = xy if reach_s is None else extend(xy, reach_s)
-    keep = route.near(near_xy, 10.0 + margin.max(axis=1, keepdims=True)).any(axis=1)
+    keep = comes_near(xy, margin)  # drop hypotheses that never come near the route window
     xy, src, margin, primary = xy[keep], src[keep], margin[keep], primary[keep]
     return Hypotheses(
         xy=xy,
@@ -375,6 +388,61 @@ def build_hypotheses(
         primary=primary,
         trailing=trailing_of[src],
     )
+
+
+def _covered(
+    full: np.ndarray,
+    probs: np.ndarray,
+    grow: np.ndarray,
+    observed: Snapshot,
+    r_obs: np.ndarray,
+    picked: tuple[np.ndarray, np.ndarray, np.ndarray],
+    comes_near: Callable[[np.ndarray, np.ndarray], np.ndarray],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The alternatives ``picked = (k, a, z)`` of unaligned members (in that order) that
+    come near the route, reduced to at most :data:`MAX_SAMPLED_ALTERNATIVES` per agent by
+    :func:`~sim.planning.cover.cover_alternatives`, and the margins ``(H, T + 1)`` of all.
+
+    ``full (K, A, Z, T + 1, 2)`` the trajectories from now, ``probs (K, A, Z)``, ``grow (A,
+    T + 1)`` the agents' margins, ``r_obs (A,)`` their rows in ``observed``; ``comes_near``
+    the final filter of :func:`build_hypotheses` (those it drops are left to it)."""
+    k_i, a_i, z_i = picked
+    n_a = probs.shape[1]
+    if not (np.bincount(a_i, minlength=n_a) > MAX_SAMPLED_ALTERNATIVES).any():
+        return k_i, a_i, z_i, grow[a_i]
+    xy = full[k_i, a_i, z_i]  # (H, T + 1, 2)
+    near = comes_near(xy, grow[a_i])
+    big = np.bincount(a_i[near], minlength=n_a) > MAX_SAMPLED_ALTERNATIVES
+    if not big.any():
+        return k_i, a_i, z_i, grow[a_i]
+    # the near alternatives of the agents with too many, padded to (G, n) by agent
+    idx = np.flatnonzero(near & big[a_i])
+    idx = idx[np.argsort(a_i[idx], kind="stable")]
+    agents, start, counts = np.unique(a_i[idx], return_index=True, return_counts=True)
+    g_of = np.searchsorted(agents, a_i[idx])
+    col = np.arange(idx.size) - start[g_of]
+    slots = np.full((agents.size, int(counts.max())), -1)
+    slots[g_of, col] = idx
+    ok = slots >= 0
+    rows = np.where(ok, slots, slots[:, :1])
+    heading = _headings(xy[idx], observed.heading[r_obs[a_i[idx]]])
+    hd = np.empty((*slots.shape, xy.shape[1]))
+    hd[g_of, col] = heading
+    hd[~ok] = 0.0
+    keep, margin = cover_alternatives(
+        xy[rows],
+        ok,
+        np.where(ok, probs[k_i[rows], a_i[rows], z_i[rows]], -1.0),
+        hd,
+        observed.size[r_obs[agents]],
+        grow[agents],
+        limit=MAX_SAMPLED_ALTERNATIVES,
+    )
+    kept = np.ones(k_i.size, bool)
+    kept[idx] = keep[g_of, col]
+    out = grow[a_i]
+    out[idx] = margin[g_of, col]
+    return k_i[kept], a_i[kept], z_i[kept], out[kept]
 
 
 def mode_hypotheses(
