@@ -77,9 +77,10 @@ def _first(near: torch.Tensor) -> torch.Tensor:
 
 def _sums(onehot: torch.Tensor, x1: torch.Tensor) -> torch.Tensor:
     """``(G, k, D + 1)`` per-cluster sums and counts of the points ``x1 (G, S, D + 1)`` (a
-    ones column last); breaks ties in ``onehot`` first when a point counts twice."""
+    ones column last); breaks ties in ``onehot`` first when a point counts twice (the
+    counts then add up to more than the points)."""
     sc = torch.bmm(onehot, x1)
-    if bool((sc[..., -1].sum(-1) > x1.shape[1] + 0.5).any()):
+    if bool(sc[..., -1].sum() > x1.shape[0] * x1.shape[1] + 0.5):
         sc = torch.bmm(_first(onehot), x1)
     return sc
 
@@ -96,8 +97,8 @@ def lloyd(
 
     Each set stops on its own (scikit-learn's rule per fit): when its centres moved
     (squared, summed) by at most ``tol`` times its mean per-coordinate variance, which
-    includes the update after which no label changed (it moves nothing). Stopped sets
-    leave the batch, so the work shrinks as the sets converge. A point equally near two
+    includes the update after which no label changed (it moves nothing); a stopped set's
+    centres stay as they were then. A point equally near two
     centres goes to the lower index; an empty cluster keeps its centre (its share is 0).
 
     Args:
@@ -137,34 +138,20 @@ def lloyd_onehot(
     limit = tol * var.clamp(min=0).mean(-1)
     # points with a ones column: one product gives every cluster's sum and count
     x1 = torch.cat([x, x.new_ones(g, s, 1)], dim=2)
-    out = centres.clone()
-    act = torch.arange(g)  # the sets in the working batch
-    fresh = torch.ones(g, dtype=torch.bool)  # ... that have not stopped yet
-    xa, xta, ca, lim = x1, xt, centres, limit
+    out = centres
+    fresh = torch.ones(g, 1, 1, dtype=torch.bool)  # the sets that have not stopped yet
+    # a stopped set keeps its centres (frozen in the batch: at a few updates, cheaper than
+    # taking it out); the loop ends when every set has stopped
     for _ in range(max_iter):
-        near, _ = _assign(xta, ca)
-        sc = _sums(near, xa)
+        near, _ = _assign(xt, out)
+        sc = _sums(near, x1)
         sums, counts = sc[..., :d], sc[..., d:]
-        new_c = torch.where(counts > 0, sums / counts.clamp(min=1), ca)
-        shift = ((new_c - ca) ** 2).sum(dim=(1, 2))
-        ca = new_c
-        done = fresh & (shift <= lim)
-        if bool(done.any()):
-            fin = torch.nonzero(done).squeeze(1)
-            out[act[fin]] = ca[fin]
-            fresh = fresh & ~done
-            left = int(fresh.sum())
-            if left == 0:
-                break
-            # a stopped set stays in the batch (its later centres are not kept) until a
-            # quarter of the batch has stopped: copying the batch costs about one iteration
-            if left <= 0.75 * len(act):
-                keep = torch.nonzero(fresh).squeeze(1)
-                act, fresh = act[keep], fresh[keep]
-                xa, xta, ca, lim = (t.index_select(0, keep) for t in (xa, xta, ca, lim))
-    else:
-        rest = torch.nonzero(fresh).squeeze(1)
-        out[act[rest]] = ca[rest]
+        new_c = torch.where(counts > 0, sums / counts.clamp(min=1), out)
+        shift = ((new_c - out) ** 2).sum(dim=(1, 2))
+        out = torch.where(fresh, new_c, out)
+        fresh = fresh & (shift > limit).view(g, 1, 1)
+        if not bool(fresh.any()):
+            break
     near, best = _assign(xt, out)
     # a point equally near two centres counts twice: break such ties (rare) to the lower
     if bool((near.sum(dim=(1, 2)) > s + 0.5).any()):

@@ -159,20 +159,24 @@ def lin(x: torch.Tensor, w: torch.Tensor, b: torch.Tensor | None = None) -> torc
 
 
 def gru(x: torch.Tensor, p: dict[str, torch.Tensor], prefix: str) -> torch.Tensor:
-    """Final state of a GRU (torch's gate layout r, z, n) over ``x (K, M, T, in)``."""
+    """Final state of a GRU (torch's gate layout r, z, n) over ``x (K, M, T, in)``.
+
+    Written for few ops per step (the loop's cost at tens of agents is the ops' count, not
+    their arithmetic): the r and z gates in one sigmoid, ``n = tanh(i_n + r * h_n)`` as one
+    ``addcmul``, and ``h' = (1 - z) n + z h`` as ``lerp(n, h, z)``."""
     wi, wh, bi, bh = (p[f"{prefix}.{n}"] for n in ("wi", "wh", "bi", "bh"))
     k, m, t, _ = x.shape
     hsz = wh.shape[1]
     gi = lin(x, wi, bi)  # (K, M, T, 3H) for every step at once
+    gi_rz = gi[..., : 2 * hsz].unbind(2)  # T views (K, M, 2H)
+    gi_n = gi[..., 2 * hsz :].unbind(2)
     h = x.new_zeros(k, m, hsz)
+    bh = bh.unsqueeze(1)  # (K, 1, 3H)
     for step in range(t):
-        gh = lin(h, wh, bh)
-        ir, iz, i_n = gi[:, :, step].chunk(3, dim=-1)
-        hr, hz, hn = gh.chunk(3, dim=-1)
-        r = torch.sigmoid(ir + hr)
-        z = torch.sigmoid(iz + hz)
-        n = torch.tanh(i_n + r * hn)
-        h = (1 - z) * n + z * h
+        gh = torch.baddbmm(bh, h, wh)  # (K, M, 3H)
+        rz = torch.sigmoid(gi_rz[step] + gh[..., : 2 * hsz])
+        n = torch.tanh(torch.addcmul(gi_n[step], rz[..., :hsz], gh[..., 2 * hsz :]))
+        h = torch.lerp(n, h, rz[..., hsz:])
     return h
 
 

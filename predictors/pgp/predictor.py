@@ -51,14 +51,14 @@ from predictors.pgp.sampling import decode_world, draw_paths
 
 FORMAT_VERSION = 1
 MODEL = "pgp_ensemble"
-# K-means defaults: one k-means++ start, at most 5 Lloyd updates, on the positions at 1.5 s
+# K-means defaults: one k-means++ start, at most 3 Lloyd updates, on the positions at 1.5 s
 # and 3 s (frames 2 and 5 of TF = 6; the modes are the cluster means of the whole
-# trajectories). On the Table VIII data (120 scenes, 5108 samples, seeds 0 and 1, 100
-# samples per member) against the same on all 12 coordinates with 10 updates, or 3 starts:
-# minADE 0.404-0.406 vs 0.404 (10 updates) and 0.402-0.404 m (3 starts), IS within the seed
-# noise (docs/results/offline/table8_pgp.md); the K-means costs a third of the 3 starts'.
+# trajectories). On the Table VIII data (120 scenes, 5108 samples, 100 samples per member),
+# seeds 0 / 1: minADE 0.404 / 0.407 m; with 5 updates 0.404 / 0.406, with 3 starts and 5
+# updates 0.402 / 0.404 (at 2.5x the clustering time), on all 12 coordinates with 10 updates
+# 0.404 (seed 0); IS within the seed noise (docs/results/offline/table8_pgp.md).
 N_INIT = 1
-MAX_ITER = 5
+MAX_ITER = 3
 FRAMES = (2, 5)
 CONFIG = "config.json"
 WEIGHTS = "weights.safetensors"

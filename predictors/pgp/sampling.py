@@ -31,7 +31,7 @@ from torch.nn import functional as tf
 from predictors.base import FRAME_DT_S, TF
 from predictors.pgp.model import OUT_SCALE_M, Encoded, PGPNet
 
-DECODE_CHUNK = 10  # (member, agent) pairs per decoder product
+DECODE_ROWS = 4000  # sampled trajectories per decoder product (the hidden layer: 1 MB)
 
 
 @dataclass(frozen=True)
@@ -171,12 +171,14 @@ def decode_world(
     bias, mat = bias.reshape(kb, 1, -1), mat.reshape(kb, v + lat, -1)
     b_world, w_world = b_world.reshape(kb, 1, TF * 2), w_world.reshape(kb, -1, TF * 2)
     # both layers a chunk of (member, agent) pairs at a time: the chunk's hidden layer stays
-    # in the core's cache (the whole one is 12.8 MB at K = 5, B = 50, S = 200; chunks of
-    # 10 pairs ran 2-3x faster than one product in an A/B on this host)
+    # in the core's cache (the whole one is 6.4 MB at K = 5, B = 50, S = 100; at S = 200
+    # chunks of 10 pairs ran 2-3x faster than one product in an A/B on this host, and at
+    # S = 100 chunks of 5-50 pairs ran alike: fewer chunks, fewer ops)
     out = torch.empty(kb, s, TF * 2)
-    buf = torch.empty(min(kb, DECODE_CHUNK), s, mat.shape[-1])
-    for i in range(0, kb, DECODE_CHUNK):
-        j = min(i + DECODE_CHUNK, kb)
+    chunk = max(1, DECODE_ROWS // s)
+    buf = torch.empty(min(kb, chunk), s, mat.shape[-1])
+    for i in range(0, kb, chunk):
+        j = min(i + chunk, kb)
         hid = torch.baddbmm(bias[i:j], inp[i:j], mat[i:j], out=buf[: j - i])
         tf.leaky_relu(hid, inplace=True)
         torch.baddbmm(b_world[i:j], hid, w_world[i:j], out=out[i:j])

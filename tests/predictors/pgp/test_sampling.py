@@ -88,7 +88,8 @@ def test_path_draws_follow_the_step_by_step_sampler(encoded, tiny_graph):
 
 @pytest.mark.parametrize("chunk", [4, 10])
 def test_world_decoder_equals_decode_then_rotate(encoded, chunk, monkeypatch):
-    monkeypatch.setattr("predictors.pgp.sampling.DECODE_CHUNK", chunk)  # 9 pairs: 4 + 4 + 1
+    # chunks of 4 pairs (9 pairs: 4 + 4 + 1) and of 10 (all at once)
+    monkeypatch.setattr("predictors.pgp.sampling.DECODE_ROWS", chunk * CFG.samples)
     net, enc, inp = encoded
     gen = torch.Generator().manual_seed(8)
     with torch.no_grad():
