@@ -10,21 +10,23 @@ clock, and the process's CPU time beside it (``cpu_ms``: on a loaded shared host
 time includes the time the process waited for a core):
 
 - ``predict_ms[N]``: ``PGPPredictor.predict`` end to end with the defaults (K = 5 members x
-  200 samples, per-member batched torch K-means into 10 modes, one k-means++ start, at most
-  10 Lloyd updates); bar at N = 50: <= 30 ms;
+  100 samples, per-member batched torch K-means into 10 modes on the positions at 1.5 s and
+  3 s, one k-means++ start, at most 3 Lloyd updates); bar at N = 50: <= 30 ms;
 - ``grip_ms[N]``: the shipped GRIP+++ ensemble on the same scene (the baseline of this run),
-  and ``predict_over_grip[N]`` the ratio of the medians;
+  and ``predict_over_grip[N]`` the ratio of the medians (CPU time);
 - at N = 50 also: ``sample_ms`` (the network and the sampling alone), ``cluster_ms`` (the
-  per-member K-means alone), ``unified_ms`` (the unified clustering, 50 sets of 1000),
-  ``predict_s100_ms`` (100 samples per member), ``predict_restarts3_ms`` (the clustering
-  before 12-18: 3 starts, at most 30 updates), and ``sklearn_cluster_ms`` (scikit-learn
-  ``KMeans`` per agent and member, the reference, one pass).
+  per-member K-means alone), ``unified_ms`` (the unified clustering, 50 sets of 500),
+  ``predict_s200_ms`` (200 samples per member), ``predict_restarts3_ms`` (3 k-means++ starts,
+  at most 5 updates), ``predict_before_ms`` (the settings before 12-17 afternoon: 200
+  samples, K-means on all 12 coordinates, at most 10 updates), and ``sklearn_cluster_ms``
+  (scikit-learn ``KMeans`` per agent and member, the reference, one pass).
 
-``loop``: one ``sumo_cross`` episode (``duration_s`` 8 s) with the predictor bound to the
-scenario's network, ``ungated``, predicting every 0.1 s step, online detection off:
+``loop``: one ``sumo_cross`` episode (``duration_s`` 40 s, quick: 8 s) with the predictor bound
+to the scenario's network, ``ungated``, predicting every 0.1 s step, online detection off:
 ``loop_rtf`` (simulated over wall seconds of the loop's stages; bar >= 5), the per-stage ms
-per step, and the same episode with the kinematic predictor in the same run
-(``kinematic_loop_rtf``).
+per step, the same predicting every second step (``predict_every_2_loop_rtf``,
+``LoopConfig.predict_every = 2``), and the same episode with the kinematic predictor in the same
+run (``kinematic_loop_rtf``).
 """
 
 from __future__ import annotations
@@ -88,14 +90,6 @@ def _scene(graph, n: int, seed: int = 0) -> PredictionInput:
     return PredictionInput(hist, np.ones((n, TH), bool), kind, np.arange(n))
 
 
-def _with_samples(pgp, samples: int):
-    from dataclasses import replace
-
-    out = pgp.with_options()
-    out.cfg = replace(pgp.cfg, samples=samples)
-    return out
-
-
 def _timing(quick: bool, pgp) -> dict:
     from predictors import registry
 
@@ -104,13 +98,15 @@ def _timing(quick: bool, pgp) -> dict:
     inp = scenes[50]
     samples, ok = pgp.sample(inp)
     fns = {f"predict_ms[{n}]": (lambda x=x: pgp.predict(x)) for n, x in scenes.items()}
-    s100, old = _with_samples(pgp, 100), pgp.with_options(n_init=3, max_iter=30)
+    s200, restarts = pgp.with_options(samples=200), pgp.with_options(n_init=3, max_iter=5)
+    before = pgp.with_options(samples=200, frames=None, max_iter=10)
     fns |= {
         "sample_ms": lambda: pgp.sample(inp),
         "cluster_ms": lambda: pgp.cluster(samples, ok, inp.ids, unified=False),
         "unified_ms": lambda: pgp.cluster(samples, ok, inp.ids, unified=True),
-        "predict_s100_ms": lambda: s100.predict(inp),
-        "predict_restarts3_ms": lambda: old.predict(inp),
+        "predict_s200_ms": lambda: s200.predict(inp),
+        "predict_restarts3_ms": lambda: restarts.predict(inp),
+        "predict_before_ms": lambda: before.predict(inp),
     }
     try:
         grip = registry.load("grip")
@@ -134,29 +130,35 @@ def _timing(quick: bool, pgp) -> dict:
     res["sklearn_cluster_ms"] = _stats([(time.perf_counter() - t0) * 1e3])
     if grip is not None:
         for n in N_AGENTS:
-            ratio = res[f"predict_ms[{n}]"]["median"] / res[f"grip_ms[{n}]"]["median"]
+            ratio = res[f"predict_ms[{n}]"]["cpu_ms"] / res[f"grip_ms[{n}]"]["cpu_ms"]
             res[f"predict_over_grip[{n}]"] = round(ratio, 2)
     return res
 
 
 def _loop(quick: bool, pgp) -> dict:
+    from dataclasses import replace
+
     from detectors.detector import FailureDetector
     from predictors.baselines.kinematic import KinematicPredictor
     from scenarios.loader import load_scenario
     from sim.loop import LoopConfig, run_episode
 
     sc = load_scenario(SCENARIO, shift_level=0.0)
-    ep = sc.episode.model_copy(update={"duration_s": 8.0})
+    ep = sc.episode.model_copy(update={"duration_s": 8.0 if quick else 40.0})
     sc = sc.model_copy(update={"episode": ep})
     # online detection off: the figure is the loop with the predictor, not the offline scoring
     cfg = LoopConfig(stop_when_ego_gone=False, online_detection=False)
     out = {}
-    for name, pred in (("pgp", pgp), ("kinematic", KinematicPredictor())):
-        res = run_episode(sc, 1, "ungated", pred, FailureDetector(), None, config=cfg)
+    runs = (
+        ("", pgp, cfg),
+        ("predict_every_2_", pgp, replace(cfg, predict_every=2)),
+        ("kinematic_", KinematicPredictor(), cfg),
+    )
+    for prefix, pred, conf in runs:
+        res = run_episode(sc, 1, "ungated", pred, FailureDetector(), None, config=conf)
         loop_s = sum(res.timings_s[k] for k in STAGES)
-        prefix = "" if name == "pgp" else "kinematic_"
         out[prefix + "loop_rtf"] = round(res.steps * sc.episode.step_s / loop_s, 3)
-        if name == "pgp":
+        if not prefix:
             out["steps"] = res.steps
             out["stage_ms_per_step"] = {
                 k: round(1000 * res.timings_s[k] / max(res.steps, 1), 2) for k in STAGES
@@ -175,10 +177,11 @@ def run(quick: bool = False) -> dict:
             "network": str(Path(net_file).name),
             "n_agents": list(N_AGENTS),
             "members": pgp.members,
-            "samples": pgp.cfg.samples,
+            "samples": pgp.samples,
             "clusters": pgp.cfg.clusters,
             "n_init": pgp.n_init,
             "max_iter": pgp.max_iter,
+            "frames": list(pgp.frames) if pgp.frames is not None else None,
             "load_average_1min": round(os.getloadavg()[0], 2),
             "cores": os.cpu_count(),
         }

@@ -298,9 +298,10 @@ class PGPNet(nn.Module):
         kv_in = torch.cat([h_all[:, others], ogeo.unsqueeze(0).expand(k, -1, -1, -1)], dim=-1)
         key = lin(kv_in, p["ak.w"], p["ak.b"])  # (K, B, J + 1, H)
         val = lin(kv_in, p["av.w"], p["av.b"])
-        att = torch.einsum("kbvh,kbjh->kbvj", q, key) / math.sqrt(hsz)
-        att = (att + _neg_inf_where_not(others_ok)[None, :, None, :]).softmax(dim=-1)
-        ctx = torch.einsum("kbvj,kbjh->kbvh", att, val)
+        # softmax(q key^T / sqrt(H) + mask) val in one fused op (torch's SDPA; its default
+        # scale is 1 / sqrt(H))
+        mask = _neg_inf_where_not(others_ok)[None, :, None, :]
+        ctx = tf.scaled_dot_product_attention(q, key, val, attn_mask=mask)
         h_n = torch.relu(q + lin(ctx, p["ao.w"], p["ao.b"]))
 
         # GNN over the local lane graph
@@ -311,9 +312,7 @@ class PGPNet(nn.Module):
             gq = lin(h_n, p[f"g{g}.q"])
             gk = lin(h_n, p[f"g{g}.k"])
             gv = lin(h_n, p[f"g{g}.v"])
-            s = torch.einsum("kbvh,kbuh->kbvu", gq, gk) / math.sqrt(hsz)
-            w = (s + adj_mask).softmax(dim=-1)
-            upd = torch.einsum("kbvu,kbuh->kbvh", w, gv)
+            upd = tf.scaled_dot_product_attention(gq, gk, gv, attn_mask=adj_mask)
             h_n = torch.relu(h_n + lin(upd, p[f"g{g}.o"], p[f"g{g}.b"]))
         h_n = h_n * node_ok[None, :, :, None]
 
