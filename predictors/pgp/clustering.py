@@ -34,21 +34,19 @@ def _kmeanspp(xt: torch.Tensor, k: int, gen: torch.Generator) -> torch.Tensor:
     the last point: a copy of a seed wherever it is picked, so the clustering does not
     depend on which."""
     g, d, s = xt.shape
-    off = torch.arange(g) * s
-    pts = xt.transpose(1, 2).reshape(g * s, d)  # (G * S, D) rows of the points
-    pick = torch.randint(0, s, (g,), generator=gen)
-    u = torch.rand(max(k - 1, 0), g, 1, generator=gen, dtype=xt.dtype)
-    c = pts.index_select(0, pick + off)  # (G, D)
+    pick = torch.randint(0, s, (g, 1, 1), generator=gen).expand(g, d, 1)
+    us = torch.rand(max(k - 1, 0), g, 1, generator=gen, dtype=xt.dtype).unbind(0)
+    c = torch.gather(xt, 2, pick)  # (G, D, 1)
     centres = [c]
-    d2 = (xt - c.unsqueeze(-1)).square_().sum(1)  # (G, S)
+    d2 = (xt - c).square_().sum(1)  # (G, S)
     for i in range(1, k):
         cdf = d2.cumsum(-1)
-        idx = torch.searchsorted(cdf, u[i - 1] * cdf[:, -1:], right=True).squeeze(1)
-        c = pts.index_select(0, idx.clamp_(max=s - 1) + off)
+        idx = torch.searchsorted(cdf, cdf[:, -1:] * us[i - 1], right=True).clamp_(max=s - 1)
+        c = torch.gather(xt, 2, idx.unsqueeze(1).expand(g, d, 1))
         centres.append(c)
         if i < k - 1:
-            d2 = torch.minimum(d2, (xt - c.unsqueeze(-1)).square_().sum(1))
-    return torch.stack(centres, dim=1)
+            d2 = torch.minimum(d2, (xt - c).square_().sum(1))
+    return torch.cat(centres, dim=2).transpose(1, 2)
 
 
 def _assign(xt: torch.Tensor, centres: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
