@@ -145,7 +145,7 @@ def _evaluate_pgp(data: Path, weights: Path, out: Path, max_scenes: int | None, 
 
     from detectors.table_pgp import table8, write_table8
     from predictors import registry
-    from predictors.base import Prediction
+    from predictors.base import FRAME_DT_S, Prediction
     from predictors.data.dataset import read_manifest
     from predictors.pgp.predictor import load_predictor
     from sim.cli.commands.calibrate import load_windows
@@ -208,9 +208,16 @@ def _evaluate_pgp(data: Path, weights: Path, out: Path, max_scenes: int | None, 
         f"{1 - by[('(mean)minADE', 'single')].metric_mean / kin:.0%} below kinematic), "
         f"PGP minmin {by[('minminADE', 'ensemble')].metric_mean:.3f} m (K x 10), "
         f"PGP unified {by[('minADE (uc)', 'ensemble')].metric_mean:.3f} m (10 clusters).",
-        f"{pgp.members} members, {pgp.cfg.samples} samples per member, "
-        f"{pgp.cfg.clusters} clusters ({pgp.clustering} K-means, {pgp.n_init} k-means++ "
-        f"start(s), at most {pgp.max_iter} Lloyd updates, seed "
+        f"{pgp.members} members, {pgp.samples} samples per member, "
+        f"{pgp.cfg.clusters} clusters ({pgp.clustering} K-means on "
+        + (
+            "all frames"
+            if pgp.frames is None
+            else "the positions at "
+            + ", ".join(f"{(f + 1) * FRAME_DT_S:g}" for f in pgp.frames)
+            + " s"
+        )
+        + f", {pgp.n_init} k-means++ start(s), at most {pgp.max_iter} Lloyd updates, seed "
         f"{pgp.seed}); {seconds:.0f} s for {windows.num_scenes} scenes.",
     ]
     header = (
