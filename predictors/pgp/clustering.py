@@ -271,7 +271,8 @@ def cluster_trajectories(
     else:
         if not frames or min(frames) < 0 or max(frames) >= t:
             raise PredictorError(f"clustering frames {frames} must lie in 0..{t - 1}")
-        feats = samples[:, :, list(frames)]
+        # index_select: a list index on this axis costs about 10x more (aten::index)
+        feats = samples.index_select(2, torch.tensor(frames))
         feats = (feats if origin is None else feats - origin).reshape(g, s, 2 * len(frames))
     if method == "torch":
         centres, onehot = kmeans_onehot(feats, k, n_init, max_iter, seed)

@@ -278,24 +278,31 @@ class PGPNet(nn.Module):
         k = self.members
         hsz = self.cfg.hidden
         x = batch.hist.unsqueeze(0).expand(k, *batch.hist.shape)
-        h_all = gru(x, p, "agru") + p["kind"][:, batch.kind]  # (K, B_all, H)
-        if rows is None:
+        # index_select, not a tensor index: aten::index costs 4-6x more on these shapes
+        h_all = gru(x, p, "agru") + p["kind"].index_select(1, batch.kind)  # (K, B_all, H)
+        every = rows is None  # all the batch's agents: no row selection to copy
+        if every:
             rows = torch.arange(batch.hist.shape[0])
+
+        def pick(t: torch.Tensor) -> torch.Tensor:
+            return t if every else t.index_select(0, rows)
+
         b, v = len(rows), batch.nodes.shape[1]
-        h_a = h_all[:, rows]
-        nodes, edges, adj = batch.nodes[rows], batch.edges[rows], batch.adj[rows]
-        on_graph, speed = batch.on_graph[rows], batch.speed[rows]
-        nbr, nbr_geo = batch.nbr[rows], batch.nbr_geo[rows]
+        h_a = h_all if every else h_all.index_select(1, rows)
+        nodes, edges, adj = pick(batch.nodes), pick(batch.edges), pick(batch.adj)
+        on_graph, speed = pick(batch.on_graph), pick(batch.speed)
+        nbr, nbr_geo = pick(batch.nbr), pick(batch.nbr_geo)
 
         # agent-node attention: nodes query the agent and its neighbours
         node_ok = nodes >= 0
-        codes = node_codes[:, nodes.clamp(min=0)]  # (K, B, V, H)
-        geo = batch.node_geo[rows].unsqueeze(0).expand(k, -1, -1, -1)
+        codes = node_codes.index_select(1, nodes.clamp(min=0).reshape(-1)).view(k, b, v, hsz)
+        geo = pick(batch.node_geo).unsqueeze(0).expand(k, -1, -1, -1)
         q = lin(torch.cat([codes, geo], dim=-1), p["nq.w"], p["nq.b"])
         others = torch.cat([rows.unsqueeze(1), nbr.clamp(min=0)], dim=1)  # (B, J + 1): self first
         others_ok = torch.cat([torch.ones(b, 1, dtype=torch.bool), nbr >= 0], dim=1)
         ogeo = torch.cat([nbr_geo.new_zeros(b, 1, NBR_GEO), nbr_geo], dim=1)
-        kv_in = torch.cat([h_all[:, others], ogeo.unsqueeze(0).expand(k, -1, -1, -1)], dim=-1)
+        h_oth = h_all.index_select(1, others.reshape(-1)).view(k, b, -1, hsz)
+        kv_in = torch.cat([h_oth, ogeo.unsqueeze(0).expand(k, -1, -1, -1)], dim=-1)
         key = lin(kv_in, p["ak.w"], p["ak.b"])  # (K, B, J + 1, H)
         val = lin(kv_in, p["av.w"], p["av.b"])
         # softmax(q key^T / sqrt(H) + mask) val in one fused op (torch's SDPA; its default
@@ -323,7 +330,8 @@ class PGPNet(nn.Module):
         k_pi = lin(h_n, p["pi.v"])
         dense = torch.einsum("kbvh,kbuh->kbvu", q_pi, k_pi) / math.sqrt(hsz)
         idx = edges.clamp(min=0).unsqueeze(0).expand(k, -1, -1, -1)
-        edge_logit = torch.gather(dense, 3, idx) + p["pi.t"][:, batch.edge_type][:, None, None]
+        type_bias = p["pi.t"].index_select(1, batch.edge_type)[:, None, None]  # (K, 1, 1, E)
+        edge_logit = torch.gather(dense, 3, idx) + type_bias
         end_logit = lin(q_pi, p["pi.end"]) + p["pi.t"][:, None, None, EDGE_TYPES - 1 :]
         logits = torch.cat([edge_logit, end_logit], dim=3)  # (K, B, V, E + 1)
         slot_ok = torch.cat([edges >= 0, torch.ones(b, v, 1, dtype=torch.bool)], dim=2)

@@ -115,16 +115,17 @@ def draw_paths(
     """
     k, b, v, e1 = enc.log_pi.shape
     safe = start.clamp(min=0)
-    step, present = paths.step[safe], paths.present[safe]  # (B, P, L)
+    # index_select, not a tensor index (aten::index costs several times more)
+    step, present = paths.step.index_select(0, safe), paths.present.index_select(0, safe)
     p, hops = step.shape[1:]
     lp = enc.log_pi.reshape(k, b, v * e1)
     pick = torch.gather(lp, 2, step.reshape(1, b, p * hops).expand(k, -1, -1))
     logp = (pick.reshape(k, b, p, hops) * present).sum(-1)  # (K, B, P)
-    cdf = (logp.exp() * paths.real[safe]).cumsum(-1)
+    cdf = (logp.exp() * paths.real.index_select(0, safe)).cumsum(-1)
     u = torch.rand(k, b, samples, generator=gen) * cdf[..., -1:]
     idx = torch.searchsorted(cdf, u, right=True).clamp_(max=p - 1)  # (K, B, S)
     on = enc.on_graph.to(enc.agg_w.dtype)[None, :, None, None]
-    w = paths.visit[safe].unsqueeze(0) * (enc.agg_w.unsqueeze(2) * on)  # (K, B, P, V)
+    w = paths.visit.index_select(0, safe).unsqueeze(0) * (enc.agg_w.unsqueeze(2) * on)
     w = w / w.sum(-1, keepdim=True).clamp(min=1e-12)
     rows = idx + (torch.arange(k * b) * p).view(k, b, 1)
     return w.reshape(k * b * p, v).index_select(0, rows.reshape(-1)).view(k, b, samples, v)
