@@ -163,6 +163,10 @@ def gru_last(
     ``r, z = sigmoid(x W_ir + b_ir + h W_hr + b_hr), ...``, ``n = tanh(x W_in + b_in +
     r (h W_hn + b_hn))``, ``h' = (1 - z) n + z h``.
 
+    Written for few ops per step (at tens of rows a step's cost is the count of torch ops,
+    not their arithmetic): r and z in one sigmoid, ``n`` with one ``addcmul``, and ``h'`` as
+    ``lerp(n, h, z)``.
+
     Args:
         x: ``(K, M, T, in)`` inputs, ``M`` rows of ``T`` steps.
         w_ih: ``(K, in, 3H)``; w_hh: ``(K, H, 3H)``; b_ih, b_hh: ``(K, 3H)``.
@@ -175,14 +179,14 @@ def gru_last(
     hidden = w_hh.shape[1]
     # every step's input projection at once, (K, M, T, 3H); bias and product in one baddbmm
     gi = torch.baddbmm(b_ih[:, None], x.reshape(k, -1, x.shape[-1]), w_ih).view(k, m, steps, -1)
+    gi_rz = gi[..., : 2 * hidden].unbind(2)  # T views (K, M, 2H)
+    gi_n = gi[..., 2 * hidden :].unbind(2)
     if h is None:
         h = x.new_zeros(k, m, hidden)
+    b_hh = b_hh[:, None]
     for t in range(steps):
-        gh = torch.baddbmm(b_hh[:, None], h, w_hh)
-        ir, iz, i_n = gi[:, :, t].chunk(3, dim=-1)
-        hr, hz, hn = gh.chunk(3, dim=-1)
-        r = torch.sigmoid(ir + hr)
-        z = torch.sigmoid(iz + hz)
-        n = torch.tanh(i_n + r * hn)
-        h = (1 - z) * n + z * h
+        gh = torch.baddbmm(b_hh, h, w_hh)  # (K, M, 3H)
+        rz = torch.sigmoid(gi_rz[t] + gh[..., : 2 * hidden])
+        n = torch.tanh(torch.addcmul(gi_n[t], rz[..., :hidden], gh[..., 2 * hidden :]))
+        h = torch.lerp(n, h, rz[..., hidden:])
     return h

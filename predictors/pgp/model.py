@@ -40,10 +40,10 @@ import math
 from dataclasses import asdict, dataclass
 
 import torch
-from torch import nn
 from torch.nn import functional as tf
 
 from predictors.base import FRAME_DT_S, NUM_KINDS, TF
+from predictors.stacked import StackedNet, gru_last
 
 AGENT_IN = 6  # x, y, cos dh, sin dh, speed, observed
 NODE_IN = 4  # x, y, cos dh, sin dh in the node's frame
@@ -159,25 +159,9 @@ def lin(x: torch.Tensor, w: torch.Tensor, b: torch.Tensor | None = None) -> torc
 
 
 def gru(x: torch.Tensor, p: dict[str, torch.Tensor], prefix: str) -> torch.Tensor:
-    """Final state of a GRU (torch's gate layout r, z, n) over ``x (K, M, T, in)``.
-
-    Written for few ops per step (the loop's cost at tens of agents is the ops' count, not
-    their arithmetic): the r and z gates in one sigmoid, ``n = tanh(i_n + r * h_n)`` as one
-    ``addcmul``, and ``h' = (1 - z) n + z h`` as ``lerp(n, h, z)``."""
-    wi, wh, bi, bh = (p[f"{prefix}.{n}"] for n in ("wi", "wh", "bi", "bh"))
-    k, m, t, _ = x.shape
-    hsz = wh.shape[1]
-    gi = lin(x, wi, bi)  # (K, M, T, 3H) for every step at once
-    gi_rz = gi[..., : 2 * hsz].unbind(2)  # T views (K, M, 2H)
-    gi_n = gi[..., 2 * hsz :].unbind(2)
-    h = x.new_zeros(k, m, hsz)
-    bh = bh.unsqueeze(1)  # (K, 1, 3H)
-    for step in range(t):
-        gh = torch.baddbmm(bh, h, wh)  # (K, M, 3H)
-        rz = torch.sigmoid(gi_rz[step] + gh[..., : 2 * hsz])
-        n = torch.tanh(torch.addcmul(gi_n[step], rz[..., :hsz], gh[..., 2 * hsz :]))
-        h = torch.lerp(n, h, rz[..., hsz:])
-    return h
+    """Final state of a GRU (torch's gate layout r, z, n) over ``x (K, M, T, in)``: the
+    shared :func:`~predictors.stacked.gru_last` with the weights ``prefix.wi/wh/bi/bh``."""
+    return gru_last(x, *(p[f"{prefix}.{n}"] for n in ("wi", "wh", "bi", "bh")))
 
 
 @dataclass
@@ -225,8 +209,9 @@ class Encoded:
     edges: torch.Tensor  # (B, V, E) local edge targets
 
 
-class PGPNet(nn.Module):
-    """The stacked PGP network of ``K`` members.
+class PGPNet(StackedNet):
+    """The stacked PGP network of ``K`` members (:class:`~predictors.stacked.StackedNet`:
+    one seeded initialisation per member, parameters by dotted name).
 
     Args:
         cfg: architecture.
@@ -235,46 +220,28 @@ class PGPNet(nn.Module):
     """
 
     def __init__(self, cfg: PGPConfig, members: int = 1, seeds: list[int] | None = None) -> None:
-        super().__init__()
-        self.cfg = cfg
-        self.members = members
-        seeds = list(range(members)) if seeds is None else seeds
-        if len(seeds) != members:
-            raise ValueError(f"need {members} seeds, got {len(seeds)}")
-        shapes = param_shapes(cfg)
-        self.params = nn.ParameterDict()
-        stacked: dict[str, list[torch.Tensor]] = {n: [] for n in shapes}
-        for seed in seeds:
-            gen = torch.Generator().manual_seed(int(seed))
-            for name, shape in shapes.items():
-                stacked[name].append(_init(name, shape, gen))
-        for name in shapes:
-            self.params[name.replace(".", "__")] = nn.Parameter(torch.stack(stacked[name]))
+        super().__init__(cfg, members, seeds, param_shapes(cfg), _init)
 
-    def p(self) -> dict[str, torch.Tensor]:
-        """Parameters by dotted name, each ``(K, ...)``."""
-        return {n.replace("__", "."): t for n, t in self.params.items()}
+    def weights(self) -> dict[str, torch.Tensor]:
+        """Parameters by dotted name, each ``(K, ...)`` (for the layers' many reads)."""
+        return {name: self.p(name) for name in self.names}
 
     def state(self) -> dict[str, torch.Tensor]:
-        return {n: t.detach() for n, t in self.p().items()}
-
-    def load_state(self, tensors: dict[str, torch.Tensor]) -> None:
-        with torch.no_grad():
-            for name, t in tensors.items():
-                self.params[name.replace(".", "__")].copy_(t)
+        """Parameters by dotted name, detached, each ``(K, ...)``."""
+        return {n: t.detach() for n, t in super().state().items()}
 
     def encode_nodes(self, node_feats: torch.Tensor) -> torch.Tensor:
         """``(K, V_graph, H)`` codes of every graph node from ``(V_graph, P, NODE_IN)``."""
         k = self.members
         x = node_feats.unsqueeze(0).expand(k, *node_feats.shape)
-        return gru(x, self.p(), "ngru")
+        return gru(x, self.weights(), "ngru")
 
     def encode(
         self, batch: PGPBatch, node_codes: torch.Tensor, rows: torch.Tensor | None = None
     ) -> Encoded:
         """Everything up to the policy, for the agents ``rows`` of ``batch`` (all when None;
         every agent of the batch is encoded, as a neighbour) and the graph's ``node_codes``."""
-        p = self.p()
+        p = self.weights()
         k = self.members
         hsz = self.cfg.hidden
         x = batch.hist.unsqueeze(0).expand(k, *batch.hist.shape)
@@ -356,7 +323,7 @@ class PGPNet(nn.Module):
             visited: ``(K, B, S, V)`` float 0/1, the nodes each traversal visits.
             z: ``(K, B, S, latent)`` latent draws.
         """
-        p = self.p()
+        p = self.weights()
         k, b, s, _ = visited.shape
         num = torch.einsum("kbsv,kbvd->kbsd", visited * enc.agg_w.unsqueeze(2), enc.agg_v)
         den = torch.einsum("kbsv,kbv->kbs", visited, enc.agg_w).unsqueeze(-1)

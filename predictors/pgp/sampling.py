@@ -143,7 +143,7 @@ def decode_world(
         z: ``(K, B, S, latent)`` latent draws.
         now: ``(B, 3)`` current ``x, y`` (metres) and heading (radians), network frame.
     """
-    p = net.p()
+    p = net.weights()
     k, b, s, v = weights.shape
     lat = z.shape[-1]
     kb = k * b
