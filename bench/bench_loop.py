@@ -93,6 +93,22 @@ def _best_episode(repeats: int, *args, **kwargs):
     return min((run_episode(*args, **kwargs) for _ in range(repeats)), key=_loop_seconds)
 
 
+def cpu_rtf(short_s: float, long_s: float, *args, **kwargs) -> float:
+    """Simulated seconds per CPU second of the loop, robust to a loaded host: the process's
+    CPU time of ``run_episode(scenario, *args, **kwargs)`` on ``sumo_cross`` episodes of
+    ``long_s`` and ``short_s`` seconds, their difference over the ``long_s - short_s``
+    simulated seconds between them (the start-up and warm-up cancel; the time the process
+    waits for a core is not counted). ``run_episode``'s own stage times are wall clock."""
+    from sim.loop import run_episode
+
+    cpu = []
+    for dur in (short_s, long_s):
+        c0 = time.process_time()
+        run_episode(_scenario(dur), *args, **kwargs)
+        cpu.append(time.process_time() - c0)
+    return (long_s - short_s) / max(cpu[1] - cpu[0], 1e-9)
+
+
 def _scenario_episode_s() -> float:
     from scenarios.loader import load_scenario
 

@@ -26,7 +26,9 @@ to the scenario's network, ``ungated``, predicting every 0.1 s step, online dete
 ``loop_rtf`` (simulated over wall seconds of the loop's stages; bar >= 5), the per-stage ms
 per step, the same predicting every second step (``predict_every_2_loop_rtf``,
 ``LoopConfig.predict_every = 2``), and the same episode with the kinematic predictor in the same
-run (``kinematic_loop_rtf``).
+run (``kinematic_loop_rtf``); beside each, ``*loop_cpu_rtf``: simulated seconds per CPU second
+of the loop (``bench_loop.cpu_rtf``: the 20-40 s stretch of the episode, so the time spent
+waiting for a core on a loaded host does not count; full mode only).
 """
 
 from __future__ import annotations
@@ -138,6 +140,7 @@ def _timing(quick: bool, pgp) -> dict:
 def _loop(quick: bool, pgp) -> dict:
     from dataclasses import replace
 
+    from bench.bench_loop import cpu_rtf
     from detectors.detector import FailureDetector
     from predictors.baselines.kinematic import KinematicPredictor
     from scenarios.loader import load_scenario
@@ -155,6 +158,9 @@ def _loop(quick: bool, pgp) -> dict:
         ("kinematic_", KinematicPredictor(), cfg),
     )
     for prefix, pred, conf in runs:
+        if not quick:  # CPU seconds of the 20-40 s stretch (bench_loop.cpu_rtf)
+            rtf = cpu_rtf(20.0, 40.0, 1, "ungated", pred, FailureDetector(), None, config=conf)
+            out[prefix + "loop_cpu_rtf"] = round(rtf, 2)
         res = run_episode(sc, 1, "ungated", pred, FailureDetector(), None, config=conf)
         loop_s = sum(res.timings_s[k] for k in STAGES)
         out[prefix + "loop_rtf"] = round(res.steps * sc.episode.step_s / loop_s, 3)

@@ -28,7 +28,9 @@ shipped per-agent calibration ``predictors/weights/trajectron``; the fastest of
 ``repeats`` runs counts): ``loop_rtf`` (simulated over wall seconds of the loop's stages;
 bar >= 5), the stage breakdown, bare world stepping over the same steps in the same run, and
 the same episode with the kinematic predictor (``ungated``: ``kinematic_loop_rtf`` and its
-stages), the loop's speed without a learned predictor.
+stages), the loop's speed without a learned predictor; ``loop_cpu_rtf``: the same loop in
+simulated seconds per CPU second (``bench_loop.cpu_rtf``, the 20-40 s stretch; the time spent
+waiting for a core on a loaded host does not count; full mode only).
 """
 
 from __future__ import annotations
@@ -96,7 +98,7 @@ def _distinct_draws(pred: TrajectronPredictor, inp) -> float:
 
 def _loop(quick: bool) -> dict:
     """The closed loop with the shipped ensemble (see the module docstring)."""
-    from bench.bench_loop import STAGES, _bare_world, _best_episode, _figures, _scenario
+    from bench.bench_loop import STAGES, _bare_world, _best_episode, _figures, _scenario, cpu_rtf
     from sim.experiments.spec import RunSpec, build_components
     from sim.loop import LoopConfig
 
@@ -119,6 +121,9 @@ def _loop(quick: bool) -> dict:
         **_figures(res, sc.episode.step_s, world_rtf),
     }
     out["meets_target"] = out["loop_rtf"] >= 5.0
+    if not quick:  # the same loop in CPU seconds (bench_loop.cpu_rtf), load-robust
+        args = (1, POLICY, comps.predictor, comps.detector, comps.calibration)
+        out["loop_cpu_rtf"] = round(cpu_rtf(20.0, 40.0, *args, config=cfg), 2)
     # the same episode with the kinematic predictor (no learned model; ungated, as it has no
     # calibration here): the loop's speed without this predictor, in the same run
     kin = build_components(RunSpec(SCENARIO, predictor="kinematic"), need_calibration=False)
