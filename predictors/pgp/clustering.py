@@ -24,35 +24,29 @@ import torch
 from predictors.base import PredictorError
 
 
-def _sq_dist(xt: torch.Tensor, xx: torch.Tensor, c: torch.Tensor) -> torch.Tensor:
-    """``(G, k, S)`` squared distances of the points ``xt (G, D, S)`` (squared norms
-    ``xx (G, 1, S)``) to the centres ``c (G, k, D)``."""
-    return (xx - 2 * torch.bmm(c, xt) + (c * c).sum(-1, keepdim=True)).clamp(min=0)
-
-
-def _draw(weights: torch.Tensor, gen: torch.Generator) -> torch.Tensor:
-    """One index per row of ``weights (G, S)`` with probability proportional to the weight
-    (inverse CDF; the uniform draw comes from ``gen``)."""
-    cdf = weights.cumsum(-1)
-    u = torch.rand(weights.shape[0], 1, generator=gen, dtype=weights.dtype) * cdf[:, -1:]
-    return torch.searchsorted(cdf, u, right=True).clamp(max=weights.shape[1] - 1).squeeze(1)
-
-
-def _kmeanspp(xt: torch.Tensor, xx: torch.Tensor, k: int, gen: torch.Generator) -> torch.Tensor:
+def _kmeanspp(xt: torch.Tensor, k: int, gen: torch.Generator) -> torch.Tensor:
     """k-means++ seeds ``(G, k, D)`` of the points ``xt (G, D, S)``: the first uniformly, each
-    next one with probability proportional to the squared distance to the nearest seed."""
-    g, _, s = xt.shape
-    rows = torch.arange(g)
-    pts = xt.transpose(1, 2)  # (G, S, D) view
-    pick = torch.randint(0, s, (g,), generator=gen)
-    centres = [pts[rows, pick]]
-    d2 = _sq_dist(xt, xx, centres[0][:, None])[:, 0]
-    for _ in range(1, k):
-        w = d2 + (d2.sum(-1, keepdim=True) <= 0).to(d2.dtype)  # all points equal: uniform
-        c = pts[rows, _draw(w, gen)]
+    next one with probability proportional to the squared distance to the nearest seed.
+
+    The distances to each new seed are the summed squared differences (exact, no
+    cancellation, 3 ops over ``(G, D, S)``), and all the uniforms are drawn at once. When
+    every point lies on a seed (a set of fewer distinct points than ``k``) the next seed is
+    the last point: a copy of a seed wherever it is picked, so the clustering does not
+    depend on which."""
+    g, d, s = xt.shape
+    pick = torch.randint(0, s, (g, 1, 1), generator=gen).expand(g, d, 1)
+    us = torch.rand(max(k - 1, 0), g, 1, generator=gen, dtype=xt.dtype).unbind(0)
+    c = torch.gather(xt, 2, pick)  # (G, D, 1)
+    centres = [c]
+    d2 = (xt - c).square_().sum(1)  # (G, S)
+    for i in range(1, k):
+        cdf = d2.cumsum(-1)
+        idx = torch.searchsorted(cdf, cdf[:, -1:] * us[i - 1], right=True).clamp_(max=s - 1)
+        c = torch.gather(xt, 2, idx.unsqueeze(1).expand(g, d, 1))
         centres.append(c)
-        d2 = torch.minimum(d2, _sq_dist(xt, xx, c[:, None])[:, 0])
-    return torch.stack(centres, dim=1)
+        if i < k - 1:
+            d2 = torch.minimum(d2, (xt - c).square_().sum(1))
+    return torch.cat(centres, dim=2).transpose(1, 2)
 
 
 def _assign(xt: torch.Tensor, centres: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -81,9 +75,10 @@ def _first(near: torch.Tensor) -> torch.Tensor:
 
 def _sums(onehot: torch.Tensor, x1: torch.Tensor) -> torch.Tensor:
     """``(G, k, D + 1)`` per-cluster sums and counts of the points ``x1 (G, S, D + 1)`` (a
-    ones column last); breaks ties in ``onehot`` first when a point counts twice."""
+    ones column last); breaks ties in ``onehot`` first when a point counts twice (the
+    counts then add up to more than the points)."""
     sc = torch.bmm(onehot, x1)
-    if bool((sc[..., -1].sum(-1) > x1.shape[1] + 0.5).any()):
+    if bool(sc[..., -1].sum() > x1.shape[0] * x1.shape[1] + 0.5):
         sc = torch.bmm(_first(onehot), x1)
     return sc
 
@@ -100,8 +95,8 @@ def lloyd(
 
     Each set stops on its own (scikit-learn's rule per fit): when its centres moved
     (squared, summed) by at most ``tol`` times its mean per-coordinate variance, which
-    includes the update after which no label changed (it moves nothing). Stopped sets
-    leave the batch, so the work shrinks as the sets converge. A point equally near two
+    includes the update after which no label changed (it moves nothing); a stopped set's
+    centres stay as they were then. A point equally near two
     centres goes to the lower index; an empty cluster keeps its centre (its share is 0).
 
     Args:
@@ -116,8 +111,24 @@ def lloyd(
         ``centres (G, k, D)``, ``labels (G, S)`` int64 (the nearest final centre) and the
         inertia ``(G,)`` (sum of squared distances to it).
     """
-    g, s, d = x.shape
     k = centres.shape[1]
+    out, onehot, sse = lloyd_onehot(x, centres, max_iter, tol, xt, inertia)
+    labels = (onehot * torch.arange(k, dtype=x.dtype).view(1, k, 1)).sum(1).round()
+    return out, labels.to(torch.int64), sse
+
+
+def lloyd_onehot(
+    x: torch.Tensor,
+    centres: torch.Tensor,
+    max_iter: int = 30,
+    tol: float = 1e-4,
+    xt: torch.Tensor | None = None,
+    inertia: bool = True,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
+    """:func:`lloyd` with the final labels as a ``(G, k, S)`` float one-hot (1 at each
+    point's nearest final centre, the lower index on ties) in place of the labels: what
+    the cluster sums and shares are products of, without an integer round trip."""
+    g, s, d = x.shape
     if xt is None:
         xt = x.transpose(1, 2).contiguous()  # (G, D, S)
     # per-coordinate variance over the points (the contiguous last axis of xt)
@@ -125,42 +136,29 @@ def lloyd(
     limit = tol * var.clamp(min=0).mean(-1)
     # points with a ones column: one product gives every cluster's sum and count
     x1 = torch.cat([x, x.new_ones(g, s, 1)], dim=2)
-    out = centres.clone()
-    act = torch.arange(g)  # the sets in the working batch
-    fresh = torch.ones(g, dtype=torch.bool)  # ... that have not stopped yet
-    xa, xta, ca, lim = x1, xt, centres, limit
+    out = centres
+    fresh = torch.ones(g, 1, 1, dtype=torch.bool)  # the sets that have not stopped yet
+    # a stopped set keeps its centres (frozen in the batch: at a few updates, cheaper than
+    # taking it out); the loop ends when every set has stopped
     for _ in range(max_iter):
-        near, _ = _assign(xta, ca)
-        sc = _sums(near, xa)
+        near, _ = _assign(xt, out)
+        sc = _sums(near, x1)
         sums, counts = sc[..., :d], sc[..., d:]
-        new_c = torch.where(counts > 0, sums / counts.clamp(min=1), ca)
-        shift = ((new_c - ca) ** 2).sum(dim=(1, 2))
-        ca = new_c
-        done = fresh & (shift <= lim)
-        if bool(done.any()):
-            fin = torch.nonzero(done).squeeze(1)
-            out[act[fin]] = ca[fin]
-            fresh = fresh & ~done
-            left = int(fresh.sum())
-            if left == 0:
-                break
-            # a stopped set stays in the batch (its later centres are not kept) until a
-            # quarter of the batch has stopped: copying the batch costs about one iteration
-            if left <= 0.75 * len(act):
-                keep = torch.nonzero(fresh).squeeze(1)
-                act, fresh = act[keep], fresh[keep]
-                xa, xta, ca, lim = (t.index_select(0, keep) for t in (xa, xta, ca, lim))
-    else:
-        rest = torch.nonzero(fresh).squeeze(1)
-        out[act[rest]] = ca[rest]
+        new_c = torch.where(counts > 0, sums / counts.clamp(min=1), out)
+        shift = ((new_c - out) ** 2).sum(dim=(1, 2))
+        out = torch.where(fresh, new_c, out)
+        fresh = fresh & (shift > limit).view(g, 1, 1)
+        if not bool(fresh.any()):
+            break
     near, best = _assign(xt, out)
-    onehot = _first(near)
-    labels = (onehot * torch.arange(k, dtype=x.dtype).view(1, k, 1)).sum(1).round()
+    # a point equally near two centres counts twice: break such ties (rare) to the lower
+    if bool((near.sum(dim=(1, 2)) > s + 0.5).any()):
+        near = _first(near)
     sse = None
     if inertia:
         xx = (xt * xt).sum(1)  # (G, S)
         sse = (best.squeeze(1) + xx).clamp(min=0).sum(-1)
-    return out, labels.to(torch.int64), sse
+    return out, near, sse
 
 
 def kmeans_torch(
@@ -188,20 +186,34 @@ def kmeans_torch(
     Raises:
         PredictorError: fewer points than clusters.
     """
+    centres, onehot = kmeans_onehot(x, k, n_init, max_iter, seed, tol)
+    labels = (onehot * torch.arange(k, dtype=x.dtype).view(1, k, 1)).sum(1).round()
+    return centres, labels.to(torch.int64)
+
+
+def kmeans_onehot(
+    x: torch.Tensor,
+    k: int,
+    n_init: int = 3,
+    max_iter: int = 30,
+    seed: int = 0,
+    tol: float = 1e-4,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """:func:`kmeans_torch` with the labels as a ``(G, k, S)`` float one-hot
+    (:func:`lloyd_onehot`)."""
     g, s, d = x.shape
     if s < k or k < 1:
         raise PredictorError(f"K-means needs at least k = {k} >= 1 points per set, got {s}")
     gen = torch.Generator().manual_seed(int(seed))
     xr = x.repeat(n_init, 1, 1) if n_init > 1 else x  # restart r of set i is row r * G + i
     xt = xr.transpose(1, 2).contiguous()
-    xx = (xt * xt).sum(1, keepdim=True)  # (G, 1, S)
-    seeds = _kmeanspp(xt, xx, k, gen)
-    centres, labels, inertia = lloyd(xr, seeds, max_iter, tol, xt, inertia=n_init > 1)
+    seeds = _kmeanspp(xt, k, gen)
+    centres, onehot, inertia = lloyd_onehot(xr, seeds, max_iter, tol, xt, inertia=n_init > 1)
     if n_init == 1:
-        return centres, labels
+        return centres, onehot
     best = inertia.reshape(n_init, g).argmin(0)
     pick = best * g + torch.arange(g)
-    return centres[pick], labels[pick]
+    return centres[pick], onehot[pick]
 
 
 def kmeans_sklearn(
@@ -229,6 +241,8 @@ def cluster_trajectories(
     n_init: int = 3,
     max_iter: int = 30,
     seed: int = 0,
+    frames: tuple[int, ...] | None = None,
+    origin: torch.Tensor | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """Modes of sampled trajectories.
 
@@ -237,23 +251,50 @@ def cluster_trajectories(
         k: modes per set.
         method: ``"torch"`` (:func:`kmeans_torch`) or ``"sklearn"`` (:func:`kmeans_sklearn`).
         n_init, max_iter, seed: as in :func:`kmeans_torch`.
+        frames: cluster on the positions at these frames only (``None``: all ``T``); the
+            modes are then the means of each cluster's full trajectories.
+        origin: ``(G, 1, 1, 2)`` a point of each set (metres) the K-means works relative
+            to (better conditioned sums; the partition is the same); ``None``: the origin.
 
     Returns:
         ``traj (G, k, T, 2)`` the cluster means and ``probs (G, k)`` the cluster shares,
         ordered by share (largest first).
+
+    Raises:
+        PredictorError: an unknown method, a frame outside ``0 .. T - 1``, fewer than ``k``
+            samples per set.
     """
     g, s, t, _ = samples.shape
     flat = samples.reshape(g, s, t * 2)
+    if frames is None:
+        feats = flat if origin is None else (samples - origin).reshape(g, s, t * 2)
+    else:
+        if not frames or min(frames) < 0 or max(frames) >= t:
+            raise PredictorError(f"clustering frames {frames} must lie in 0..{t - 1}")
+        # index_select: a list index on this axis costs about 10x more (aten::index)
+        feats = samples.index_select(2, torch.tensor(frames))
+        feats = (feats if origin is None else feats - origin).reshape(g, s, 2 * len(frames))
     if method == "torch":
-        centres, labels = kmeans_torch(flat, k, n_init, max_iter, seed)
+        centres, onehot = kmeans_onehot(feats, k, n_init, max_iter, seed)
     elif method == "sklearn":
-        c, lab = kmeans_sklearn(flat.double().numpy(), k, n_init, max_iter, seed)
-        centres, labels = torch.from_numpy(c).to(flat.dtype), torch.from_numpy(lab)
+        c, lab = kmeans_sklearn(feats.double().numpy(), k, n_init, max_iter, seed)
+        centres = torch.from_numpy(c).to(flat.dtype)
+        onehot = torch.zeros(g, k, s, dtype=flat.dtype)
+        onehot.scatter_(1, torch.from_numpy(lab).unsqueeze(1), 1.0)
     else:
         raise PredictorError(f"unknown clustering {method!r}; use torch or sklearn")
-    offset = (torch.arange(g) * k).unsqueeze(1)
-    counts = torch.bincount((labels + offset).reshape(-1), minlength=g * k).reshape(g, k)
-    counts = counts.to(samples.dtype)
+    counts = onehot.sum(-1).to(samples.dtype)  # (G, k)
+    if frames is not None:
+        # the modes over the whole horizon: each cluster's mean full trajectory
+        sums = torch.bmm(onehot.to(flat.dtype), flat)
+        # an empty cluster (share 0; only with repeated points) gets the set's mean
+        centres = torch.where(
+            counts.unsqueeze(-1) > 0,
+            sums / counts.clamp(min=1).unsqueeze(-1),
+            flat.mean(1, keepdim=True),
+        )
+    elif origin is not None:
+        centres = (centres.view(g, k, t, 2) + origin).view(g, k, t * 2)
     probs = counts / s
     order = torch.argsort(probs, dim=1, descending=True, stable=True)
     centres = torch.gather(centres, 1, order[..., None].expand(-1, -1, t * 2))

@@ -40,10 +40,10 @@ import math
 from dataclasses import asdict, dataclass
 
 import torch
-from torch import nn
 from torch.nn import functional as tf
 
 from predictors.base import FRAME_DT_S, NUM_KINDS, TF
+from predictors.stacked import StackedNet, gru_last
 
 AGENT_IN = 6  # x, y, cos dh, sin dh, speed, observed
 NODE_IN = 4  # x, y, cos dh, sin dh in the node's frame
@@ -69,7 +69,8 @@ class PGPConfig:
         max_hops: edges a traversal may take (and the local graph's radius in edges).
         neighbours: road users each node attends to besides the agent.
         neighbour_radius_m: farthest neighbour considered.
-        samples: trajectories sampled per agent and member at inference (``S``).
+        samples: trajectories sampled per agent and member at inference (``S``; 100 since
+            12-17: on Table VIII's data 200 gave the same minADE, 50 a worse one).
         clusters: K-means clusters, the modes ``Z`` of the output.
         train_latents: latent draws per agent in training (winner-takes-all ADE).
     """
@@ -82,7 +83,7 @@ class PGPConfig:
     max_hops: int = 4
     neighbours: int = 6
     neighbour_radius_m: float = 30.0
-    samples: int = 200
+    samples: int = 100
     clusters: int = 10
     train_latents: int = 8
 
@@ -158,21 +159,9 @@ def lin(x: torch.Tensor, w: torch.Tensor, b: torch.Tensor | None = None) -> torc
 
 
 def gru(x: torch.Tensor, p: dict[str, torch.Tensor], prefix: str) -> torch.Tensor:
-    """Final state of a GRU (torch's gate layout r, z, n) over ``x (K, M, T, in)``."""
-    wi, wh, bi, bh = (p[f"{prefix}.{n}"] for n in ("wi", "wh", "bi", "bh"))
-    k, m, t, _ = x.shape
-    hsz = wh.shape[1]
-    gi = lin(x, wi, bi)  # (K, M, T, 3H) for every step at once
-    h = x.new_zeros(k, m, hsz)
-    for step in range(t):
-        gh = lin(h, wh, bh)
-        ir, iz, i_n = gi[:, :, step].chunk(3, dim=-1)
-        hr, hz, hn = gh.chunk(3, dim=-1)
-        r = torch.sigmoid(ir + hr)
-        z = torch.sigmoid(iz + hz)
-        n = torch.tanh(i_n + r * hn)
-        h = (1 - z) * n + z * h
-    return h
+    """Final state of a GRU (torch's gate layout r, z, n) over ``x (K, M, T, in)``: the
+    shared :func:`~predictors.stacked.gru_last` with the weights ``prefix.wi/wh/bi/bh``."""
+    return gru_last(x, *(p[f"{prefix}.{n}"] for n in ("wi", "wh", "bi", "bh")))
 
 
 @dataclass
@@ -220,8 +209,9 @@ class Encoded:
     edges: torch.Tensor  # (B, V, E) local edge targets
 
 
-class PGPNet(nn.Module):
-    """The stacked PGP network of ``K`` members.
+class PGPNet(StackedNet):
+    """The stacked PGP network of ``K`` members (:class:`~predictors.stacked.StackedNet`:
+    one seeded initialisation per member, parameters by dotted name).
 
     Args:
         cfg: architecture.
@@ -230,72 +220,62 @@ class PGPNet(nn.Module):
     """
 
     def __init__(self, cfg: PGPConfig, members: int = 1, seeds: list[int] | None = None) -> None:
-        super().__init__()
-        self.cfg = cfg
-        self.members = members
-        seeds = list(range(members)) if seeds is None else seeds
-        if len(seeds) != members:
-            raise ValueError(f"need {members} seeds, got {len(seeds)}")
-        shapes = param_shapes(cfg)
-        self.params = nn.ParameterDict()
-        stacked: dict[str, list[torch.Tensor]] = {n: [] for n in shapes}
-        for seed in seeds:
-            gen = torch.Generator().manual_seed(int(seed))
-            for name, shape in shapes.items():
-                stacked[name].append(_init(name, shape, gen))
-        for name in shapes:
-            self.params[name.replace(".", "__")] = nn.Parameter(torch.stack(stacked[name]))
+        super().__init__(cfg, members, seeds, param_shapes(cfg), _init)
 
-    def p(self) -> dict[str, torch.Tensor]:
-        """Parameters by dotted name, each ``(K, ...)``."""
-        return {n.replace("__", "."): t for n, t in self.params.items()}
+    def weights(self) -> dict[str, torch.Tensor]:
+        """Parameters by dotted name, each ``(K, ...)`` (for the layers' many reads)."""
+        return {name: self.p(name) for name in self.names}
 
     def state(self) -> dict[str, torch.Tensor]:
-        return {n: t.detach() for n, t in self.p().items()}
-
-    def load_state(self, tensors: dict[str, torch.Tensor]) -> None:
-        with torch.no_grad():
-            for name, t in tensors.items():
-                self.params[name.replace(".", "__")].copy_(t)
+        """Parameters by dotted name, detached, each ``(K, ...)``."""
+        return {n: t.detach() for n, t in super().state().items()}
 
     def encode_nodes(self, node_feats: torch.Tensor) -> torch.Tensor:
         """``(K, V_graph, H)`` codes of every graph node from ``(V_graph, P, NODE_IN)``."""
         k = self.members
         x = node_feats.unsqueeze(0).expand(k, *node_feats.shape)
-        return gru(x, self.p(), "ngru")
+        return gru(x, self.weights(), "ngru")
 
     def encode(
         self, batch: PGPBatch, node_codes: torch.Tensor, rows: torch.Tensor | None = None
     ) -> Encoded:
         """Everything up to the policy, for the agents ``rows`` of ``batch`` (all when None;
         every agent of the batch is encoded, as a neighbour) and the graph's ``node_codes``."""
-        p = self.p()
+        p = self.weights()
         k = self.members
         hsz = self.cfg.hidden
         x = batch.hist.unsqueeze(0).expand(k, *batch.hist.shape)
-        h_all = gru(x, p, "agru") + p["kind"][:, batch.kind]  # (K, B_all, H)
-        if rows is None:
+        # index_select, not a tensor index: aten::index costs 4-6x more on these shapes
+        h_all = gru(x, p, "agru") + p["kind"].index_select(1, batch.kind)  # (K, B_all, H)
+        every = rows is None  # all the batch's agents: no row selection to copy
+        if every:
             rows = torch.arange(batch.hist.shape[0])
+
+        def pick(t: torch.Tensor) -> torch.Tensor:
+            return t if every else t.index_select(0, rows)
+
         b, v = len(rows), batch.nodes.shape[1]
-        h_a = h_all[:, rows]
-        nodes, edges, adj = batch.nodes[rows], batch.edges[rows], batch.adj[rows]
-        on_graph, speed = batch.on_graph[rows], batch.speed[rows]
-        nbr, nbr_geo = batch.nbr[rows], batch.nbr_geo[rows]
+        h_a = h_all if every else h_all.index_select(1, rows)
+        nodes, edges, adj = pick(batch.nodes), pick(batch.edges), pick(batch.adj)
+        on_graph, speed = pick(batch.on_graph), pick(batch.speed)
+        nbr, nbr_geo = pick(batch.nbr), pick(batch.nbr_geo)
 
         # agent-node attention: nodes query the agent and its neighbours
         node_ok = nodes >= 0
-        codes = node_codes[:, nodes.clamp(min=0)]  # (K, B, V, H)
-        geo = batch.node_geo[rows].unsqueeze(0).expand(k, -1, -1, -1)
+        codes = node_codes.index_select(1, nodes.clamp(min=0).reshape(-1)).view(k, b, v, hsz)
+        geo = pick(batch.node_geo).unsqueeze(0).expand(k, -1, -1, -1)
         q = lin(torch.cat([codes, geo], dim=-1), p["nq.w"], p["nq.b"])
         others = torch.cat([rows.unsqueeze(1), nbr.clamp(min=0)], dim=1)  # (B, J + 1): self first
         others_ok = torch.cat([torch.ones(b, 1, dtype=torch.bool), nbr >= 0], dim=1)
         ogeo = torch.cat([nbr_geo.new_zeros(b, 1, NBR_GEO), nbr_geo], dim=1)
-        kv_in = torch.cat([h_all[:, others], ogeo.unsqueeze(0).expand(k, -1, -1, -1)], dim=-1)
+        h_oth = h_all.index_select(1, others.reshape(-1)).view(k, b, -1, hsz)
+        kv_in = torch.cat([h_oth, ogeo.unsqueeze(0).expand(k, -1, -1, -1)], dim=-1)
         key = lin(kv_in, p["ak.w"], p["ak.b"])  # (K, B, J + 1, H)
         val = lin(kv_in, p["av.w"], p["av.b"])
-        att = torch.einsum("kbvh,kbjh->kbvj", q, key) / math.sqrt(hsz)
-        att = (att + _neg_inf_where_not(others_ok)[None, :, None, :]).softmax(dim=-1)
-        ctx = torch.einsum("kbvj,kbjh->kbvh", att, val)
+        # softmax(q key^T / sqrt(H) + mask) val in one fused op (torch's SDPA; its default
+        # scale is 1 / sqrt(H))
+        mask = _neg_inf_where_not(others_ok)[None, :, None, :]
+        ctx = tf.scaled_dot_product_attention(q, key, val, attn_mask=mask)
         h_n = torch.relu(q + lin(ctx, p["ao.w"], p["ao.b"]))
 
         # GNN over the local lane graph
@@ -306,9 +286,7 @@ class PGPNet(nn.Module):
             gq = lin(h_n, p[f"g{g}.q"])
             gk = lin(h_n, p[f"g{g}.k"])
             gv = lin(h_n, p[f"g{g}.v"])
-            s = torch.einsum("kbvh,kbuh->kbvu", gq, gk) / math.sqrt(hsz)
-            w = (s + adj_mask).softmax(dim=-1)
-            upd = torch.einsum("kbvu,kbuh->kbvh", w, gv)
+            upd = tf.scaled_dot_product_attention(gq, gk, gv, attn_mask=adj_mask)
             h_n = torch.relu(h_n + lin(upd, p[f"g{g}.o"], p[f"g{g}.b"]))
         h_n = h_n * node_ok[None, :, :, None]
 
@@ -319,7 +297,8 @@ class PGPNet(nn.Module):
         k_pi = lin(h_n, p["pi.v"])
         dense = torch.einsum("kbvh,kbuh->kbvu", q_pi, k_pi) / math.sqrt(hsz)
         idx = edges.clamp(min=0).unsqueeze(0).expand(k, -1, -1, -1)
-        edge_logit = torch.gather(dense, 3, idx) + p["pi.t"][:, batch.edge_type][:, None, None]
+        type_bias = p["pi.t"].index_select(1, batch.edge_type)[:, None, None]  # (K, 1, 1, E)
+        edge_logit = torch.gather(dense, 3, idx) + type_bias
         end_logit = lin(q_pi, p["pi.end"]) + p["pi.t"][:, None, None, EDGE_TYPES - 1 :]
         logits = torch.cat([edge_logit, end_logit], dim=3)  # (K, B, V, E + 1)
         slot_ok = torch.cat([edges >= 0, torch.ones(b, v, 1, dtype=torch.bool)], dim=2)
@@ -344,7 +323,7 @@ class PGPNet(nn.Module):
             visited: ``(K, B, S, V)`` float 0/1, the nodes each traversal visits.
             z: ``(K, B, S, latent)`` latent draws.
         """
-        p = self.p()
+        p = self.weights()
         k, b, s, _ = visited.shape
         num = torch.einsum("kbsv,kbvd->kbsd", visited * enc.agg_w.unsqueeze(2), enc.agg_v)
         den = torch.einsum("kbsv,kbv->kbs", visited, enc.agg_w).unsqueeze(-1)

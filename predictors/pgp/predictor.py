@@ -51,13 +51,15 @@ from predictors.pgp.sampling import decode_world, draw_paths
 
 FORMAT_VERSION = 1
 MODEL = "pgp_ensemble"
-# K-means defaults: one k-means++ start, at most 10 Lloyd updates. On the Table VIII data
-# (120 scenes, 5108 samples, seeds 0-2) against 3 starts and 30 updates: minADE 0.403-0.404
-# vs 0.400-0.402 m, unified 0.394-0.396 vs 0.392-0.394 m, IS of the single-member and meanAPE
-# rows about 0.03 lower (seed noise about 0.01), at a third of the clustering time
-# (docs/results/offline/table8_pgp.md). n_init=3 restores the old figures.
+# K-means defaults: one k-means++ start, at most 3 Lloyd updates, on the positions at 1.5 s
+# and 3 s (frames 2 and 5 of TF = 6; the modes are the cluster means of the whole
+# trajectories). On the Table VIII data (120 scenes, 5108 samples, 100 samples per member),
+# seeds 0 / 1: minADE 0.404 / 0.407 m; with 5 updates 0.404 / 0.406, with 3 starts and 5
+# updates 0.402 / 0.404 (at 2.5x the clustering time), on all 12 coordinates with 10 updates
+# 0.404 (seed 0); IS within the seed noise (docs/results/offline/table8_pgp.md).
 N_INIT = 1
-MAX_ITER = 10
+MAX_ITER = 3
+FRAMES = (2, 5)
 CONFIG = "config.json"
 WEIGHTS = "weights.safetensors"
 
@@ -80,6 +82,8 @@ class PGPPredictor:
         seed: seed of the sampling and the clustering.
         keep_samples: put the sampled trajectories in ``Prediction.samples``.
         name: ``Prediction.source``.
+        samples: trajectories per agent and member (``S``; default the config's).
+        frames: the frames whose positions the K-means clusters (``None``: all ``TF``).
     """
 
     def __init__(
@@ -93,6 +97,8 @@ class PGPPredictor:
         seed: int = 0,
         keep_samples: bool = True,
         name: str = "",
+        samples: int | None = None,
+        frames: tuple[int, ...] | None = FRAMES,
     ) -> None:
         self.net = net.eval()
         self.cfg = net.cfg
@@ -102,6 +108,8 @@ class PGPPredictor:
         self.max_iter = max_iter
         self.seed = seed
         self.keep_samples = keep_samples
+        self.samples = int(samples) if samples is not None else net.cfg.samples
+        self.frames = None if frames is None else tuple(int(f) for f in frames)
         self.name = name or (f"pgp_ens{net.members}" + ("_uc" if unified else ""))
         self.inference = f"torch/{torch.__version__}"
         self._tables: GraphTables | None = None
@@ -132,6 +140,8 @@ class PGPPredictor:
             "max_iter": self.max_iter,
             "seed": self.seed,
             "keep_samples": self.keep_samples,
+            "samples": self.samples,
+            "frames": self.frames,
         } | changes
         out = PGPPredictor(self.net, None, **opts)
         out._tables, out._codes = self._tables, self._codes
@@ -161,7 +171,7 @@ class PGPPredictor:
         hist = np.where(ok[:, None, None] & valid[..., None], hist, 0.0).astype(np.float32)
         valid = valid & ok[:, None]
         hist[~ok, -1] = 0.0
-        k, s = self.members, self.cfg.samples
+        k, s = self.members, self.samples
         if n == 0:
             return np.zeros((k, 0, s, TF, 2), np.float32), np.zeros(0, bool)
         start = start_nodes(self._tables, hist, inp.kind)
@@ -188,7 +198,9 @@ class PGPPredictor:
         or (``unified``) all members jointly."""
         k, n, s = samples.shape[:3]
         z = self.cfg.clusters
-        x = np.nan_to_num(samples, nan=0.0, posinf=0.0, neginf=0.0)
+        x = samples
+        if not np.isfinite(x).all():  # invalid agents' samples: zeros, not NaN sums
+            x = np.nan_to_num(x, nan=0.0, posinf=0.0, neginf=0.0)
         if unified:
             x = x.transpose(1, 0, 2, 3, 4).reshape(1, n, k * s, TF, 2)
         km, kn, ks = x.shape[:3]
@@ -198,15 +210,21 @@ class PGPPredictor:
         else:
             t = torch.from_numpy(np.ascontiguousarray(x)).reshape(km * kn, ks, TF, 2)
             # cluster relative to the mean sample: the same partition, better conditioned
-            origin = t.mean(dim=(1, 2), keepdim=True)
             centres, shares = cluster_trajectories(
-                t - origin, z, self.clustering, self.n_init, self.max_iter, seed=self.seed
+                t,
+                z,
+                self.clustering,
+                self.n_init,
+                self.max_iter,
+                seed=self.seed,
+                frames=self.frames,
+                origin=t.mean(dim=(1, 2), keepdim=True),
             )
-            traj = (centres + origin).reshape(km, kn, z, TF, 2).numpy()
+            traj = centres.reshape(km, kn, z, TF, 2).numpy()
             probs = shares.reshape(km, kn, z).numpy()
         return Prediction(
-            probs=probs.astype(np.float32),
-            traj=traj.astype(np.float32),
+            probs=probs.astype(np.float32, copy=False),
+            traj=traj.astype(np.float32, copy=False),
             valid=valid.copy(),
             ids=np.asarray(ids),
             source=self.name if not unified or self.unified else self.name + "_uc",

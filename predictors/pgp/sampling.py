@@ -31,7 +31,7 @@ from torch.nn import functional as tf
 from predictors.base import FRAME_DT_S, TF
 from predictors.pgp.model import OUT_SCALE_M, Encoded, PGPNet
 
-DECODE_CHUNK = 10  # (member, agent) pairs per decoder product
+DECODE_ROWS = 4000  # sampled trajectories per decoder product (the hidden layer: 1 MB)
 
 
 @dataclass(frozen=True)
@@ -115,16 +115,17 @@ def draw_paths(
     """
     k, b, v, e1 = enc.log_pi.shape
     safe = start.clamp(min=0)
-    step, present = paths.step[safe], paths.present[safe]  # (B, P, L)
+    # index_select, not a tensor index (aten::index costs several times more)
+    step, present = paths.step.index_select(0, safe), paths.present.index_select(0, safe)
     p, hops = step.shape[1:]
     lp = enc.log_pi.reshape(k, b, v * e1)
     pick = torch.gather(lp, 2, step.reshape(1, b, p * hops).expand(k, -1, -1))
     logp = (pick.reshape(k, b, p, hops) * present).sum(-1)  # (K, B, P)
-    cdf = (logp.exp() * paths.real[safe]).cumsum(-1)
+    cdf = (logp.exp() * paths.real.index_select(0, safe)).cumsum(-1)
     u = torch.rand(k, b, samples, generator=gen) * cdf[..., -1:]
     idx = torch.searchsorted(cdf, u, right=True).clamp_(max=p - 1)  # (K, B, S)
     on = enc.on_graph.to(enc.agg_w.dtype)[None, :, None, None]
-    w = paths.visit[safe].unsqueeze(0) * (enc.agg_w.unsqueeze(2) * on)  # (K, B, P, V)
+    w = paths.visit.index_select(0, safe).unsqueeze(0) * (enc.agg_w.unsqueeze(2) * on)
     w = w / w.sum(-1, keepdim=True).clamp(min=1e-12)
     rows = idx + (torch.arange(k * b) * p).view(k, b, 1)
     return w.reshape(k * b * p, v).index_select(0, rows.reshape(-1)).view(k, b, samples, v)
@@ -142,7 +143,7 @@ def decode_world(
         z: ``(K, B, S, latent)`` latent draws.
         now: ``(B, 3)`` current ``x, y`` (metres) and heading (radians), network frame.
     """
-    p = net.p()
+    p = net.weights()
     k, b, s, v = weights.shape
     lat = z.shape[-1]
     kb = k * b
@@ -171,12 +172,14 @@ def decode_world(
     bias, mat = bias.reshape(kb, 1, -1), mat.reshape(kb, v + lat, -1)
     b_world, w_world = b_world.reshape(kb, 1, TF * 2), w_world.reshape(kb, -1, TF * 2)
     # both layers a chunk of (member, agent) pairs at a time: the chunk's hidden layer stays
-    # in the core's cache (the whole one is 12.8 MB at K = 5, B = 50, S = 200; chunks of
-    # 10 pairs ran 2-3x faster than one product in an A/B on this host)
+    # in the core's cache (the whole one is 6.4 MB at K = 5, B = 50, S = 100; at S = 200
+    # chunks of 10 pairs ran 2-3x faster than one product in an A/B on this host, and at
+    # S = 100 chunks of 5-50 pairs ran alike: fewer chunks, fewer ops)
     out = torch.empty(kb, s, TF * 2)
-    buf = torch.empty(min(kb, DECODE_CHUNK), s, mat.shape[-1])
-    for i in range(0, kb, DECODE_CHUNK):
-        j = min(i + DECODE_CHUNK, kb)
+    chunk = max(1, DECODE_ROWS // s)
+    buf = torch.empty(min(kb, chunk), s, mat.shape[-1])
+    for i in range(0, kb, chunk):
+        j = min(i + chunk, kb)
         hid = torch.baddbmm(bias[i:j], inp[i:j], mat[i:j], out=buf[: j - i])
         tf.leaky_relu(hid, inplace=True)
         torch.baddbmm(b_world[i:j], hid, w_world[i:j], out=out[i:j])
