@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from predictors.base import Prediction
+from sim.recording.agent_info import agent_label
 from sim.types import GateDecision, Snapshot
 
 
@@ -41,9 +42,9 @@ class EventWatcher:
             self._fallback = gate.fallback
             if gate.fallback:
                 why = f"{gate.score_name or '-'}={gate.value:.4g} threshold {gate.threshold:.4g}"
-                events.append(
-                    ("WARN", f"gate ON (fallback, {gate.reason}): {why}, agent {gate.agent_id}")
-                )
+                # the agent as the scene labels it ("T18" for track 1000018), so it can be found
+                who = agent_label(int(gate.agent_id))
+                events.append(("WARN", f"gate ON (fallback, {gate.reason}): {why}, agent {who}"))
             else:
                 events.append(("INFO", f"gate OFF (nominal, {gate.reason})"))
         breached = bool(min_ttc_s < self.ttc_breach_s)

@@ -79,6 +79,11 @@ TTC_CAP_S = 10.0
 """Minimum TTC is plotted capped at this value (``inf`` would break the plot), seconds."""
 GATE_ENTITIES = ("gate/fallback", "gate/value", "gate/threshold")
 EGO_ENTITIES = ("ego/speed_mps", "ego/accel_mps2", "ego/planned_speed_mps", "ego/min_ttc_s")
+FOCUS_SHARE = 0.6
+"""The scene opens framed on the junction centre +- this share of the observation radius (42 m
+of sumo_cross's 70 m): the whole circle left ~3.7 px per metre in the default layout and the
+labels of agents 3-5 m apart in the junction overlapped; the ego enters the frame ~2 s after
+it appears (docs/results/recording)."""
 
 
 class RerunRecorder:
@@ -176,9 +181,10 @@ class RerunRecorder:
         )
         rec.log("meta", rr.TextDocument(doc, media_type=rr.MediaType.MARKDOWN), static=True)
         self.painter.log_map(road_map)
-        # frame the scene on the region of interest (the approaches reach much farther)
+        # frame the scene on the junction (the approaches reach much farther): FOCUS_SHARE
         center = np.asarray(road_map.junction_center, dtype=float)
-        self._focus = ((float(center[0]), float(center[1])), float(road_map.radius_m) * 1.1)
+        radius_m = float(road_map.radius_m) * FOCUS_SHARE
+        self._focus = ((float(center[0]), float(center[1])), radius_m)
         rec.send_blueprint(build_blueprint(self._score_names, self._focus))
 
     # ---------------------------------------------------------------- per step
