@@ -227,11 +227,30 @@ class Tracker:
         out = np.full(det.size, -1, np.int64)
         if not det.size or not self._id.size:
             return out
-        # squared Mahalanobis distance of each detection to each track's prediction (D, T)
-        s = self._P[None] + r[:, None, :, None] * np.eye(4)
-        diff = z[:, None, :] - self._x[None]
-        d2 = np.einsum("dti,dtij,dtj->dt", diff, np.linalg.inv(s), diff)
-        allowed = (d2 <= self._gate) & (obs.kind[det][:, None] == self._kind[None, :])
+        diff = z[:, None, :] - self._x[None]  # (D, T, 4)
+        # Candidates: same kind, and the position part of the distance within the gate. The
+        # squared Mahalanobis distance of a sub-vector (under its marginal covariance) never
+        # exceeds the whole vector's, so a pair outside the position gate is outside the
+        # gate; the 0.1 % margin covers rounding. The full 4x4 distance, the costly part
+        # (one inverse per pair), is then computed for the candidates only (a few per
+        # detection instead of every track).
+        p = self._P[None, :, :2, :2]  # (1, T, 2, 2)
+        a = p[..., 0, 0] + r[:, None, 0]
+        c = p[..., 1, 1] + r[:, None, 1]
+        b = 0.5 * (p[..., 0, 1] + p[..., 1, 0])
+        dx, dy = diff[..., 0], diff[..., 1]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            pos_d2 = (c * dx * dx - 2.0 * b * dx * dy + a * dy * dy) / (a * c - b * b)
+        candidate = (obs.kind[det][:, None] == self._kind[None, :]) & ~(
+            pos_d2 > self._gate * 1.001
+        )  # NaN stays a candidate: the full distance decides
+        d_c, t_c = np.nonzero(candidate)
+        # squared Mahalanobis distance of each candidate detection to its track's prediction
+        s = self._P[t_c] + r[d_c][:, :, None] * np.eye(4)  # (C, 4, 4)
+        diff_c = diff[d_c, t_c]  # (C, 4)
+        d2 = np.full(candidate.shape, np.inf)
+        d2[d_c, t_c] = np.einsum("ci,cij,cj->c", diff_c, np.linalg.inv(s), diff_c)
+        allowed = d2 <= self._gate
         if not allowed.any():
             return out
         cost = np.where(allowed, d2, self._gate * 1e3)
