@@ -55,15 +55,17 @@ class TrackingMetrics:
             *(truth.xy[t_rows, None, :] - tracks.xy[None, k_rows, :]).transpose(2, 0, 1)
         )
         ok = dist <= self.match_m
+        t_list, k_list = t_ids.tolist(), k_ids.tolist()  # Python ints: cheap dict keys
         pairs: dict[int, int] = {}  # truth row -> track row (local indices)
-        k_pos = {int(k): j for j, k in enumerate(k_ids)}
-        for i, tid in enumerate(t_ids):  # keep established pairs that still hold
-            j = k_pos.get(self._last.get(int(tid), -1), -1)
-            if j >= 0 and ok[i, j] and j not in pairs.values():
+        used: set[int] = set()  # the track rows in pairs
+        k_pos = {k: j for j, k in enumerate(k_list)}
+        for i, tid in enumerate(t_list):  # keep established pairs that still hold
+            j = k_pos.get(self._last.get(tid, -1), -1)
+            if j >= 0 and j not in used and ok[i, j]:
                 pairs[i] = j
-        free_t = np.array([i for i in range(t_ids.size) if i not in pairs], np.int64)
-        used = set(pairs.values())
-        free_k = np.array([j for j in range(k_ids.size) if j not in used], np.int64)
+                used.add(j)
+        free_t = np.array([i for i in range(len(t_list)) if i not in pairs], np.int64)
+        free_k = np.array([j for j in range(len(k_list)) if j not in used], np.int64)
         if free_t.size and free_k.size:
             sub = dist[np.ix_(free_t, free_k)]
             cost = np.where(sub <= self.match_m, sub**2, 1e12)  # as py-motmetrics
@@ -72,7 +74,7 @@ class TrackingMetrics:
                 if ok[i, j]:
                     pairs[int(i)] = int(j)
         for i, j in pairs.items():
-            tid, kid = int(t_ids[i]), int(k_ids[j])
+            tid, kid = t_list[i], k_list[j]
             if tid in self._last and self._last[tid] != kid:
                 self.id_switches += 1
             self._last[tid] = kid

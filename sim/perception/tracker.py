@@ -180,10 +180,10 @@ class Tracker:
         if observed.has_ego:
             det = det[det != observed.ego]
         z, r = self._measurements(observed, det)
-        track_of_det = self._associate(observed, det, z, r)
+        track_of_det, s_inv = self._associate(observed, det, z, r)
         hit = track_of_det >= 0
         rows = track_of_det[hit]
-        self._kalman_update(rows, z[hit], r[hit])
+        self._kalman_update(rows, z[hit], s_inv)
         self._absorb(observed, det[hit], rows)
         self._misses += 1
         self._misses[rows] = 0
@@ -222,11 +222,14 @@ class Tracker:
 
     def _associate(
         self, obs: Snapshot, det: np.ndarray, z: np.ndarray, r: np.ndarray
-    ) -> np.ndarray:
-        """``(D,)`` the track row each detection updates, or -1."""
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``(D,)`` the track row each detection updates, or -1, and ``(A, 4, 4)`` the
+        inverse innovation covariance of each associated pair, in detection order (the
+        Kalman update's, computed here once)."""
         out = np.full(det.size, -1, np.int64)
+        none = np.zeros((0, 4, 4))
         if not det.size or not self._id.size:
-            return out
+            return out, none
         diff = z[:, None, :] - self._x[None]  # (D, T, 4)
         # Candidates: same kind, and the position part of the distance within the gate. The
         # squared Mahalanobis distance of a sub-vector (under its marginal covariance) never
@@ -246,25 +249,29 @@ class Tracker:
         )  # NaN stays a candidate: the full distance decides
         d_c, t_c = np.nonzero(candidate)
         # squared Mahalanobis distance of each candidate detection to its track's prediction
-        s = self._P[t_c] + r[d_c][:, :, None] * np.eye(4)  # (C, 4, 4)
+        s_inv = np.linalg.inv(self._P[t_c] + r[d_c][:, :, None] * np.eye(4))  # (C, 4, 4)
         diff_c = diff[d_c, t_c]  # (C, 4)
         d2 = np.full(candidate.shape, np.inf)
-        d2[d_c, t_c] = np.einsum("ci,cij,cj->c", diff_c, np.linalg.inv(s), diff_c)
+        d2[d_c, t_c] = np.einsum("ci,cij,cj->c", diff_c, s_inv, diff_c)
         allowed = d2 <= self._gate
         if not allowed.any():
-            return out
+            return out, none
         cost = np.where(allowed, d2, self._gate * 1e3)
         d_idx, t_idx = linear_sum_assignment(cost)
         ok = allowed[d_idx, t_idx]
         out[d_idx[ok]] = t_idx[ok]
-        return out
+        pair = np.full(candidate.shape, -1, np.int64)  # candidate index of each (d, t)
+        pair[d_c, t_c] = np.arange(d_c.size)
+        hit = np.flatnonzero(out >= 0)  # d_idx is sorted: detection order
+        return out, s_inv[pair[hit, out[hit]]]
 
-    def _kalman_update(self, rows: np.ndarray, z: np.ndarray, r: np.ndarray) -> None:
+    def _kalman_update(self, rows: np.ndarray, z: np.ndarray, s_inv: np.ndarray) -> None:
+        """Update tracks ``rows`` with measurements ``z`` (A, 4); ``s_inv`` (A, 4, 4) the
+        inverse innovation covariances (H is the identity: ``P + R``)."""
         if not rows.size:
             return
-        p = self._P[rows]  # (A, 4, 4); H is the identity
-        s = p + r[:, :, None] * np.eye(4)
-        gain = p @ np.linalg.inv(s)
+        p = self._P[rows]  # (A, 4, 4)
+        gain = p @ s_inv
         self._x[rows] = self._x[rows] + np.einsum("aij,aj->ai", gain, z - self._x[rows])
         self._P[rows] = (np.eye(4) - gain) @ p
 
