@@ -59,7 +59,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     from sim.experiments.spec import RunSpec
-    from sim.experiments.sweep import SweepFolderMismatch, run_sweep
+    from sim.experiments.sweep import run_sweep
+    from sim.experiments.sweep_folder import SweepFolderMismatch
 
     start = time.perf_counter()
     sweep_dir = args.out / "sweep"

@@ -39,9 +39,9 @@ from scenarios.spec import Backend, Scenario
 from sim.errors import SimError
 from sim.experiments.forked import fork_supported, run_forked
 from sim.experiments.spec import RunSpec, build_components
+from sim.experiments.sweep_cells import Cell, write_cell
 
 if TYPE_CHECKING:
-    from sim.experiments.sweep import Cell
     from sim.worlds.base import World
 
 FORK_DIED = "the episode's process (a fork of the warmed-up one) died: "
@@ -193,8 +193,6 @@ def run_group(
     def keep(record: dict) -> None:
         records.append(record)
         if out is not None:
-            from sim.experiments.sweep import Cell, write_cell
-
             write_cell(out, Cell(record["level"], record["seed"], record["policy"]), record)
 
     tic, cpu0, t_start = time.perf_counter(), time.process_time(), time.time()

@@ -293,7 +293,7 @@ def calibrate_gate(
         conformal_thresholds,
         holdout_rates,
     )
-    from sim.experiments.sweep import jsonable
+    from sim.experiments.sweep_cells import jsonable
 
     if not seeds:
         raise SimError("gate calibration needs at least one episode")

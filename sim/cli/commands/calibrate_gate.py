@@ -137,7 +137,7 @@ def register(app: typer.Typer) -> None:
         gate = run.gate
         path = cal.with_gate(gate).save(root)
         if as_json:
-            from sim.experiments.sweep import jsonable
+            from sim.experiments.sweep_cells import jsonable
 
             out = {"path": str(path), "gate": gate.to_json(), "uncalibrated": run.uncalibrated}
             typer.echo(json.dumps(jsonable(out), allow_nan=False))

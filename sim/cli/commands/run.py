@@ -5,13 +5,16 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
 from sim.cli.commands.scenario import ScenarioArg, ShiftAxesOption, ShiftOption
 from sim.cli.interrupt import interruptible
 from sim.cli.options import SEED_MAX
+
+if TYPE_CHECKING:
+    from sim.experiments.spec import RunSpec
 
 PredictorOption = Annotated[
     str,
@@ -27,6 +30,31 @@ CalibrationOption = Annotated[
     Path | None,
     typer.Option(help="Directory with calibration.json (default: the weights directory)."),
 ]
+
+
+def run_spec(
+    scenario: str,
+    shift_axes: str | None,
+    predictor: str,
+    weights: Path | None,
+    calibration: Path | None,
+    predict_every: int,
+    **extra,
+) -> RunSpec:
+    """The :class:`~sim.experiments.spec.RunSpec` of the options ``run`` and ``sweep`` share
+    (``extra``: further RunSpec fields); ScenarioError for unknown shift axes."""
+    from scenarios import parse_axes
+    from sim.experiments.spec import RunSpec
+
+    return RunSpec(
+        scenario,
+        parse_axes(shift_axes),
+        predictor,
+        None if weights is None else str(weights),
+        None if calibration is None else str(calibration),
+        predict_every,
+        **extra,
+    )
 
 
 def format_metrics(metrics: dict) -> str:
@@ -75,22 +103,14 @@ def register(app: typer.Typer) -> None:
         as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
     ) -> None:
         """Drive the ego through one episode and print the safety metrics."""
-        from scenarios import parse_axes
         from sim.experiments.provenance import provenance, recording_properties
-        from sim.experiments.spec import RunSpec, build_components, check_policy
-        from sim.experiments.sweep import jsonable
+        from sim.experiments.spec import build_components, check_policy
+        from sim.experiments.sweep_cells import jsonable
         from sim.gating.policies import needs_calibration
         from sim.loop import EpisodeInterrupted, LoopConfig, run_episode
 
         check_policy(policy)
-        spec = RunSpec(
-            scenario,
-            parse_axes(shift_axes),
-            predictor,
-            None if weights is None else str(weights),
-            None if calibration is None else str(calibration),
-            predict_every,
-        )
+        spec = run_spec(scenario, shift_axes, predictor, weights, calibration, predict_every)
         sc = spec.scenario_at(shift)
         parts = build_components(spec, need_calibration=needs_calibration(policy))
         prov = provenance(sc, parts.predictor, parts.model_dir, parts.calibration_dir)

@@ -7,8 +7,7 @@ from typing import Annotated
 
 import typer
 
-from scenarios import parse_axes
-from sim.cli.commands.run import CalibrationOption, PredictorOption, WeightsOption
+from sim.cli.commands.run import CalibrationOption, PredictorOption, WeightsOption, run_spec
 from sim.cli.commands.scenario import ScenarioArg, ShiftAxesOption
 from sim.cli.interrupt import interruptible
 from sim.cli.options import SEED_MAX, finite
@@ -74,21 +73,20 @@ def register(app: typer.Typer) -> None:
         ] = False,
     ) -> None:
         """Sweep the shift dial; finished cells are kept, so an interrupted sweep resumes."""
-        from sim.experiments.spec import RunSpec
         from sim.experiments.sweep import run_sweep
 
-        spec = RunSpec(
+        spec = run_spec(
             scenario,
-            parse_axes(shift_axes),
+            shift_axes,
             predictor,
-            None if weights is None else str(weights),
-            None if calibration is None else str(calibration),
+            weights,
+            calibration,
             predict_every,
             end_after_cleared_s=end_after_cleared_s,
         )
 
         def kept() -> str:
-            from sim.experiments.sweep import read_cells
+            from sim.experiments.sweep_cells import read_cells
 
             cells = read_cells(Path(out)) if Path(out).is_dir() else {}
             ok = sum(r.get("status") == "ok" for r in cells.values())

@@ -19,7 +19,8 @@ from sim.experiments.cell_group import run_group, warmed_world
 from sim.experiments.episode_pool import episode_pool
 from sim.experiments.forked import run_forked
 from sim.experiments.spec import RunSpec
-from sim.experiments.sweep import Cell, run_sweep
+from sim.experiments.sweep import run_sweep
+from sim.experiments.sweep_cells import Cell
 from sim.loop import run_episode
 from sim.types import Snapshot
 from tests.fakes.sim import ConstantVelocityPredictor, short

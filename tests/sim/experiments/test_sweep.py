@@ -11,7 +11,8 @@ import pytest
 from detectors.calibration import Calibration
 from sim.errors import SimError
 from sim.experiments.spec import RunSpec
-from sim.experiments.sweep import read_cells, run_sweep
+from sim.experiments.sweep import run_sweep
+from sim.experiments.sweep_cells import read_cells
 from sim.experiments.sweep_report import t_interval
 
 PRED = "tests.fakes.sim:ConstantVelocityPredictor"

@@ -18,15 +18,10 @@ import pytest
 from predictors.base import PredictorError
 from sim.errors import SimError
 from sim.experiments.spec import RunSpec
-from sim.experiments.sweep import (
-    SWEEP_MANIFEST,
-    WORKER_DIED,
-    Cell,
-    check_ray_address,
-    claim_folder,
-    read_cells,
-    run_sweep,
-)
+from sim.experiments.sweep import run_sweep
+from sim.experiments.sweep_cells import Cell, read_cells
+from sim.experiments.sweep_executors import WORKER_DIED, check_ray_address
+from sim.experiments.sweep_folder import SWEEP_MANIFEST, claim_folder
 
 ROOT = Path(__file__).resolve().parents[3]
 PRED = "tests.fakes.sim:ConstantVelocityPredictor"
