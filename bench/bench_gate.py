@@ -21,20 +21,16 @@ from __future__ import annotations
 import os
 import time
 
+from bench.single_thread import one_torch_thread
+
 SCENARIO = "scenarios/presets/sumo_cross.toml"
 STAGES = ("world", "history", "predict", "detect", "plan", "record")
 
 
 def run(quick: bool = False) -> dict:
     """The figures of the module docstring (one torch thread, as sweep workers run)."""
-    import torch
-
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    try:
+    with one_torch_thread():
         return _run(quick)
-    finally:
-        torch.set_num_threads(threads)
 
 
 def _run(quick: bool) -> dict:

@@ -11,8 +11,9 @@ predictor and every score of the detector every 0.1 s step:
   over the same number of steps in the same run; ``loop_over_world_cost`` = their ratio.
 - ``stage_ms_per_step`` and ``stage_share`` (fraction of the loop's time).
 - ``loop_rtf_predict_every_2`` (grip): the same with ``LoopConfig.predict_every = 2``.
-- ``loop_rtf_tracking`` (grip): the same with the tracker (``LoopConfig.tracking``), and
-  ``tracking_over_plain_cost``, its loop time per step over the plain loop's.
+- ``loop_rtf_tracking`` (grip): the same with the tracker (``LoopConfig.tracking``),
+  ``tracking_over_plain_cost``, its loop time per step over the plain loop's, and
+  ``stage_ms_per_step_tracking`` (the tracker is in ``history``, its metrics in ``record``).
 - ``policy``: ``gated:TE`` with the shipped calibration (``grip``), a fixed TE threshold
   (``kinematic``), or ``ungated`` when the GRIP calibration is not there yet. The detector
   computes the policy's score every step and the full score set of every prediction for the
@@ -26,6 +27,10 @@ predictor and every score of the detector every 0.1 s step:
 recorder minus without, over the loop time with it; issue 6 budget <= 15 %), the whole
 record stage's share (recorder + metrics bookkeeping) and the file's MB per simulated
 minute (budget <= 5). The stages exclude the world's start-up and warm-up (``reset``).
+For ``grip`` also the loop as ``run --tracking --record`` runs it: ``loop_rtf_tracking_recording``,
+its cost over the tracked loop's (``tracking_recording_over_tracking_cost``) and the file's
+``mb_per_sim_minute_tracking`` (the tracks are drawn beside the truth).
+:func:`loop_figures` gives all of the above without the sweep.
 
 ``sweep``: cells per second of the same cells (levels 0 and 1, the preset's episodes) with 1 and 2
 worker processes, both through the process pool, one fresh process per cell as every sweep
@@ -43,6 +48,8 @@ import tempfile
 import time
 from dataclasses import replace
 from pathlib import Path
+
+from bench.single_thread import one_torch_thread
 
 SCENARIO = "scenarios/presets/sumo_cross.toml"
 STAGES = ("world", "history", "predict", "detect", "plan", "record")
@@ -134,18 +141,19 @@ def _figures(res, step_s: float, world_rtf: float) -> dict:
 def run(quick: bool = False) -> dict:
     """The figures of the module docstring; the loop runs on one thread (one core), as the
     issue's target and the sweep workers do."""
-    import torch
-
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    try:
+    with one_torch_thread():
         return _run(quick)
-    finally:
-        torch.set_num_threads(threads)
 
 
 def _run(quick: bool) -> dict:
-    from sim.experiments.sweep import run_sweep
+    out = loop_figures(quick)
+    out["sweep"] = _sweep_figures(quick, out)
+    return out
+
+
+def loop_figures(quick: bool = False) -> dict:
+    """Everything but ``sweep``: the loop's speed per predictor, with the tracker, and with
+    the recorder (call inside :func:`run`'s one-thread setting, or set it yourself)."""
     from sim.loop import LoopConfig, run_episode
     from sim.recording.rerun_recorder import RerunRecorder
 
@@ -161,7 +169,7 @@ def _run(quick: bool) -> dict:
         "target_loop_rtf": 20.0,
     }
     world_rtf = None
-    runs = {}
+    runs, runs_tracked = {}, {}
     for name in ("kinematic", "grip"):
         comps = _components(name)
         if comps is None:
@@ -183,12 +191,16 @@ def _run(quick: bool) -> dict:
             tracked = _best_episode(
                 repeats, sc, 1, policy, pred, det, cal, config=replace(cfg, tracking=True)
             )
+            runs_tracked[name] = tracked
             out[name]["loop_rtf_tracking"] = round(
                 tracked.steps * step_s / _loop_seconds(tracked), 2
             )
             out[name]["tracking_over_plain_cost"] = round(
                 _loop_seconds(tracked) / tracked.steps / (_loop_seconds(res) / res.steps), 3
             )
+            out[name]["stage_ms_per_step_tracking"] = _figures(tracked, step_s, world_rtf)[
+                "stage_ms_per_step"
+            ]  # the tracker runs in history, its metrics in record
 
     # the recorder at --record-detail low: the same episode again with a RerunRecorder (the
     # recorder does not change what happens, so the difference is the recorder's cost)
@@ -207,8 +219,29 @@ def _run(quick: bool) -> dict:
             "loop_rtf_recording": round(rec.steps * step_s / loop_rec, 2),
             "mb_per_sim_minute": round(size_mb / (rec.steps * step_s / 60.0), 2),
         }
+        if name == "grip":  # what `run --tracking --record` costs: tracks beside the truth
+            track_cfg = replace(cfg, tracking=True)
+            with tempfile.TemporaryDirectory(prefix="bench_loop_rrd_") as tmp:
+                path = Path(tmp) / "run.rrd"
+                both = run_episode(
+                    sc, 1, policy, pred, det, cal, RerunRecorder(path), config=track_cfg
+                )
+                size_mb = path.stat().st_size / 1e6
+            tracked_s = _loop_seconds(runs_tracked[name]) / runs_tracked[name].steps
+            out["recording"][name].update(
+                loop_rtf_tracking_recording=round(both.steps * step_s / _loop_seconds(both), 2),
+                tracking_recording_over_tracking_cost=round(
+                    _loop_seconds(both) / both.steps / tracked_s, 3
+                ),
+                mb_per_sim_minute_tracking=round(size_mb / (both.steps * step_s / 60.0), 2),
+            )
+    return out
 
-    # sweep throughput: the same cells with 1 and 2 workers
+
+def _sweep_figures(quick: bool, out: dict) -> dict:
+    """Cells per second of the same cells with 1 and 2 workers (``out``: loop_figures')."""
+    from sim.experiments.sweep import run_sweep
+
     name = "grip" if isinstance(out.get("grip"), dict) and "policy" in out["grip"] else "kinematic"
     comps = _components(name)
     policy, spec = comps[3], comps[4]
@@ -239,7 +272,7 @@ def _run(quick: bool) -> dict:
             errors = [c for c in cells if c.get("status") != "ok"]
             inside = [c["timings"]["total"] for c in cells if c.get("status") == "ok"]
             cell_s[workers] = sum(inside) / max(len(inside), 1)
-    out["sweep"] = {
+    return {
         "predictor": name,
         "policy": policy,
         "cells": len(cells),
@@ -256,7 +289,6 @@ def _run(quick: bool) -> dict:
         "load_avg_1min_before": round(load, 2),
         "target_speedup_2w": 1.8,
     }
-    return out
 
 
 if __name__ == "__main__":

@@ -34,8 +34,8 @@ import time
 from pathlib import Path
 
 import numpy as np
-import torch
 
+from bench.single_thread import one_torch_thread
 from predictors.base import KINDS, TH, PredictionInput
 
 N_AGENTS = (10, 50, 100)
@@ -166,9 +166,7 @@ def _loop(quick: bool, pgp) -> dict:
 
 def run(quick: bool = False) -> dict:
     """The figures of the module docstring (one torch thread)."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    try:
+    with one_torch_thread():
         pgp, weights, net_file = _predictor()
         out = {
             "weights": weights,
@@ -186,8 +184,6 @@ def run(quick: bool = False) -> dict:
         out["loop"] = _loop(quick, pgp)
         out["load_average_1min_end"] = round(os.getloadavg()[0], 2)
         return out
-    finally:
-        torch.set_num_threads(threads)
 
 
 if __name__ == "__main__":

@@ -39,6 +39,7 @@ import time
 import numpy as np
 import torch
 
+from bench.single_thread import one_torch_thread
 from predictors import registry
 from predictors.base import PredictorError
 from predictors.data.synthetic import make_windows
@@ -131,12 +132,8 @@ def _loop(quick: bool) -> dict:
 
 
 def run(quick: bool = False) -> dict:
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    try:
+    with one_torch_thread():
         return _run(quick)
-    finally:
-        torch.set_num_threads(threads)
 
 
 def _run(quick: bool) -> dict:
