@@ -184,10 +184,10 @@ class Tracker:
         if observed.has_ego:
             det = det[det != observed.ego]
         z, r = self._measurements(observed, det)
-        track_of_det = self._associate(observed, det, z, r)
+        track_of_det, s_inv = self._associate(observed, det, z, r)
         hit = track_of_det >= 0
         rows = track_of_det[hit]
-        self._kalman_update(rows, z[hit], r[hit])
+        self._kalman_update(rows, z[hit], s_inv)
         self._absorb(observed, det[hit], rows)
         self._misses += 1
         self._misses[rows] = 0
@@ -226,30 +226,56 @@ class Tracker:
 
     def _associate(
         self, obs: Snapshot, det: np.ndarray, z: np.ndarray, r: np.ndarray
-    ) -> np.ndarray:
-        """``(D,)`` the track row each detection updates, or -1."""
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``(D,)`` the track row each detection updates, or -1, and ``(A, 4, 4)`` the
+        inverse innovation covariance of each associated pair, in detection order (the
+        Kalman update's, computed here once)."""
         out = np.full(det.size, -1, np.int64)
+        none = np.zeros((0, 4, 4))
         if not det.size or not self._id.size:
-            return out
-        # squared Mahalanobis distance of each detection to each track's prediction (D, T)
-        s = self._P[None] + r[:, None, :, None] * np.eye(4)
-        diff = z[:, None, :] - self._x[None]
-        d2 = np.einsum("dti,dtij,dtj->dt", diff, np.linalg.inv(s), diff)
-        allowed = (d2 <= self._gate) & (obs.kind[det][:, None] == self._kind[None, :])
+            return out, none
+        diff = z[:, None, :] - self._x[None]  # (D, T, 4)
+        # Candidates: same kind, and the position part of the distance within the gate. The
+        # squared Mahalanobis distance of a sub-vector (under its marginal covariance) never
+        # exceeds the whole vector's, so a pair outside the position gate is outside the
+        # gate; the 0.1 % margin covers rounding. The full 4x4 distance, the costly part
+        # (one inverse per pair), is then computed for the candidates only (a few per
+        # detection instead of every track).
+        p = self._P[None, :, :2, :2]  # (1, T, 2, 2)
+        a = p[..., 0, 0] + r[:, None, 0]
+        c = p[..., 1, 1] + r[:, None, 1]
+        b = 0.5 * (p[..., 0, 1] + p[..., 1, 0])
+        dx, dy = diff[..., 0], diff[..., 1]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            pos_d2 = (c * dx * dx - 2.0 * b * dx * dy + a * dy * dy) / (a * c - b * b)
+        candidate = (obs.kind[det][:, None] == self._kind[None, :]) & ~(
+            pos_d2 > self._gate * 1.001
+        )  # NaN stays a candidate: the full distance decides
+        d_c, t_c = np.nonzero(candidate)
+        # squared Mahalanobis distance of each candidate detection to its track's prediction
+        s_inv = np.linalg.inv(self._P[t_c] + r[d_c][:, :, None] * np.eye(4))  # (C, 4, 4)
+        diff_c = diff[d_c, t_c]  # (C, 4)
+        d2 = np.full(candidate.shape, np.inf)
+        d2[d_c, t_c] = np.einsum("ci,cij,cj->c", diff_c, s_inv, diff_c)
+        allowed = d2 <= self._gate
         if not allowed.any():
-            return out
+            return out, none
         cost = np.where(allowed, d2, self._gate * 1e3)
         d_idx, t_idx = linear_sum_assignment(cost)
         ok = allowed[d_idx, t_idx]
         out[d_idx[ok]] = t_idx[ok]
-        return out
+        pair = np.full(candidate.shape, -1, np.int64)  # candidate index of each (d, t)
+        pair[d_c, t_c] = np.arange(d_c.size)
+        hit = np.flatnonzero(out >= 0)  # d_idx is sorted: detection order
+        return out, s_inv[pair[hit, out[hit]]]
 
-    def _kalman_update(self, rows: np.ndarray, z: np.ndarray, r: np.ndarray) -> None:
+    def _kalman_update(self, rows: np.ndarray, z: np.ndarray, s_inv: np.ndarray) -> None:
+        """Update tracks ``rows`` with measurements ``z`` (A, 4); ``s_inv`` (A, 4, 4) the
+        inverse innovation covariances (H is the identity: ``P + R``)."""
         if not rows.size:
             return
-        p = self._P[rows]  # (A, 4, 4); H is the identity
-        s = p + r[:, :, None] * np.eye(4)
-        gain = p @ np.linalg.inv(s)
+        p = self._P[rows]  # (A, 4, 4)
+        gain = p @ s_inv
         self._x[rows] = self._x[rows] + np.einsum("aij,aj->ai", gain, z - self._x[rows])
         self._P[rows] = (np.eye(4) - gain) @ p
 
@@ -258,7 +284,7 @@ class Tracker:
         self._size[rows] = obs.size[det]
         self._accel[rows] = obs.accel[det]
         # heading: the filtered velocity's direction while moving; standing, the detections
-        # averaged (exponentially, HEADING_GAIN per step) from the heading it stopped with: a
+        # averaged (exponentially, ``heading_gain`` per step) from the heading it stopped with: a
         # standing vehicle does not turn, and its detected heading's noise (0.1 rad at sensing
         # level 1) tilts a 12 m bus's footprint 0.6 m into the next lane
         vx, vy = self._x[rows, 2], self._x[rows, 3]
