@@ -458,7 +458,8 @@ class SumoWorld:
         if self._ego_arrival_pos is None or self._ego_exit_lane is None:
             return False
         lane = ego_vals.get(tc.VAR_LANE_ID, "")
-        return lane == self._ego_exit_lane and ego_vals[tc.VAR_LANEPOSITION] >= self._ego_arrival_pos
+        at_end = ego_vals[tc.VAR_LANEPOSITION] >= self._ego_arrival_pos
+        return lane == self._ego_exit_lane and at_end
 
     def _snapshot(self) -> Snapshot:
         self._t = libsumo.simulation.getTime()
