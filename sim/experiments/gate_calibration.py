@@ -168,7 +168,7 @@ def collect_episode(spec: RunSpec, seed: int, rollouts: Rollouts | None = None) 
     """Run one calibration episode of ``spec`` and collect its gate statistics."""
     from sim.experiments.gate_conformal import step_labels
     from sim.gating.policies import needs_calibration
-    from sim.loop import ClosedLoop, LoopConfig, resolve_policy
+    from sim.loop import ClosedLoop, LoopConfig, _truth_ids, resolve_policy
 
     r = rollouts or Rollouts()
     parts = build_components(spec, need_calibration=needs_calibration(r.policy))
@@ -178,9 +178,15 @@ def collect_episode(spec: RunSpec, seed: int, rollouts: Rollouts | None = None) 
     collector = MaximaCollector(driver)
     loop = ClosedLoop(scenario, seed, collector, parts.predictor, parts.detector, config=cfg)
     try:
-        loop.reset()
+        view = loop.reset()
         while not loop.done:
-            loop.step()
+            done = collector.steps
+            view = loop.step()
+            if collector.steps > done and loop.tracker is not None:
+                # the gate watched tracks; the online detection judged the world agents
+                # behind them: the step's watched ids in the world's id space
+                for seq in (collector.relevant_ids, collector.task_ids):
+                    seq[-1] = _truth_ids(view.observed, view.truth_ids, seq[-1])
     except BaseException:
         loop.close()
         raise

@@ -140,13 +140,14 @@ def test_gate_wrapper_fallback_drives_as_run_fallback(policy):
 
 
 def test_gate_wrapper_gated_replaces_only_when_the_gate_fires(tmp_path):
-    """With the shipped calibration's gate threshold of TE lowered to 0.3 the gate fires on
-    some steps of this short episode and not on others; the fallback's command replaces the
-    agent's action exactly on the steps whose decision was to fall back."""
+    """With the shipped calibration's gate threshold of TE lowered to 0.1 the gate fires on
+    some steps of this short episode and not on others (23 of 50 with the straight ego); the
+    fallback's command replaces the agent's action exactly on the steps whose decision was to
+    fall back."""
     from predictors.registry import default_weights_root
 
     cal = json.loads((default_weights_root() / "calibration.json").read_text())
-    cal["gate"]["thresholds"]["TE"] = 0.3
+    cal["gate"]["thresholds"]["TE"] = 0.1
     cal["weights_hash"] = ""  # a copy outside the weights folder: nothing to tie it to
     (tmp_path / "calibration.json").write_text(json.dumps(cal))
     env = GateWrapper(make(calibration=str(tmp_path)), policy="gated:TE")

@@ -156,7 +156,9 @@ def test_collect_rollout_is_the_loop_with_the_same_draws(tmp_path: Path) -> None
 
     def loop(predictor, sink):
         driver = SpeedKeeper(scenario.ego.target_speed_mps, scenario.behavior)
-        cfg = LoopConfig(stop_when_ego_gone=False, online_detection=predictor is not None)
+        cfg = LoopConfig(
+            stop_when_ego_gone=False, online_detection=predictor is not None, tracking=False
+        )
         return run_episode(
             scenario, seed, "ungated", predictor, config=cfg, controller=driver, sink=sink
         )

@@ -101,7 +101,7 @@ def test_holdout_rates_by_hand():
 
 
 def test_calibrate_gate_conformal_on_gated_rollouts(tmp_path, capsys):
-    """Two 3 s episodes driven by gated:TE with the shipped gate thresholds, bound 0.5 (n >=
+    """Two 6 s episodes driven by gated:TE with the shipped gate thresholds, bound 0.5 (n >=
     1), held out on two more seeds; the JSON and the stored section agree, the held-out
     rates are recomputed from fresh rollouts of those seeds."""
     from sim.cli.app import main
@@ -111,7 +111,7 @@ def test_calibrate_gate_conformal_on_gated_rollouts(tmp_path, capsys):
     weights = tmp_path / "weights"
     shutil.copytree(SHIPPED, weights)
     args = ["calibrate-gate", "--weights", str(weights), "sumo_cross", "--episodes", "2"]
-    args += ["--seed", "1000", "--rate", "0.5", "--duration-s", "3", "--target", "false-alarm"]
+    args += ["--seed", "1000", "--rate", "0.5", "--duration-s", "6", "--target", "false-alarm"]
     args += ["--policy", "gated:TE", "--holdout", "2", "--json"]
     assert main(args) == 0
     out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
@@ -121,7 +121,7 @@ def test_calibrate_gate_conformal_on_gated_rollouts(tmp_path, capsys):
     assert out["gate"]["thresholds"] == gate.thresholds and "TE" in gate.thresholds
     assert gate.holdout["seeds"] == [1002, 1003] and gate.samples["TE"] >= 1
     assert "ADE > 2 m" in gate.failure
-    spec = RunSpec("sumo_cross", None, "grip", str(weights), str(weights), 1, {"duration_s": 3.0})
+    spec = RunSpec("sumo_cross", None, "grip", str(weights), str(weights), 1, {"duration_s": 6.0})
     # the calibration used the thresholds of before: rebuild them from its own rollouts
     shutil.copy(SHIPPED / "calibration.json", weights / "calibration.json")
     roll = Rollouts(policy="gated:TE", labels=True)
