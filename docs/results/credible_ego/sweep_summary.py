@@ -26,6 +26,9 @@ def main(folders: list[str]) -> None:
     for folder in folders:
         for path in sorted(Path(folder, "cells").glob("*.json")):
             cell = json.loads(path.read_text())
+            if "metrics" not in cell:  # a failed cell (e.g. the ego never got in): say so
+                print(f"{path.name}: {cell.get('status')}: {cell.get('error')}")
+                continue
             commit = cell["provenance"]["git_commit"][:7]
             key = (Path(folder).name, commit, float(cell["level"]), cell["policy"])
             rows[key].append(cell["metrics"])
