@@ -27,7 +27,13 @@ from multiprocessing import get_context
 
 THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
 # imported once by the fork server; importing runs no simulation and starts no threads
-PRELOAD = ("torch", "libsumo", "sim.loop", "sim.experiments.sweep")
+PRELOAD = (
+    "torch",
+    "libsumo",
+    "sim.loop",
+    "sim.experiments.sweep",
+    "sim.experiments.pin_code_state",  # the commit of the code imported (see there)
+)
 
 
 def one_thread() -> None:
