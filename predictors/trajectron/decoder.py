@@ -23,15 +23,14 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import torch
 
 from predictors.base import TF
-from predictors.stacked import lin
-
-if TYPE_CHECKING:
-    from predictors.trajectron.model import TrajectronNet
+from predictors.stacked import (
+    StackedNet,  # the TrajectronNet (model.py) its functions use
+    lin,
+)
 
 CONTROL_OUT = 5  # mean (2), log standard deviations (2), correlation (1)
 
@@ -131,7 +130,7 @@ def run(both: torch.Tensor, a0: torch.Tensor, f: Folded) -> torch.Tensor:
 
 
 def decode(
-    net: TrajectronNet, x: torch.Tensor, node_now: torch.Tensor, z: torch.Tensor | None
+    net: StackedNet, x: torch.Tensor, node_now: torch.Tensor, z: torch.Tensor | None
 ) -> torch.Tensor:
     """Control Gaussians ``(K, R, S, TF, 5)``: mean (2), log std (2), correlation
     pre-activation (1), in network units.

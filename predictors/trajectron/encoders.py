@@ -19,23 +19,22 @@ evaluate all ``K`` members at once.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import torch
 
 from predictors.base import TH
 from predictors.grip.features import POS_SCALE_M
-from predictors.stacked import lin, lstm_last
+from predictors.stacked import (
+    StackedNet,  # the TrajectronNet (model.py) its functions use
+    lin,
+    lstm_last,
+)
 from predictors.trajectron.features import NUM_CLASSES
-
-if TYPE_CHECKING:
-    from predictors.trajectron.model import TrajectronNet
 
 FUT_IN = 4  # future encoder input: local position and step displacement, scaled
 
 
 def encode(
-    net: TrajectronNet,
+    net: StackedNet,
     node: torch.Tensor,
     agg: torch.Tensor,
     present: torch.Tensor,
@@ -73,9 +72,7 @@ def encode(
     return torch.cat((h_hist, e_int), -1)
 
 
-def encode_future(
-    net: TrajectronNet, node_now: torch.Tensor, fut_local: torch.Tensor
-) -> torch.Tensor:
+def encode_future(net: StackedNet, node_now: torch.Tensor, fut_local: torch.Tensor) -> torch.Tensor:
     """The future ``y_e (K, R, 2 future_hidden)`` by a bi-LSTM.
 
     Args:

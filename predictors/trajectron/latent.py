@@ -14,25 +14,24 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import torch
 
-from predictors.stacked import lin
-
-if TYPE_CHECKING:
-    from predictors.trajectron.model import TrajectronNet
+from predictors.stacked import (
+    StackedNet,  # the TrajectronNet (model.py) its functions use
+    lin,
+)
 
 LOG_P_MAX = 6.0  # per-step log-likelihood clip of the original (log_p_yt_xz_max)
 
 
-def prior_logits(net: TrajectronNet, x: torch.Tensor) -> torch.Tensor:
+def prior_logits(net: StackedNet, x: torch.Tensor) -> torch.Tensor:
     """``(K, R, latent)`` logits of ``p(z|x)`` from the condition ``x (K, R, x_dim)``."""
     hid = torch.relu(lin(x, net.p("p1.w"), net.p("p1.b")))
     return lin(hid, net.p("p2.w"), net.p("p2.b"))
 
 
-def posterior_logits(net: TrajectronNet, x: torch.Tensor, y_e: torch.Tensor) -> torch.Tensor:
+def posterior_logits(net: StackedNet, x: torch.Tensor, y_e: torch.Tensor) -> torch.Tensor:
     """``(K, R, latent)`` logits of ``q(z|x,y)`` from ``x`` and the future's encoding ``y_e
     (K, R, 2 future_hidden)``."""
     hid = torch.relu(lin(torch.cat((x, y_e), -1), net.p("q1.w"), net.p("q1.b")))

@@ -62,7 +62,7 @@ def _paired(a: dict[int, dict], b: dict[int, dict], key: str) -> tuple[np.ndarra
 
 def random_twins(policies: list[str]) -> dict[str, str]:
     """Gate policy -> the random policy matched to its rate (see the module docstring)."""
-    from sim.experiments.sweep import auto_target
+    from sim.experiments.random_twin import auto_target
 
     out = {}
     for p in policies:
