@@ -10,7 +10,7 @@ should do. ``task:SCORE`` watches the same score over fewer agents, by this rule
    it (:func:`sim.geometry.corridor.corridor`): the agents the planner's gap acceptance
    weighs. Leaders are followed by both planners' s-t check, trailing agents yield to the ego.
 2. **Hypotheses**: every (member ``k``, mode ``z``) trajectory of a candidate is one
-   hypothesis (:func:`sim.planning.hypotheses.mode_hypotheses`) of weight
+   hypothesis (:func:`sim.planning.mode_hypotheses.mode_hypotheses`) of weight
    ``probs[k, a, z] / K``, the ensemble's mixture.
 3. **Conflict**: a hypothesis conflicts when the gap acceptance's test
    (:func:`sim.planning.crossing.zone_meetings`) finds it in a conflict zone of the ego's
@@ -50,7 +50,7 @@ from predictors.base import Prediction
 from sim.geometry.corridor import corridor
 from sim.geometry.route import Route
 from sim.planning.crossing import GapConfig, zone_meetings
-from sim.planning.hypotheses import mode_hypotheses
+from sim.planning.mode_hypotheses import mode_hypotheses
 from sim.types import ConflictZone, Snapshot
 
 

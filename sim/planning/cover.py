@@ -1,14 +1,21 @@
 """A bounded set of hypotheses per agent that covers a larger one: for the fallback planner's
 alternatives from predictions of unaligned members (latent samples, per-member clusters),
 which would otherwise give it up to 50 trajectories per agent (Trajectron++'s 5 x 10 draws).
+:func:`cover_alternatives` reduces padded per-agent sets; :func:`covered_alternatives` applies
+it to a prediction's alternatives as :func:`~sim.planning.hypotheses.build_hypotheses` picks
+them.
 """
 
 from __future__ import annotations
+
+from collections.abc import Callable
 
 import numpy as np
 
 from sim.errors import SimError
 from sim.geometry.route import wrap_angle
+from sim.planning.trajectories import headings_along
+from sim.types import Snapshot
 
 MAX_SAMPLED_ALTERNATIVES = 10
 """Most alternatives per agent the fallback planner checks from a prediction whose members'
@@ -109,3 +116,59 @@ def cover_alternatives(
     kb[g[:, None], reps] = True
     keep[big] = kb & okb
     return keep, out
+
+
+def covered_alternatives(
+    full: np.ndarray,
+    probs: np.ndarray,
+    grow: np.ndarray,
+    observed: Snapshot,
+    r_obs: np.ndarray,
+    picked: tuple[np.ndarray, np.ndarray, np.ndarray],
+    comes_near: Callable[[np.ndarray, np.ndarray], np.ndarray],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The alternatives ``picked = (k, a, z)`` of unaligned members (in that order) that
+    come near the route, reduced to at most :data:`MAX_SAMPLED_ALTERNATIVES` per agent by
+    :func:`~sim.planning.cover.cover_alternatives`, and the margins ``(H, T + 1)`` of all.
+
+    ``full (K, A, Z, T + 1, 2)`` the trajectories from now, ``probs (K, A, Z)``, ``grow (A,
+    T + 1)`` the agents' margins, ``r_obs (A,)`` their rows in ``observed``; ``comes_near``
+    the final filter of :func:`~sim.planning.hypotheses.build_hypotheses` (those it drops
+    are left to it)."""
+    k_i, a_i, z_i = picked
+    n_a = probs.shape[1]
+    if not (np.bincount(a_i, minlength=n_a) > MAX_SAMPLED_ALTERNATIVES).any():
+        return k_i, a_i, z_i, grow[a_i]
+    xy = full[k_i, a_i, z_i]  # (H, T + 1, 2)
+    near = comes_near(xy, grow[a_i])
+    big = np.bincount(a_i[near], minlength=n_a) > MAX_SAMPLED_ALTERNATIVES
+    if not big.any():
+        return k_i, a_i, z_i, grow[a_i]
+    # the near alternatives of the agents with too many, padded to (G, n) by agent
+    idx = np.flatnonzero(near & big[a_i])
+    idx = idx[np.argsort(a_i[idx], kind="stable")]
+    agents, start, counts = np.unique(a_i[idx], return_index=True, return_counts=True)
+    g_of = np.searchsorted(agents, a_i[idx])
+    col = np.arange(idx.size) - start[g_of]
+    slots = np.full((agents.size, int(counts.max())), -1)
+    slots[g_of, col] = idx
+    ok = slots >= 0
+    rows = np.where(ok, slots, slots[:, :1])
+    heading = headings_along(xy[idx], observed.heading[r_obs[a_i[idx]]])
+    hd = np.empty((*slots.shape, xy.shape[1]))
+    hd[g_of, col] = heading
+    hd[~ok] = 0.0
+    keep, margin = cover_alternatives(
+        xy[rows],
+        ok,
+        np.where(ok, probs[k_i[rows], a_i[rows], z_i[rows]], -1.0),
+        hd,
+        observed.size[r_obs[agents]],
+        grow[agents],
+        limit=MAX_SAMPLED_ALTERNATIVES,
+    )
+    kept = np.ones(k_i.size, bool)
+    kept[idx] = keep[g_of, col]
+    out = grow[a_i]
+    out[idx] = margin[g_of, col]
+    return k_i[kept], a_i[kept], z_i[kept], out[kept]

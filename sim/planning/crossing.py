@@ -43,7 +43,9 @@ import numpy as np
 from predictors.base import KINDS
 from sim.geometry.corridor import corridor
 from sim.geometry.route import Route
-from sim.planning.hypotheses import Hypotheses, extend, on_route
+from sim.planning.hypotheses import Hypotheses
+from sim.planning.route_footprints import on_route
+from sim.planning.trajectories import extend
 from sim.types import ConflictZone, Snapshot
 
 ALIGNED_RAD = np.deg2rad(30.0)

@@ -3,12 +3,17 @@
 A hypothesis is one trajectory of one agent at ``t = 0, 0.5, ..., T * 0.5 s`` (now plus the
 ``T`` predicted frames, ``T = prediction.horizon``, ``TF`` without a prediction) with its
 footprint and a safety margin that may grow with time.
+
+This module builds the planners' hypotheses (:func:`build_hypotheses`: a primary one per
+agent, and the fallback's alternatives); around it: :mod:`sim.planning.trajectories`
+(constant-velocity futures, extension past the horizon, headings along a trajectory),
+:mod:`sim.planning.cover` (the bounded set of sampled alternatives),
+:mod:`sim.planning.route_footprints` (hypotheses seen from the ego's route) and
+:mod:`sim.planning.mode_hypotheses` (every member's every mode, for the task gate).
 """
 
 from __future__ import annotations
 
-import functools
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -16,9 +21,10 @@ import numpy as np
 from predictors.base import FRAME_DT_S, KINDS, TF, Prediction
 from sim.errors import SimError
 from sim.geometry.corridor import corridor
-from sim.geometry.route import Route, wrap_angle
+from sim.geometry.route import Route
 from sim.planning.config import PlannerConfig
-from sim.planning.cover import MAX_SAMPLED_ALTERNATIVES, cover_alternatives
+from sim.planning.cover import covered_alternatives
+from sim.planning.trajectories import constant_velocity, extend, headings_along
 from sim.types import Snapshot
 
 
@@ -66,141 +72,8 @@ class Hypotheses:
         )
 
 
-@dataclass(frozen=True)
-class RouteFootprints:
-    """Hypotheses seen from the ego route, on the plan grid ``(H, T)`` (metres).
-
-    Attributes:
-        s: arc length of the centre along the route; d: signed lateral offset.
-        ext: half extent of the footprint along the route; lat: half extent across it.
-        margin: the hypothesis margin.
-        rel_heading: heading relative to the route's at the projection, radians in
-            ``(-pi, pi]``, at the nearest 2 Hz frame (``None`` unless asked for).
-    """
-
-    s: np.ndarray
-    d: np.ndarray
-    ext: np.ndarray
-    lat: np.ndarray
-    margin: np.ndarray
-    rel_heading: np.ndarray | None = None
-
-
-def on_route(
-    hyp: Hypotheses, route: Route, times: np.ndarray, *, rel_heading: bool = False
-) -> RouteFootprints:
-    """Project the 2 Hz hypotheses onto ``route`` and interpolate them to ``times (T,)``
-    (``rel_heading``: also the relative heading, at the nearest frame)."""
-    hs, hd, hh = route.project(hyp.xy)  # (H, T+1) each
-    rel = wrap_angle(hyp.heading - hh)
-    cos, sin = np.abs(np.cos(rel)), np.abs(np.sin(rel))
-    length, width = hyp.size[:, None, 0], hyp.size[:, None, 1]
-    ext = 0.5 * (length * cos + width * sin)
-    lat = 0.5 * (length * sin + width * cos)
-    idx, idx_hi, w, w_lo = _grid_weights(hyp.xy.shape[1], times)
-    # the five quantities interpolated in one pass (the same operations per element)
-    x = np.empty((5, *hs.shape))  # (5, H, F)
-    x[0], x[1], x[2], x[3], x[4] = hs, hd, ext, lat, hyp.margin
-    g = x[:, :, idx] * w_lo + x[:, :, idx_hi] * w  # (5, H, T)
-    rel_t = rel[:, np.where(w >= 0.5, idx_hi, idx)] if rel_heading else None
-    return RouteFootprints(g[0], g[1], g[2], g[3], g[4], rel_t)
-
-
-_GridWeights = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
-_GRID_WEIGHTS: dict[tuple[int, bytes], _GridWeights] = {}
-
-
-def _grid_weights(n_frames: int, times: np.ndarray) -> _GridWeights:
-    """``(T,)`` left and right frame index, the right weight ``w`` and ``1 - w`` of linear
-    interpolation from the 2 Hz frames ``0, 0.5, ... s`` to ``times (T,)`` (the plan grid is
-    the same every step: computed once per grid)."""
-    key = (n_frames, np.asarray(times, dtype=np.float64).tobytes())
-    if key not in _GRID_WEIGHTS:
-        t_h = np.arange(n_frames) * FRAME_DT_S
-        idx = np.clip(np.searchsorted(t_h, times, side="right") - 1, 0, t_h.size - 2)
-        w = (times - t_h[idx]) / FRAME_DT_S
-        _GRID_WEIGHTS[key] = (idx, idx + 1, w, 1.0 - w)
-    return _GRID_WEIGHTS[key]
-
-
-def _headings(xy: np.ndarray, heading0: np.ndarray) -> np.ndarray:
-    """``(H, F)`` heading along each trajectory, the current heading where it barely moves.
-
-    Frame ``i`` takes the direction of the last step before it that moved more than 0.2 m,
-    else ``heading0``: a forward fill, done as an index selection (no arithmetic)."""
-    step = xy[:, 1:] - xy[:, :-1]  # (H, F-1, 2), as np.diff
-    moving = np.hypot(step[..., 0], step[..., 1]) > 0.2
-    ang = np.arctan2(step[..., 1], step[..., 0])
-    n_h, n_f = xy.shape[:2]
-    vals = np.empty((n_h, n_f))
-    vals[:, 0] = heading0
-    vals[:, 1:] = ang
-    src = np.zeros((n_h, n_f), dtype=np.intp)
-    src[:, 1:] = moving * np.arange(1, n_f)  # column of vals each step offers (0: none)
-    np.maximum.accumulate(src, axis=1, out=src)  # the last moving step so far
-    return vals[np.arange(n_h)[:, None], src]
-
-
-def constant_velocity(
-    xy: np.ndarray, heading: np.ndarray, speed: np.ndarray, frames: int = TF
-) -> np.ndarray:
-    """``(A, frames + 1, 2)`` straight-line futures at constant speed at ``0, FRAME_DT_S, ...
-    frames * FRAME_DT_S`` seconds (``xy (A, 2)`` metres, ``heading (A,)`` radians, ``speed
-    (A,)`` m/s)."""
-    vel = np.empty((heading.shape[0], 2))  # (A, 2) m/s
-    vel[:, 0] = np.cos(heading) * speed
-    vel[:, 1] = np.sin(heading) * speed
-    return xy[:, None, :] + vel[:, None, :] * _frame_times(frames)
-
-
-@functools.cache
-def _frame_times(frames: int) -> np.ndarray:
-    """``(frames + 1, 1)`` seconds of the 2 Hz frames from now (read-only, built once)."""
-    times = (np.arange(frames + 1) * FRAME_DT_S)[:, None]
-    times.setflags(write=False)
-    return times
-
-
 VEHICLE_KINDS = np.array([KINDS.index(k) for k in ("car", "truck", "bus", "motorcycle")])
 """Kinds that wait for a committed ego (pedestrians and bicycles keep their prediction)."""
-
-
-def extend(
-    xy: np.ndarray, horizon_s: float, dt_s: float = FRAME_DT_S, max_speed_mps: float = 20.0
-) -> np.ndarray:
-    """``(H, F', 2)``: trajectories ``xy (H, F, 2)`` sampled every ``dt_s`` from now, continued
-    up to ``horizon_s`` (``F' = horizon_s / dt_s + 1``) along the direction of their last step
-    with the speed and acceleration of their last two steps, the speed kept in ``[0,
-    max_speed_mps]``: an agent predicted to brake comes to a stop (it does not creep on into
-    the junction), one predicted to accelerate does so up to the cap."""
-    n_h, n_f = xy.shape[:2]
-    n_out = max(n_f, int(round(horizon_s / dt_s)) + 1)
-    out = np.empty((n_h, n_out, 2))
-    out[:, :n_f] = xy
-    if n_out > n_f and n_f >= 2:
-        step = xy[:, -1] - xy[:, -2]  # (H, 2)
-        length = np.hypot(step[:, 0], step[:, 1])
-        v_step = length / dt_s  # the last step's mean speed, half a step before its end
-        prev = xy[:, -2] - xy[:, -3] if n_f >= 3 else step
-        a = (v_step - np.hypot(prev[:, 0], prev[:, 1]) / dt_s) / dt_s  # (H,) m/s^2
-        v = np.maximum(v_step + 0.5 * a * dt_s, 0.0)  # the speed at the last frame
-        unit = np.where(length[:, None] > 1e-9, step / np.maximum(length, 1e-9)[:, None], 0.0)
-        t = np.arange(1, n_out - n_f + 1) * dt_s  # (E,) seconds past the last frame
-        # distance covered under v + a t, clamped to [0, max]: integrate on a fine grid
-        fine = np.linspace(0.0, t[-1], 8 * t.size + 1)
-        speed = np.clip(v[:, None] + a[:, None] * fine[None], 0.0, max(max_speed_mps, 0.0))
-        dist = np.concatenate(
-            [
-                np.zeros((n_h, 1)),
-                np.cumsum(0.5 * (speed[:, 1:] + speed[:, :-1]) * np.diff(fine), 1),
-            ],
-            axis=1,
-        )
-        covered = dist[:, 8 * np.arange(1, t.size + 1)]  # (H, E) at the frame times
-        out[:, n_f:] = xy[:, -1:, :] + covered[..., None] * unit[:, None, :]
-    elif n_out > n_f:
-        out[:, n_f:] = xy[:, -1:, :]
-    return out
 
 
 def build_hypotheses(
@@ -344,7 +217,7 @@ def build_hypotheses(
             else:
                 spread = np.sqrt(np.mean(np.sum((tops - mean[None]) ** 2, axis=-1), axis=0))
                 grow_primary = np.minimum(c.spread_gain * spread, c.max_spread_margin_m)
-                k_i, a_i, z_i, grow_alt = _covered(
+                k_i, a_i, z_i, grow_alt = covered_alternatives(
                     full, probs, grow_primary, observed, r_obs, (k_i, a_i, z_i), comes_near
                 )
             xys.append(mean)
@@ -380,100 +253,11 @@ def build_hypotheses(
     xy, src, margin, primary = xy[keep], src[keep], margin[keep], primary[keep]
     return Hypotheses(
         xy=xy,
-        heading=_headings(xy, observed.heading[src]),
+        heading=headings_along(xy, observed.heading[src]),
         size=observed.size[src],
         margin=margin,
         agent_id=observed.ids[src].astype(np.int64),
         in_lane=lane_of[src],
         primary=primary,
         trailing=trailing_of[src],
-    )
-
-
-def _covered(
-    full: np.ndarray,
-    probs: np.ndarray,
-    grow: np.ndarray,
-    observed: Snapshot,
-    r_obs: np.ndarray,
-    picked: tuple[np.ndarray, np.ndarray, np.ndarray],
-    comes_near: Callable[[np.ndarray, np.ndarray], np.ndarray],
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """The alternatives ``picked = (k, a, z)`` of unaligned members (in that order) that
-    come near the route, reduced to at most :data:`MAX_SAMPLED_ALTERNATIVES` per agent by
-    :func:`~sim.planning.cover.cover_alternatives`, and the margins ``(H, T + 1)`` of all.
-
-    ``full (K, A, Z, T + 1, 2)`` the trajectories from now, ``probs (K, A, Z)``, ``grow (A,
-    T + 1)`` the agents' margins, ``r_obs (A,)`` their rows in ``observed``; ``comes_near``
-    the final filter of :func:`build_hypotheses` (those it drops are left to it)."""
-    k_i, a_i, z_i = picked
-    n_a = probs.shape[1]
-    if not (np.bincount(a_i, minlength=n_a) > MAX_SAMPLED_ALTERNATIVES).any():
-        return k_i, a_i, z_i, grow[a_i]
-    xy = full[k_i, a_i, z_i]  # (H, T + 1, 2)
-    near = comes_near(xy, grow[a_i])
-    big = np.bincount(a_i[near], minlength=n_a) > MAX_SAMPLED_ALTERNATIVES
-    if not big.any():
-        return k_i, a_i, z_i, grow[a_i]
-    # the near alternatives of the agents with too many, padded to (G, n) by agent
-    idx = np.flatnonzero(near & big[a_i])
-    idx = idx[np.argsort(a_i[idx], kind="stable")]
-    agents, start, counts = np.unique(a_i[idx], return_index=True, return_counts=True)
-    g_of = np.searchsorted(agents, a_i[idx])
-    col = np.arange(idx.size) - start[g_of]
-    slots = np.full((agents.size, int(counts.max())), -1)
-    slots[g_of, col] = idx
-    ok = slots >= 0
-    rows = np.where(ok, slots, slots[:, :1])
-    heading = _headings(xy[idx], observed.heading[r_obs[a_i[idx]]])
-    hd = np.empty((*slots.shape, xy.shape[1]))
-    hd[g_of, col] = heading
-    hd[~ok] = 0.0
-    keep, margin = cover_alternatives(
-        xy[rows],
-        ok,
-        np.where(ok, probs[k_i[rows], a_i[rows], z_i[rows]], -1.0),
-        hd,
-        observed.size[r_obs[agents]],
-        grow[agents],
-        limit=MAX_SAMPLED_ALTERNATIVES,
-    )
-    kept = np.ones(k_i.size, bool)
-    kept[idx] = keep[g_of, col]
-    out = grow[a_i]
-    out[idx] = margin[g_of, col]
-    return k_i[kept], a_i[kept], z_i[kept], out[kept]
-
-
-def mode_hypotheses(
-    observed: Snapshot, prediction: Prediction, pred_rows: np.ndarray, obs_rows: np.ndarray
-) -> Hypotheses:
-    """Every (member, mode) trajectory of some agents as its own hypothesis, margin 0.
-
-    Args:
-        observed: the observed snapshot (current positions, headings, sizes).
-        prediction: the prediction holding the agents.
-        pred_rows: ``(A,)`` the agents' rows in ``prediction``.
-        obs_rows: ``(A,)`` the same agents' rows in ``observed``.
-
-    Returns:
-        ``H = A * K * Z`` hypotheses in (agent, member, mode) order: hypothesis ``(a * K + k)
-        * Z + z`` is now plus ``prediction.traj[k, pred_rows[a], z]`` (``T + 1`` frames), with
-        the agent's size and the heading along the trajectory; ``in_lane``, ``primary`` and
-        ``trailing`` are left unset (``None``).
-    """
-    k, _, z, t = prediction.traj.shape[:4]
-    a = int(np.asarray(pred_rows).size)
-    traj = prediction.traj[:, pred_rows]  # (K, A, Z, T, 2)
-    xy = np.empty((a, k, z, t + 1, 2))
-    xy[:, :, :, 0] = observed.xy[obs_rows][:, None, None]
-    xy[:, :, :, 1:] = traj.transpose(1, 0, 2, 3, 4)
-    xy = xy.reshape(a * k * z, t + 1, 2)
-    src = np.repeat(np.asarray(obs_rows), k * z)
-    return Hypotheses(
-        xy=xy,
-        heading=_headings(xy, observed.heading[src]),
-        size=observed.size[src],
-        margin=np.zeros((xy.shape[0], t + 1)),
-        agent_id=observed.ids[src].astype(np.int64),
     )

@@ -43,8 +43,9 @@ from predictors.base import Prediction
 from sim.geometry.route import Route, RouteCache
 from sim.planning.config import PlannerConfig
 from sim.planning.crossing import GapConfig, check_gap
-from sim.planning.hypotheses import Hypotheses, build_hypotheses, on_route
+from sim.planning.hypotheses import Hypotheses, build_hypotheses
 from sim.planning.profiles import speed_profiles
+from sim.planning.route_footprints import on_route
 from sim.planning.yielding import zone_claims, zone_ok
 from sim.types import GateDecision, RoadMap, Snapshot
 

@@ -32,7 +32,8 @@ import numpy as np
 
 from sim.geometry.route import Route
 from sim.planning.config import PlannerConfig
-from sim.planning.hypotheses import Hypotheses, on_route
+from sim.planning.hypotheses import Hypotheses
+from sim.planning.route_footprints import on_route
 from sim.types import ConflictZone
 
 _ZONE_ARRAYS: list[tuple[tuple[ConflictZone, ...], tuple[np.ndarray, ...]]] = []

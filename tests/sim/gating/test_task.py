@@ -17,7 +17,7 @@ from sim.gating.policies import GateInput, TaskGated, make_policy, needs_calibra
 from sim.gating.task import TaskConfig, task_relevance
 from sim.geometry.route import Route
 from sim.planning.crossing import check_gap
-from sim.planning.hypotheses import mode_hypotheses
+from sim.planning.mode_hypotheses import mode_hypotheses
 from sim.types import ConflictZone
 from tests.fakes.sim import scene, straight_map
 

@@ -7,7 +7,7 @@ from dataclasses import fields, replace
 import numpy as np
 import pytest
 
-import sim.planning.hypotheses as hyp_mod
+import sim.planning.cover as cover_mod
 from predictors.base import MANEUVERS
 from sim.errors import SimError
 from sim.geometry.route import Route, wrap_angle
@@ -49,7 +49,7 @@ def test_aligned_predictions_are_untouched_bit_for_bit(monkeypatch):
     grip = replace(agents_prediction(snap, members=5, modes=4), mode_names=MANEUVERS)
     assert grip.modes_aligned
     got = conservative(snap, grip)
-    monkeypatch.setattr(hyp_mod, "MAX_SAMPLED_ALTERNATIVES", 10**6)  # no cover at all
+    monkeypatch.setattr(cover_mod, "MAX_SAMPLED_ALTERNATIVES", 10**6)  # no cover at all
     want = conservative(snap, grip)
     for f in fields(got):
         a, b = getattr(got, f.name), getattr(want, f.name)
@@ -63,7 +63,7 @@ def test_unaligned_samples_give_at_most_the_limit_per_agent(monkeypatch):
     for agent in (1, 2):
         alt = (hyp.agent_id == agent) & ~hyp.primary
         assert 1 <= alt.sum() <= MAX_SAMPLED_ALTERNATIVES
-    monkeypatch.setattr(hyp_mod, "MAX_SAMPLED_ALTERNATIVES", 10**6)
+    monkeypatch.setattr(cover_mod, "MAX_SAMPLED_ALTERNATIVES", 10**6)
     full = conservative(snap, pred)
     assert (~full.primary).sum() > (~hyp.primary).sum()  # 5 x 10 draws per agent before
 
@@ -72,7 +72,7 @@ def test_every_dropped_sample_lies_inside_a_kept_one_grown_by_its_margin(monkeyp
     snap = crossing_scene()
     pred = agents_prediction(snap, members=5, modes=10, spread_m=3.0, aligned=False)
     hyp = conservative(snap, pred)
-    monkeypatch.setattr(hyp_mod, "MAX_SAMPLED_ALTERNATIVES", 10**6)
+    monkeypatch.setattr(cover_mod, "MAX_SAMPLED_ALTERNATIVES", 10**6)
     full = conservative(snap, pred)
     for i in np.flatnonzero(~full.primary):
         mine = np.flatnonzero((hyp.agent_id == full.agent_id[i]) & ~hyp.primary)

@@ -9,7 +9,8 @@ import pytest
 from predictors.base import FRAME_DT_S, KINDS, TF
 from sim.geometry.route import Route
 from sim.planning.crossing import GapConfig, check_gap, go_times
-from sim.planning.hypotheses import Hypotheses, extend
+from sim.planning.hypotheses import Hypotheses
+from sim.planning.trajectories import extend
 from sim.types import ConflictZone, Snapshot
 
 CAR, PED = KINDS.index("car"), KINDS.index("pedestrian")

@@ -7,8 +7,9 @@ import pytest
 
 from predictors.base import TF
 from sim.geometry.route import Route
-from sim.planning.hypotheses import Hypotheses, on_route
+from sim.planning.hypotheses import Hypotheses
 from sim.planning.planner import PlannerConfig, fallback_planner, nominal_planner
+from sim.planning.route_footprints import on_route
 from sim.types import ConflictZone, GateDecision
 from tests.fakes.sim import cv_prediction, scene, straight_map
 
