@@ -1,4 +1,5 @@
-"""Process-wide libsumo state and the fixed pieces of a SUMO run (options, the ego's vType).
+"""Process-wide libsumo state and the fixed pieces of a SUMO run (the command line, the ego's
+vType and its insertion).
 
 libsumo holds one simulation per process: :class:`Runtime` records whether it was started
 and which ``SumoWorld`` owns it; :func:`close_libsumo` runs at exit (SUMO writes its outputs,
@@ -9,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 from collections.abc import Sequence
+from pathlib import Path
 
 import libsumo
 import numpy as np
@@ -59,6 +61,45 @@ def close_libsumo() -> None:
         Runtime.started = False
         with contextlib.suppress(SUMO_ERRORS):
             libsumo.close()
+
+
+def sumo_command(
+    inputs: Sequence[str],
+    seed: int,
+    dt_s: float,
+    ssm_output: Path | None,
+    extra: Sequence[str] = (),
+) -> list[str]:
+    """The SUMO command line (without the binary) of an episode: the network and demand
+    ``inputs`` (``-n``/``-r`` or ``-c``), ``seed``, the step ``dt_s`` (s), collisions checked on
+    junctions with action ``warn`` and only physical overlaps counting, the ego's SSM device
+    writing to ``ssm_output`` (its folder is created; ``None``: no device), then ``extra``."""
+    args = [
+        *inputs,
+        "--seed",
+        str(int(seed)),
+        "--step-length",
+        f"{dt_s:g}",
+        "--no-step-log",
+        "true",
+        "--no-warnings",
+        "true",
+        "--duration-log.disable",
+        "true",
+        "--collision.check-junctions",
+        "true",
+        "--collision.action",
+        "warn",
+        "--intermodal-collision.action",
+        "warn",
+        "--collision.mingap-factor",
+        "0",
+    ]
+    if ssm_output is not None:
+        ssm_output.parent.mkdir(parents=True, exist_ok=True)
+        args += ["--device.ssm.explicit", EGO_ID, "--device.ssm.file", str(ssm_output)]
+        args += list(SSM_ARGS)
+    return args + list(extra)
 
 
 def define_ego_type() -> None:

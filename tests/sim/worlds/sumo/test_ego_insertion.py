@@ -69,7 +69,7 @@ def test_preset_ego_never_starts_overlapping(make_world, seed: int) -> None:
     snap = _first_ego_snapshot(world, seed)
     assert _ego_gap(snap) >= EGO_INSERT_GAP_M - 0.5  # minus a step of relative motion
     assert not [c for c in snap.collisions if c.involves(snap.ego_id)]
-    nominal = world._ego_depart_pos
+    nominal = world._ego.spawn.depart_pos_m
     assert nominal - EGO_INSERT_MAX_SHIFT_M - 1e-6 <= world.ego_start_pos_m <= nominal + 1e-6
     # it starts inside the radius of interest, so the snapshot shows what is ahead of it
     front = snap.xy[snap.ego] + 0.5 * snap.size[snap.ego, 0] * np.array(
@@ -104,7 +104,7 @@ def test_queued_lane_delays_or_shifts_the_ego(make_world, seed: int) -> None:
     snap = _first_ego_snapshot(world, seed, max_steps=600)
     assert _ego_gap(snap) >= EGO_INSERT_GAP_M - 0.5
     assert not [c for c in snap.collisions if c.involves(snap.ego_id)]
-    moved = world.ego_start_pos_m < world._ego_depart_pos - 1e-6
+    moved = world.ego_start_pos_m < world._ego.spawn.depart_pos_m - 1e-6
     delayed = world.ego_depart_t_s > world._t0 + 1e-6
     assert moved or delayed  # the nominal spot was in the queue
 
