@@ -9,8 +9,8 @@ repeat:
   (``info["plan_accel_mps2"]``, so the ego drives exactly as in the run), steps per second of
   wall time from the reset's return to the episode's end (the observation, reward, cost,
   ``info`` and the final metrics included; the reset excluded);
-- ``run_steps_per_s``: the ``run`` loop (:class:`sim.loop.ClosedLoop` stepped as
-  :func:`sim.loop.run_episode` steps it) over the same steps (the environment ends the
+- ``run_steps_per_s``: the ``run`` loop (:class:`sim.loop.closed_loop.ClosedLoop` stepped as
+  :func:`sim.loop.closed_loop.run_episode` steps it) over the same steps (the environment ends the
   episode when the ego has crossed the junction; the run is stopped there), wall time from
   the reset's return to the end of ``finish()``;
 - ``env_over_run`` = env / run steps per second (1 = no overhead);
@@ -37,7 +37,8 @@ def _run_once(spec, seed: int, steps: int) -> tuple[float, float, int]:
     """``(wall seconds, seconds of the loop's stages, steps)`` of the ``run`` loop's first
     ``steps`` steps and its ``finish``."""
     from sim.experiments.spec import build_components
-    from sim.loop import ClosedLoop, LoopConfig
+    from sim.loop.closed_loop import ClosedLoop
+    from sim.loop.config import LoopConfig
 
     parts = build_components(spec, need_calibration=False)
     loop = ClosedLoop(

@@ -39,7 +39,7 @@ def _run(quick: bool) -> dict:
     from sim.experiments.spec import RunSpec, build_components
     from sim.gating.policies import GateInput, Policy, TaskGated, make_policy
     from sim.gating.task import task_relevance
-    from sim.loop import run_episode
+    from sim.loop.closed_loop import run_episode
 
     duration = 15.0 if quick else 40.0
     spec = RunSpec(SCENARIO, predictor="grip", overrides={"duration_s": duration})

@@ -95,7 +95,7 @@ def _scenario(duration_s: float):
 
 def _best_episode(repeats: int, *args, **kwargs):
     """The run of ``run_episode(*args, **kwargs)`` with the least loop time of ``repeats``."""
-    from sim.loop import run_episode
+    from sim.loop.closed_loop import run_episode
 
     return min((run_episode(*args, **kwargs) for _ in range(repeats)), key=_loop_seconds)
 
@@ -106,7 +106,7 @@ def cpu_rtf(short_s: float, long_s: float, *args, **kwargs) -> float:
     ``long_s`` and ``short_s`` seconds, their difference over the ``long_s - short_s``
     simulated seconds between them (the start-up and warm-up cancel; the time the process
     waits for a core is not counted). ``run_episode``'s own stage times are wall clock."""
-    from sim.loop import run_episode
+    from sim.loop.closed_loop import run_episode
 
     cpu = []
     for dur in (short_s, long_s):
@@ -170,7 +170,8 @@ def _run(quick: bool) -> dict:
 def loop_figures(quick: bool = False) -> dict:
     """Everything but ``sweep``: the loop's speed per predictor, with the tracker, and with
     the recorder (call inside :func:`run`'s one-thread setting, or set it yourself)."""
-    from sim.loop import LoopConfig, run_episode
+    from sim.loop.closed_loop import run_episode
+    from sim.loop.config import LoopConfig
     from sim.recording.rerun_recorder import RerunRecorder
 
     duration = 15.0 if quick else 40.0

@@ -144,7 +144,8 @@ def _loop(quick: bool, pgp) -> dict:
     from detectors.detector import FailureDetector
     from predictors.baselines.kinematic import KinematicPredictor
     from scenarios.loader import load_scenario
-    from sim.loop import LoopConfig, run_episode
+    from sim.loop.closed_loop import run_episode
+    from sim.loop.config import LoopConfig
 
     sc = load_scenario(SCENARIO, shift_level=0.0)
     ep = sc.episode.model_copy(update={"duration_s": 8.0 if quick else 40.0})

@@ -101,7 +101,7 @@ def _loop(quick: bool) -> dict:
     """The closed loop with the shipped ensemble (see the module docstring)."""
     from bench.bench_loop import STAGES, _bare_world, _best_episode, _figures, _scenario, cpu_rtf
     from sim.experiments.spec import RunSpec, build_components
-    from sim.loop import LoopConfig
+    from sim.loop.config import LoopConfig
 
     duration, repeats = (15.0, 1) if quick else (40.0, 2)
     sc = _scenario(duration)

@@ -14,7 +14,7 @@ The conformal gate calibration draws its one step per calibration episode from a
 Each numpy stream is ``default_rng(SeedSequence([seed, *STREAM_KEYS[stream]]))``: distinct
 keys give independent streams, and the same ``(seed, stream)`` gives the same draws in
 ``predguard run``, ``sweep``, ``calibrate-gate`` and ``collect`` alike, which all drive the
-episode through :func:`sim.loop.run_episode`.
+episode through :func:`sim.loop.closed_loop.run_episode`.
 """
 
 from __future__ import annotations

@@ -29,7 +29,7 @@ def record_episode(out: Path, level: float, seed: int, policy: str) -> tuple[Pat
     from sim.experiments.provenance import provenance, recording_properties
     from sim.experiments.spec import RunSpec, build_components
     from sim.gating.policies import needs_calibration
-    from sim.loop import run_episode
+    from sim.loop.closed_loop import run_episode
     from sim.recording.rerun_recorder import RerunRecorder
 
     spec = RunSpec(SCENARIO)

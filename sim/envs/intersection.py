@@ -1,4 +1,5 @@
-"""``IntersectionEnv``: the closed loop (:class:`sim.loop.ClosedLoop`) as a gymnasium environment.
+"""``IntersectionEnv``: the closed loop (:class:`sim.loop.closed_loop.ClosedLoop`) as a gymnasium
+environment.
 
 The agent drives the ego's longitudinal acceleration; everything else is the loop of
 ``predguard run``: the world (SUMO or highway-env), sensing, the tracker, the predictor and
@@ -58,7 +59,10 @@ from sim.envs.observation import (
 )
 from sim.errors import SimError
 from sim.gating.policies import GateInput, Policy, needs_calibration
-from sim.loop import ClosedLoop, LoopConfig, StepView, resolve_policy
+from sim.loop.closed_loop import ClosedLoop
+from sim.loop.config import LoopConfig
+from sim.loop.policy_setup import resolve_policy
+from sim.loop.step_view import StepView
 from sim.metrics.step_ttc import min_ttc_now
 from sim.planning.config import PlannerConfig
 from sim.recording.recorder import Recorder

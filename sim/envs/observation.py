@@ -51,7 +51,7 @@ from gymnasium import spaces
 from predictors.base import KINDS, MANEUVERS
 from sim.errors import SimError
 from sim.geometry.route import JUNCTION_RADIUS_M, Route, junction_span
-from sim.loop import StepView
+from sim.loop.step_view import StepView
 from sim.types import RoadMap
 
 EGO_FEATURES = (

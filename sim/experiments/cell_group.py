@@ -111,7 +111,8 @@ def cell_record(
     """
     from sim.experiments.provenance import provenance
     from sim.gating.policies import needs_calibration
-    from sim.loop import LoopConfig, run_episode
+    from sim.loop.closed_loop import run_episode
+    from sim.loop.config import LoopConfig
 
     cpu0 = time.process_time() if cpu_at_start is None else cpu_at_start
     record = _base_record(cell, policy_name, warmup, spec, started_at)

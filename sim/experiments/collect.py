@@ -13,7 +13,8 @@ Every episode runs in its own worker process with its own world
 libsumo allows one instance per process, and SUMO's results depend on the episodes a process
 ran before). Episode ``i`` uses seed ``seed + i``.
 What one episode does is in :mod:`sim.experiments.collect_episode`: the closed loop
-(:func:`sim.loop.run_episode`) with the data-collection ego driver and a window-cutting sink.
+(:func:`sim.loop.closed_loop.run_episode`) with the data-collection ego driver and a
+window-cutting sink.
 """
 
 from __future__ import annotations

@@ -18,7 +18,8 @@ import numpy as np
 from predictors.base import FRAME_DT_S, KINDS, MANEUVERS, TF, TH, PredictionInput
 from predictors.data.dataset import SceneWindows
 from sim.errors import SimError
-from sim.loop import LoopConfig, run_episode
+from sim.loop.closed_loop import run_episode
+from sim.loop.config import LoopConfig
 from sim.metrics.maneuver_labels import STOP, label_maneuvers
 from sim.perception.history import HistoryBuffer
 from sim.planning.speed_keeper import SpeedKeeper
@@ -44,8 +45,8 @@ class _Track:
 
 
 class WindowCutter:
-    """The closed loop's :class:`~sim.loop.StepSink` of ``collect``: keeps the ground truth
-    and the observed 2 Hz history, and marks a window every ``stride_s``.
+    """The closed loop's :class:`~sim.loop.step_view.StepSink` of ``collect``: keeps the ground
+    truth and the observed 2 Hz history, and marks a window every ``stride_s``.
 
     Args:
         stride_s: seconds between windows, a positive multiple of the episode step.
@@ -111,7 +112,7 @@ def collect_windows(
     """Roll out one episode of ``world``'s scenario with the data-collection ego driver and
     cut its scene windows.
 
-    The episode is the closed loop (:func:`sim.loop.run_episode`) with the
+    The episode is the closed loop (:func:`sim.loop.closed_loop.run_episode`) with the
     :class:`~sim.planning.speed_keeper.SpeedKeeper` as the ego's controller, no predictor,
     the ``ungated`` policy and a :class:`WindowCutter` as its sink; it runs until the world
     is done (also after the ego has left). Its seeds are the loop's (:mod:`sim.seeding`).

@@ -30,7 +30,7 @@ THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
 PRELOAD = (
     "torch",
     "libsumo",
-    "sim.loop",
+    "sim.loop.closed_loop",
     "sim.experiments.sweep",
     "sim.experiments.pin_code_state",  # the commit of the code imported (see there)
 )

@@ -168,7 +168,10 @@ def collect_episode(spec: RunSpec, seed: int, rollouts: Rollouts | None = None) 
     """Run one calibration episode of ``spec`` and collect its gate statistics."""
     from sim.experiments.gate_conformal import step_labels
     from sim.gating.policies import needs_calibration
-    from sim.loop import ClosedLoop, LoopConfig, _truth_ids, resolve_policy
+    from sim.loop.closed_loop import ClosedLoop
+    from sim.loop.config import LoopConfig
+    from sim.loop.policy_setup import resolve_policy
+    from sim.loop.prediction_stage import truth_ids_for
 
     r = rollouts or Rollouts()
     parts = build_components(spec, need_calibration=needs_calibration(r.policy))
@@ -186,7 +189,7 @@ def collect_episode(spec: RunSpec, seed: int, rollouts: Rollouts | None = None) 
                 # the gate watched tracks; the online detection judged the world agents
                 # behind them: the step's watched ids in the world's id space
                 for seq in (collector.relevant_ids, collector.task_ids):
-                    seq[-1] = _truth_ids(view.observed, view.truth_ids, seq[-1])
+                    seq[-1] = truth_ids_for(view.observed, view.truth_ids, seq[-1])
     except BaseException:
         loop.close()
         raise

@@ -15,7 +15,8 @@ from scenarios.loader import load_scenario
 from scenarios.spec import Turn
 from sim.cli.app import main
 from sim.errors import SimError
-from sim.loop import LoopConfig, run_episode
+from sim.loop.closed_loop import run_episode
+from sim.loop.config import LoopConfig
 from sim.metrics.episode import EpisodeMetrics
 from sim.planning.planner import PlannerConfig, nominal_planner
 from sim.types import GateDecision
@@ -256,7 +257,7 @@ def test_closed_loop_recording_verifies_and_reads_back(tmp_path):
 def test_the_stepper_equals_run_episode_and_takes_an_external_command():
     """ClosedLoop driven step by step with the plan's own command gives run_episode's
     metrics; a command of its own moves the ego as commanded."""
-    from sim.loop import ClosedLoop
+    from sim.loop.closed_loop import ClosedLoop
 
     sc = short(duration_s=4.0)
     ref = run_episode(sc, 3, "gated:TE", ConstantVelocityPredictor(), FailureDetector(), cal())
@@ -285,7 +286,7 @@ def test_the_stepper_equals_run_episode_and_takes_an_external_command():
 
 
 def test_tracking_feeds_tracks_and_reports_clear_mot_metrics():
-    from sim.loop import ClosedLoop
+    from sim.loop.closed_loop import ClosedLoop
     from sim.perception.tracker import TRACK_ID_BASE
 
     sc = short(duration_s=5.0)

@@ -9,7 +9,8 @@ import pytest
 
 from sim.errors import SimError
 from sim.experiments.spec import RunSpec
-from sim.loop import LoopConfig, run_episode
+from sim.loop.closed_loop import run_episode
+from sim.loop.config import LoopConfig
 from tests.fakes.sim import ConstantVelocityPredictor, short
 
 SEED = 2  # the ego appears at 10.6 s, crosses 16.2 s later and leaves on its exit at 30.4 s

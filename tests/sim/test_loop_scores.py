@@ -10,7 +10,8 @@ from detectors.calibration import Calibration
 from detectors.detector import FailureDetector
 from sim.errors import SimError
 from sim.gating.policies import Gated, GateInput, Policy, make_policy
-from sim.loop import run_episode, step_score_names
+from sim.loop.closed_loop import run_episode
+from sim.loop.policy_setup import step_score_names
 from tests.fakes.sim import ConstantVelocityPredictor, short
 
 

@@ -19,7 +19,8 @@ import numpy as np
 
 from scenarios.spec import Turn
 from sim.experiments.spec import RunSpec, build_components
-from sim.loop import ClosedLoop, LoopConfig
+from sim.loop.closed_loop import ClosedLoop
+from sim.loop.config import LoopConfig
 from sim.planning.planner import fallback_planner, nominal_planner
 
 

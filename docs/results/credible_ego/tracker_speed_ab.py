@@ -25,9 +25,10 @@ from pathlib import Path
 
 import torch
 
-import sim.loop as loop_mod
+import sim.loop.closed_loop as loop_mod
 from bench.bench_loop import STAGES, _components, _scenario
-from sim.loop import LoopConfig, run_episode
+from sim.loop.closed_loop import run_episode
+from sim.loop.config import LoopConfig
 from sim.recording.rerun_recorder import RerunRecorder
 
 BEFORE = "fb1a39d"

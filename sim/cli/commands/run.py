@@ -108,7 +108,9 @@ def register(app: typer.Typer) -> None:
         from sim.experiments.spec import build_components, check_policy
         from sim.experiments.sweep_cells import jsonable
         from sim.gating.policies import needs_calibration
-        from sim.loop import EpisodeInterrupted, LoopConfig, run_episode
+        from sim.loop.closed_loop import run_episode
+        from sim.loop.config import LoopConfig
+        from sim.loop.result import EpisodeInterrupted
 
         check_policy(policy)
         spec = run_spec(scenario, shift_axes, predictor, weights, calibration, predict_every)

@@ -109,7 +109,8 @@ def test_gate_wrapper_fallback_drives_as_run_fallback(policy):
     action with the fallback planner's command, so the episode is `run --policy ...` with the
     tracker, metric for metric."""
     from sim.experiments.spec import RunSpec, build_components
-    from sim.loop import LoopConfig, run_episode
+    from sim.loop.closed_loop import run_episode
+    from sim.loop.config import LoopConfig
 
     env = GateWrapper(make(), policy=policy)
     try:

@@ -19,7 +19,7 @@ from sim.envs.observation import (
 )
 from sim.errors import SimError
 from sim.geometry.route import JUNCTION_RADIUS_M
-from sim.loop import StepView
+from sim.loop.step_view import StepView
 from sim.planning.planner import PlanResult
 from sim.types import GateDecision
 from tests.fakes.sim import cv_prediction, scene, straight_map

@@ -12,7 +12,7 @@ def test_import_sim_registers_the_envs_without_loading_the_loop():
         "ids = ('predguard/Intersection-v0', 'predguard/HighwayIntersection-v0')\n"
         "assert all(i in gymnasium.registry for i in ids)\n"
         "assert gymnasium.spec(ids[1]).kwargs == {'scenario': 'highway_intersection'}\n"
-        "heavy = [m for m in ('sim.loop', 'sim.envs.intersection', 'torch', 'libsumo')"
+        "heavy = [m for m in ('sim.loop.closed_loop', 'sim.envs.intersection', 'torch', 'libsumo')"
         " if m in sys.modules]\n"
         "assert not heavy, heavy\n"
         "sim.envs.register_envs()  # idempotent: no re-registration warning\n"

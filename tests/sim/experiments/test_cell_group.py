@@ -21,7 +21,7 @@ from sim.experiments.forked import run_forked
 from sim.experiments.spec import RunSpec
 from sim.experiments.sweep import run_sweep
 from sim.experiments.sweep_cells import Cell
-from sim.loop import run_episode
+from sim.loop.closed_loop import run_episode
 from sim.types import Snapshot
 from tests.fakes.sim import ConstantVelocityPredictor, short
 

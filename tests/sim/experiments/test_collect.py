@@ -142,7 +142,8 @@ def test_collect_rollout_is_the_loop_with_the_same_draws(tmp_path: Path) -> None
     traffic and the same observation noise, dropout and latency: one driver, one seed rule."""
     from scenarios.loader import load_scenario as load
     from sim.experiments.collect_episode import WindowCutter
-    from sim.loop import LoopConfig, run_episode
+    from sim.loop.closed_loop import run_episode
+    from sim.loop.config import LoopConfig
     from sim.planning.speed_keeper import SpeedKeeper
     from tests.fakes.sim import ConstantVelocityPredictor
 

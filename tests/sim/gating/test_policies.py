@@ -5,7 +5,7 @@ import numpy as np
 from detectors.base import Scores
 from detectors.calibration import Calibration, GateCalibration
 from sim.gating.policies import GateInput
-from sim.loop import resolve_policy
+from sim.loop.policy_setup import resolve_policy
 from tests.fakes.sim import scene
 
 

@@ -166,7 +166,7 @@ def test_lazy_task_gate_equals_testing_every_agent_on_a_real_episode():
     """On every step of a short shifted episode with the shipped ensemble, the task gate's
     decision equals the gate over the full task relevance of every relevant agent."""
     from sim.experiments.spec import RunSpec, build_components
-    from sim.loop import ClosedLoop
+    from sim.loop.closed_loop import ClosedLoop
 
     spec = RunSpec("sumo_cross", overrides={"warmup_s": 30.0, "duration_s": 8.0})
     parts = build_components(spec, need_calibration=True)
