@@ -205,6 +205,20 @@ def min_detectable_halving(
     return math.nan
 
 
+def min_detectable_drop(
+    n: int, p: float, alpha: float = 0.05, power: float = 0.8, pairing: str = "independent"
+) -> float:
+    """The smallest drop ``d`` on the grid 0.01, 0.02, ... p (rates, not percent) from the
+    reference rate ``p`` to ``p - d`` that the exact McNemar test detects with at least
+    ``power`` at ``n`` pairs; NaN when none does (``p`` rounds to below 0.01, or no drop up
+    to ``p`` suffices)."""
+    for d in np.round(np.arange(1, int(round(p * 100)) + 1) / 100.0, 2):
+        q = max(0.0, p - float(d))
+        if mcnemar_power(n, p, q, alpha, pairing) >= power:
+            return float(d)
+    return math.nan
+
+
 def pairs_for_power(
     p: float, q: float, alpha: float = 0.05, power: float = 0.8, pairing: str = "independent"
 ) -> int:

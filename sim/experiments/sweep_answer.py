@@ -15,7 +15,8 @@ cells of a comparison finished are paired), with :mod:`sim.experiments.paired_st
   the episodes that have one, their median and mean;
 - and per level a power statement: with the level's paired seeds, the smallest collision rate
   whose halving the exact McNemar test detects at alpha 0.05 with power 0.8 (independent and
-  nested pairings), and the power to detect a halving of ``ungated``'s observed rate.
+  nested pairings), the power to detect a halving of ``ungated``'s observed rate, and for
+  each random twin the smallest drop from its TTC-breach rate that the seeds detect.
 
 The answer in words, per level and gate policy and outcome (:func:`verdict`): *beats chance*
 when the test against its random twin rejects at alpha 0.05 with the twin having more events,
@@ -36,6 +37,7 @@ from sim.experiments.paired_stats import (
     clopper_pearson,
     mcnemar,
     mcnemar_power,
+    min_detectable_drop,
     min_detectable_halving,
 )
 
@@ -158,8 +160,28 @@ def power_lines(records: list[dict], levels: list[float], policies: list[str]) -
             p = sum(bool(m.get("collision")) for m in ung.values()) / len(ung)
             pw = mcnemar_power(n, p, p / 2, ALPHA, "independent")
             text += f" At ungated's {p:.1%} the power to detect its halving is {pw:.2f}."
+        text += _breach_power(records, lv, policies, n)
         lines.append(text)
     return lines
+
+
+def _breach_power(records: list[dict], level: float, policies: list[str], n: int) -> str:
+    """The TTC-breach half of a level's power line: per random twin, the smallest drop from
+    its observed breach rate that ``n`` paired seeds detect (independent arms, the
+    pessimistic pairing); empty without a twin."""
+    parts = []
+    for gate, twin in random_twins(policies).items():
+        cells = _by_seed(records, level, twin)
+        if not cells:
+            continue
+        p = sum(bool(m.get("ttc_breach")) for m in cells.values()) / len(cells)
+        d = min_detectable_drop(n, p, ALPHA, POWER, "independent")
+        drop = "no drop" if not math.isfinite(d) else f"a drop of {100 * d:.0f} points or more"
+        parts.append(
+            f" TTC < 1.5 s: from {twin}'s {p:.1%} ({gate}'s twin), {drop} is detected with "
+            f"power {POWER:g} (independent arms)."
+        )
+    return "".join(parts)
 
 
 def _rate(p: float) -> str:

@@ -15,6 +15,7 @@ from sim.experiments.paired_stats import (
     improvement_score,
     mcnemar,
     mcnemar_power,
+    min_detectable_drop,
     min_detectable_halving,
     pairs_for_power,
 )
@@ -128,3 +129,11 @@ def test_min_detectable_halving_is_the_first_rate_with_the_power():
     assert min_detectable_halving(300, pairing="nested") < min_detectable_halving(300)
     n = pairs_for_power(0.05, 0.01)
     assert mcnemar_power(n, 0.05, 0.01) >= 0.8 > mcnemar_power(n - 1, 0.05, 0.01)
+
+
+def test_min_detectable_drop_is_the_first_drop_with_the_power():
+    d = min_detectable_drop(300, 0.7)
+    assert mcnemar_power(300, 0.7, 0.7 - d) >= 0.8
+    assert mcnemar_power(300, 0.7, round(0.7 - d + 0.01, 2)) < 0.8
+    assert min_detectable_drop(40, 0.7) > d  # fewer pairs need a larger drop
+    assert math.isnan(min_detectable_drop(5, 0.1))  # no drop up to 0.1 reaches the power

@@ -7,7 +7,11 @@ import math
 
 import pytest
 
-from sim.experiments.paired_stats import mcnemar_power, min_detectable_halving
+from sim.experiments.paired_stats import (
+    mcnemar_power,
+    min_detectable_drop,
+    min_detectable_halving,
+)
 from sim.experiments.sweep_answer import answer_markdown, answer_rows, random_twins
 from sim.experiments.sweep_report import write_report
 
@@ -75,6 +79,10 @@ def test_report_sections_and_stats_csv(tmp_path):
     assert f"only from p = {p_ind:.1%}" in text or "p = no rate up to 100%" in text
     power = mcnemar_power(n, 0.6, 0.3)
     assert f"At ungated's 60.0% the power to detect its halving is {power:.2f}." in text
+    # TTC breach under random:auto: seeds 0-3 collided, seed 8 breached: 5 of 10
+    d = min_detectable_drop(n, 0.5)
+    drop = "no drop" if math.isnan(d) else f"a drop of {100 * d:.0f} points or more"
+    assert f"TTC < 1.5 s: from random:auto's 50.0% (gated:TE's twin), {drop} is" in text
     write_report(tmp_path, recs, levels=[1.0], policies=POLICIES)
     assert "Clopper-Pearson" in (tmp_path / "report.md").read_text()
     rows = list(csv.DictReader((tmp_path / "stats.csv").open()))
