@@ -191,6 +191,7 @@ def network_file(manifest: dict) -> Path:
 
     Raises:
         PredictorError: the data set was not collected on SUMO.
+        SimError: its file network's ``.sumocfg`` is unreadable or names no net file.
     """
     from predictors.base import PredictorError
     from scenarios.spec import Network
@@ -200,9 +201,14 @@ def network_file(manifest: dict) -> Path:
         raise PredictorError("the pgp predictor needs a data set collected on a SUMO scenario")
     network = Network.model_validate(scenario["network"])
     if network.sumocfg:
-        from sim.worlds.sumo.runtime import net_of_sumocfg
+        import tempfile
 
-        return net_of_sumocfg(Path(network.sumocfg))
+        from sim.worlds.sumo.sumocfg import prepare_inputs
+
+        # The net file as the world reads it: through the sanitised inputs (the net itself is
+        # not copied, so the path outlives the temporary folder).
+        with tempfile.TemporaryDirectory(prefix="predguard_net_") as tmp:
+            return prepare_inputs(Path(network.sumocfg), Path(tmp)).net_file
     from sim.worlds.sumo.netgen import build_network
 
     return build_network(network)
