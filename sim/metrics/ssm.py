@@ -36,7 +36,8 @@ Conflict geometry, on ground truth known after the fact:
 
 SUMO tracks only vehicles (bicycles included, pedestrians not); here every road user is
 measured, and the agreement check against SUMO's own output
-(``tests/sim/test_loop.py::test_ssm_agrees_with_sumo``) compares only the foes SUMO reports.
+(``tests/sim/loop/test_closed_loop.py::test_ssm_agrees_with_sumo``) compares only the foes
+SUMO reports.
 ``docs/ssm_agreement.md`` gives the rules taken over from ``MSDevice_SSM`` with the case each
 fixed, the agreement figures and the cases left.
 """

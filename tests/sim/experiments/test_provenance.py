@@ -1,5 +1,5 @@
 """Provenance records: versions, inference, scenario and weights hashes, in sweep cells and
-the collect manifest (``run --json`` and recordings: tests/sim/test_loop.py)."""
+the collect manifest (``run --json`` and recordings: tests/sim/loop/test_closed_loop.py)."""
 
 from __future__ import annotations
 

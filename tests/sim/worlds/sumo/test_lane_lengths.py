@@ -14,7 +14,7 @@ from scenarios.spec import Ego, Episode, Network, NetworkType, Scenario
 from sim.metrics.episode import EpisodeMetrics
 from tests.sim.worlds.sumo.citynet import NETCONVERT
 
-TTC_TOL_S = 0.05  # as tests/sim/test_loop.py: same formulas, same lane geometry
+TTC_TOL_S = 0.05  # as tests/sim/loop/test_closed_loop.py: same formulas, same lane geometry
 FACTOR = 1.3
 
 
