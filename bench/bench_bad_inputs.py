@@ -111,6 +111,18 @@ def cli_row(tmp: Path) -> dict:
     return _row(outcomes)
 
 
+def _mutated_outcomes(good: Path, prefix: Path, corruptions, outcome, original) -> list[str]:
+    """``outcome(copy, original)`` of a copy of the folder ``good`` per ``(why, mutate)`` of
+    ``corruptions``, each copy at ``prefix`` + its index, mutated first."""
+    outcomes = []
+    for i, (_why, mutate) in enumerate(corruptions):
+        folder = prefix.with_name(f"{prefix.name}{i}")
+        shutil.copytree(good, folder)
+        mutate(folder)
+        outcomes.append(outcome(folder, original))
+    return outcomes
+
+
 def artefact_rows(tmp: Path, count: int) -> tuple[dict, dict]:
     from predictors.checkpoint import load_net, save_checkpoint
     from predictors.data.dataset import load_dataset
@@ -127,21 +139,15 @@ def artefact_rows(tmp: Path, count: int) -> tuple[dict, dict]:
     net = GripNet(GripConfig(hidden=8, graph_feature=8, decoder_hidden=8, maneuver_hidden=8), 2)
     save_checkpoint(net, good_ckpt)
     state = {k: v.clone() for k, v in load_net(good_ckpt)[0].state().items()}
-    weights = []
-    for i, (_why, mutate) in enumerate(checkpoint_corruptions(count, seed=5)):
-        folder = tmp / f"w{i}"
-        shutil.copytree(good_ckpt, folder)
-        mutate(folder)
-        weights.append(checkpoint_outcome(folder, state))
+    weights = _mutated_outcomes(
+        good_ckpt, tmp / "w", checkpoint_corruptions(count, seed=5), checkpoint_outcome, state
+    )
     good_data = tmp / "data"
     write_dataset(good_data, make_windows(episodes=2, scenes_per_episode=4, agents=(2, 5), seed=1))
     original, _ = load_dataset(good_data)
-    data = []
-    for i, (_why, mutate) in enumerate(dataset_corruptions(count, seed=5)):
-        folder = tmp / f"d{i}"
-        shutil.copytree(good_data, folder)
-        mutate(folder)
-        data.append(dataset_outcome(folder, original))
+    data = _mutated_outcomes(
+        good_data, tmp / "d", dataset_corruptions(count, seed=5), dataset_outcome, original
+    )
     # "same": loaded and equal to what was written (a harmless flip): accepted, not wrong
     return (
         {**_row(weights), "accepted": weights.count("same") + weights.count("wrong")},
