@@ -160,26 +160,27 @@ def power_lines(records: list[dict], levels: list[float], policies: list[str]) -
             p = sum(bool(m.get("collision")) for m in ung.values()) / len(ung)
             pw = mcnemar_power(n, p, p / 2, ALPHA, "independent")
             text += f" At ungated's {p:.1%} the power to detect its halving is {pw:.2f}."
-        text += _breach_power(records, lv, policies, n)
+        text += _breach_power(records, lv, policies)
         lines.append(text)
     return lines
 
 
-def _breach_power(records: list[dict], level: float, policies: list[str], n: int) -> str:
-    """The TTC-breach half of a level's power line: per random twin, the smallest drop from
-    its observed breach rate that ``n`` paired seeds detect (independent arms, the
-    pessimistic pairing); empty without a twin."""
+def _breach_power(records: list[dict], level: float, policies: list[str]) -> str:
+    """The TTC-breach half of a level's power line: per gate policy and its random twin, the
+    smallest drop from the twin's observed breach rate that their paired seeds detect
+    (independent arms, the pessimistic pairing); empty without a twin."""
     parts = []
     for gate, twin in random_twins(policies).items():
-        cells = _by_seed(records, level, twin)
-        if not cells:
+        cells, gated = _by_seed(records, level, twin), _by_seed(records, level, gate)
+        n = len(set(cells) & set(gated))
+        if n == 0:
             continue
         p = sum(bool(m.get("ttc_breach")) for m in cells.values()) / len(cells)
         d = min_detectable_drop(n, p, ALPHA, POWER, "independent")
         drop = "no drop" if not math.isfinite(d) else f"a drop of {100 * d:.0f} points or more"
         parts.append(
-            f" TTC < 1.5 s: from {twin}'s {p:.1%} ({gate}'s twin), {drop} is detected with "
-            f"power {POWER:g} (independent arms)."
+            f" TTC < 1.5 s, {gate} vs {twin} ({n} paired seeds): from the twin's {p:.1%}, "
+            f"{drop} is detected with power {POWER:g} (independent arms)."
         )
     return "".join(parts)
 

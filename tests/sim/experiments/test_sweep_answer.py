@@ -80,9 +80,12 @@ def test_report_sections_and_stats_csv(tmp_path):
     power = mcnemar_power(n, 0.6, 0.3)
     assert f"At ungated's 60.0% the power to detect its halving is {power:.2f}." in text
     # TTC breach under random:auto: seeds 0-3 collided, seed 8 breached: 5 of 10
-    d = min_detectable_drop(n, 0.5)
+    d = min_detectable_drop(10, 0.5)  # gated:TE and its twin both finished all 10 seeds
     drop = "no drop" if math.isnan(d) else f"a drop of {100 * d:.0f} points or more"
-    assert f"TTC < 1.5 s: from random:auto's 50.0% (gated:TE's twin), {drop} is" in text
+    assert (
+        f"TTC < 1.5 s, gated:TE vs random:auto (10 paired seeds): from the twin's 50.0%, {drop}"
+        in text
+    )
     write_report(tmp_path, recs, levels=[1.0], policies=POLICIES)
     assert "Clopper-Pearson" in (tmp_path / "report.md").read_text()
     rows = list(csv.DictReader((tmp_path / "stats.csv").open()))
