@@ -57,8 +57,9 @@ def _stats(ms: list[float]) -> dict:
 
 
 def _predictor():
+    from predictors.pgp.checkpoint import load_predictor
     from predictors.pgp.model import PGPConfig, PGPNet
-    from predictors.pgp.predictor import PGPPredictor, load_predictor
+    from predictors.pgp.predictor import PGPPredictor
     from predictors.registry import default_weights_root
     from scenarios.loader import load_scenario
     from sim.worlds.sumo.netgen import build_network

@@ -169,4 +169,4 @@ register(
     "trajectron",
     "Trajectron++-style CVAE deep ensemble",
 )
-register("pgp", "predictors.pgp.predictor:load_predictor", "pgp", "PGP-style lane-graph ensemble")
+register("pgp", "predictors.pgp.checkpoint:load_predictor", "pgp", "PGP-style lane-graph ensemble")

@@ -1,4 +1,5 @@
-"""The PGP-style deep ensemble behind the ``Predictor`` protocol, and its checkpoints.
+"""The PGP-style deep ensemble behind the ``Predictor`` protocol (its checkpoints:
+:mod:`predictors.pgp.checkpoint`).
 
 A :class:`PGPPredictor` needs the lane graph of the network it predicts on. The checkpoint
 holds the weights only (they fit any SUMO network); the map is bound explicitly:
@@ -25,32 +26,18 @@ with ``seed``, so equal inputs give equal outputs.
 
 from __future__ import annotations
 
-import json
-from dataclasses import fields
 from pathlib import Path
 
 import numpy as np
 import torch
-from safetensors import SafetensorError
-from safetensors.torch import load_file, save_file
 
-from predictors.base import (
-    FRAME_DT_S,
-    KINDS,
-    TF,
-    TH,
-    Prediction,
-    PredictionInput,
-    PredictorError,
-)
+from predictors.base import TF, Prediction, PredictionInput, PredictorError
 from predictors.pgp.clustering import cluster_trajectories
 from predictors.pgp.features import GraphTables, build_batch, graph_tables, start_nodes
 from predictors.pgp.lane_graph import LaneGraph, load_lane_graph
-from predictors.pgp.model import PGPConfig, PGPNet, param_shapes
+from predictors.pgp.model import PGPNet
 from predictors.pgp.sampling import decode_world, draw_paths
 
-FORMAT_VERSION = 1
-MODEL = "pgp_ensemble"
 # K-means defaults: one k-means++ start, at most 3 Lloyd updates, on the positions at 1.5 s
 # and 3 s (frames 2 and 5 of TF = 6; the modes are the cluster means of the whole
 # trajectories). On the Table VIII data (120 scenes, 5108 samples, 100 samples per member),
@@ -60,8 +47,6 @@ MODEL = "pgp_ensemble"
 N_INIT = 1
 MAX_ITER = 3
 FRAMES = (2, 5)
-CONFIG = "config.json"
-WEIGHTS = "weights.safetensors"
 
 
 def needs_network(predictor: object) -> bool:
@@ -231,95 +216,3 @@ class PGPPredictor:
             mode_names=None,
             samples=np.asarray(x, dtype=np.float32) if self.keep_samples else None,
         )
-
-
-# ----------------------------------------------------------------------------- checkpoints
-
-
-def save_checkpoint(
-    net: PGPNet,
-    out_dir: Path | str,
-    data_manifest_hash: str = "",
-    training: dict | None = None,
-    metrics: dict | None = None,
-) -> Path:
-    """Write ``config.json`` and ``weights.safetensors`` of ``net`` to ``out_dir``."""
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    tensors = {n: t.detach().contiguous().clone() for n, t in net.state().items()}
-    save_file(tensors, str(out / WEIGHTS))
-    config = {
-        "format_version": FORMAT_VERSION,
-        "model": MODEL,
-        "members": net.members,
-        "arch": net.cfg.to_dict(),
-        "kinds": list(KINDS),
-        "th": TH,
-        "tf": TF,
-        "frame_dt_s": FRAME_DT_S,
-        "data_manifest_hash": data_manifest_hash,
-        "training": training or {},
-        "metrics": metrics or {},
-    }
-    (out / CONFIG).write_text(json.dumps(config, indent=2))
-    return out
-
-
-def load_net(model_dir: Path | str) -> tuple[PGPNet, dict]:
-    """The stacked network and config of a PGP checkpoint; one-line errors."""
-    d = Path(model_dir)
-    path = d / CONFIG
-    if not path.is_file():
-        raise PredictorError(f"{d}: no {CONFIG}; expected a pgp checkpoint (`predguard train`)")
-    try:
-        cfg = json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise PredictorError(f"{path}: not valid JSON ({exc.msg} at line {exc.lineno})") from None
-    expect = {
-        "format_version": FORMAT_VERSION,
-        "model": MODEL,
-        "kinds": list(KINDS),
-        "th": TH,
-        "tf": TF,
-        "frame_dt_s": FRAME_DT_S,
-    }
-    for key, want in expect.items():
-        if cfg.get(key) != want:
-            raise PredictorError(f"{path}: {key} is {cfg.get(key)!r}, this code expects {want!r}")
-    known = {f.name for f in fields(PGPConfig)}
-    arch = cfg.get("arch")
-    if not isinstance(arch, dict) or set(arch) != known:
-        got = sorted(arch) if isinstance(arch, dict) else arch
-        raise PredictorError(f"{path}: arch keys {got} differ from {sorted(known)}")
-    members = cfg.get("members")
-    if not isinstance(members, int) or members < 1:
-        raise PredictorError(f"{path}: members must be a positive integer, got {members!r}")
-    arch_cfg = PGPConfig(**arch)
-    try:
-        tensors = load_file(str(d / WEIGHTS))
-    except (FileNotFoundError, SafetensorError, OSError) as exc:
-        raise PredictorError(f"{d / WEIGHTS}: cannot read safetensors weights ({exc})") from None
-    shapes = {n: (members, *s) for n, s in param_shapes(arch_cfg).items()}
-    if set(tensors) != set(shapes):
-        missing, extra = sorted(set(shapes) - set(tensors)), sorted(set(tensors) - set(shapes))
-        raise PredictorError(f"{d / WEIGHTS}: tensors missing {missing} / unexpected {extra}")
-    for name, shape in shapes.items():
-        if tuple(tensors[name].shape) != shape:
-            raise PredictorError(
-                f"{d / WEIGHTS}: tensor {name} has shape {tuple(tensors[name].shape)}, "
-                f"the config implies {shape}"
-            )
-    net = PGPNet(arch_cfg, members)
-    net.load_state({n: t.to(torch.float32) for n, t in tensors.items()})
-    return net.eval(), cfg
-
-
-def load_predictor(
-    model_dir: Path | str | None, net_file: Path | str | None = None
-) -> PGPPredictor:
-    """A :class:`PGPPredictor` from a checkpoint, bound to ``net_file`` when given."""
-    if model_dir is None:
-        raise PredictorError("the pgp predictor needs a checkpoint folder")
-    net, _ = load_net(model_dir)
-    pred = PGPPredictor(net)
-    return pred.for_network(net_file) if net_file is not None else pred

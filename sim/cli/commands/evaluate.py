@@ -147,7 +147,7 @@ def _evaluate_pgp(data: Path, weights: Path, out: Path, max_scenes: int | None, 
     from predictors import registry
     from predictors.base import FRAME_DT_S, Prediction
     from predictors.data.dataset import read_manifest
-    from predictors.pgp.predictor import load_predictor
+    from predictors.pgp.checkpoint import load_predictor
     from sim.cli.commands.calibrate import load_windows
     from sim.cli.commands.train import network_file
 

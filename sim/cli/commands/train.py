@@ -230,8 +230,8 @@ def _train_pgp(
 ) -> None:
     from predictors.base import PredictorError
     from predictors.data.dataset import load_dataset, manifest_hash
+    from predictors.pgp.checkpoint import save_checkpoint
     from predictors.pgp.lane_graph import load_lane_graph
-    from predictors.pgp.predictor import save_checkpoint
     from predictors.pgp.train import TrainConfig, train
 
     if min(epochs, members, batch_scenes, max_scenes) < 1 or not (0 <= val_frac < 1):

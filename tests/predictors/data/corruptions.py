@@ -299,14 +299,17 @@ def checkpoint_corruptions(count: int, seed: int = 0) -> Iterator[tuple[str, Mut
             yield "bit flips in the weights", _bytes(_flip, rng, w)
 
 
-def checkpoint_outcome(folder: Path, original_state: dict) -> str:
-    """``clean``, ``same``, ``wrong`` or ``crash`` for loading the checkpoint in ``folder``."""
+def checkpoint_outcome(
+    folder: Path, original_state: dict, load: Callable[[Path], tuple] | None = None
+) -> str:
+    """``clean``, ``same``, ``wrong`` or ``crash`` for loading the checkpoint in ``folder``
+    with ``load`` (a family's ``load_net``; default GRIP+++'s)."""
     import torch
 
     from predictors.checkpoint import load_net
 
     try:
-        net, _ = load_net(folder)
+        net, _ = (load or load_net)(folder)
     except PredictorError as exc:
         return "clean" if "\n" not in str(exc) else "crash"
     except Exception:  # noqa: BLE001

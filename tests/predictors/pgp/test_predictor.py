@@ -9,9 +9,10 @@ import pytest
 import torch
 
 from predictors.base import KINDS, TF, TH, PredictionInput, PredictorError
+from predictors.pgp.checkpoint import load_predictor, save_checkpoint
 from predictors.pgp.features import build_batch, graph_tables, start_nodes, true_paths
 from predictors.pgp.model import PGPConfig, PGPNet
-from predictors.pgp.predictor import PGPPredictor, load_predictor, save_checkpoint
+from predictors.pgp.predictor import PGPPredictor
 
 CFG = PGPConfig(hidden=16, decoder_hidden=16, samples=40, clusters=10, max_nodes=12, max_hops=3)
 

@@ -4,8 +4,12 @@ from __future__ import annotations
 
 import shutil
 
+import pytest
+import torch
+
 from detectors.calibration import load_calibration, weights_hash
 from predictors import registry
+from predictors.base import PredictorError
 
 
 def test_shipped_weights_load_unbound():
@@ -27,3 +31,28 @@ def test_another_family_beside_the_calibrated_ones_keeps_the_hash(tmp_path):
     assert weights_hash(tmp_path) == before
     (tmp_path / "edl" / "config.json").write_text("{}")
     assert weights_hash(tmp_path) != before
+
+
+def test_shipped_weights_load_unchanged_through_the_shared_reader():
+    """The shipped checkpoint predates ``weights_sha256``: it loads tensor for tensor as
+    written, and a copy with a NaN weight is still refused by the content check."""
+    from safetensors.torch import load_file
+
+    from predictors.pgp.checkpoint import load_net
+
+    shipped = registry.default_weights_root() / "pgp"
+    net, cfg = load_net(shipped)
+    raw = load_file(str(shipped / "weights.safetensors"))
+    assert set(raw) == set(net.state()) and cfg["members"] == 5
+    assert all(t.dtype == torch.float32 and torch.equal(net.state()[n], t) for n, t in raw.items())
+
+
+def test_a_corrupt_copy_of_the_shipped_weights_is_refused(tmp_path):
+    from predictors.pgp.checkpoint import load_predictor
+    from tests.predictors.data.corruptions import _set_first, _tensor
+
+    folder = tmp_path / "pgp"
+    shutil.copytree(registry.default_weights_root() / "pgp", folder)
+    _tensor(_set_first(float("inf")), rehash=False)(folder)
+    with pytest.raises(PredictorError, match="NaN or infinite"):
+        load_predictor(folder)
