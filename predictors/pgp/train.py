@@ -11,8 +11,13 @@ seed and their latent draws):
   longitudinal spread), averaged over the target agents. Off-graph agents (pedestrians) train
   the fallback decoder the same way with the off-map context.
 
-The loss is ``L_bc + L_ade``; Adam; split by episode; each member keeps its parameters of its
-best validation epoch (early stopping per member).
+The loss is ``L_bc + L_ade``; Adam. The scaffolding is the families' shared one
+(:mod:`predictors.training`): the episode-wise validation split (``split_by_episode``) and
+each member's parameters of its best validation epoch (``MemberBest``; training stops when
+no member improved for ``patience`` epochs). *Unlike* the other families, the gradients are
+clipped jointly over all members (``clip_grad_norm_`` at ``5 K``, not
+``clip_grad_per_member``), so a member's large gradient can shrink the others': the shipped
+weights were trained so, and switching would change training results (a retrain).
 """
 
 from __future__ import annotations
@@ -34,6 +39,7 @@ from predictors.pgp.features import (
 )
 from predictors.pgp.lane_graph import LaneGraph
 from predictors.pgp.model import PGPBatch, PGPConfig, PGPNet
+from predictors.training import MemberBest, split_by_episode
 
 
 @dataclass(frozen=True)
@@ -65,22 +71,6 @@ class _Batch:
     node: torch.Tensor  # (M, L)
     action: torch.Tensor  # (M, L)
     mask: torch.Tensor  # (M, L)
-
-
-def split_by_episode(w: SceneWindows, val_frac: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
-    """Scene indices of the training and validation episodes."""
-    episodes = np.unique(w.episode)
-    if val_frac <= 0:
-        return np.arange(w.num_scenes), np.zeros(0, dtype=np.int64)
-    if len(episodes) < 2:
-        raise PredictorError(
-            f"the data holds {len(episodes)} episode(s); an episode-wise validation split "
-            "needs at least 2 (or pass --val-frac 0)"
-        )
-    rng = np.random.default_rng(seed)
-    n_val = min(len(episodes) - 1, max(1, round(val_frac * len(episodes))))
-    is_val = np.isin(w.episode, rng.permutation(episodes)[:n_val])
-    return np.flatnonzero(~is_val), np.flatnonzero(is_val)
 
 
 def make_batch(
@@ -150,7 +140,11 @@ def train(
 
     Returns:
         The network (each member at its best validation epoch) and metrics: per-member best
-        validation ``bc`` / ``ade`` losses, epochs run, seconds, sample counts.
+        validation ``bc`` / ``ade`` losses and ``best_epoch`` (1-based; -1: never improved,
+        the member keeps its initialisation), epochs run, seconds, sample counts, history.
+
+    Raises:
+        PredictorError: no scenes, or a validation split the episodes cannot give.
     """
     if windows.num_scenes == 0:
         raise PredictorError("no scene windows to train on")
@@ -197,10 +191,9 @@ def _train(
     net = PGPNet(cfg.arch, cfg.members, seeds=[cfg.seed * 1000 + k for k in range(cfg.members)])
     opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
     k = cfg.members
-    best = torch.full((k,), float("inf"))
-    best_state = {n: t.clone() for n, t in net.state().items()}
+    best = MemberBest(net)
     best_parts = [(float("nan"), float("nan"))] * k
-    since = torch.zeros(k, dtype=torch.long)
+    since = torch.zeros(k, dtype=torch.long)  # epochs since each member's best
     history = []
     epochs_run = 0
     for epoch in range(cfg.epochs):
@@ -210,6 +203,9 @@ def _train(
             l_bc, l_ade = losses(net, tables, train_b[j])
             opt.zero_grad()
             (l_bc + l_ade).sum().backward()
+            # Joint clipping over all members (one member's large gradient can shrink the
+            # others'), unlike the other families' clip_grad_per_member: the shipped weights
+            # were trained so, and switching needs a retrain (predictors/weights/MODEL_CARD.md).
             torch.nn.utils.clip_grad_norm_(net.parameters(), 5.0 * k)
             opt.step()
             tot += (l_bc + l_ade).detach()
@@ -225,12 +221,10 @@ def _train(
         vb, vd = vb / count, vd / count
         val = vb + vd
         epochs_run = epoch + 1
-        improved = val < best
+        best.update(net, val.tolist(), epochs_run)
+        improved = torch.tensor([e == epochs_run for e in best.epoch])
         for m in torch.nonzero(improved).flatten().tolist():
-            best[m] = val[m]
             best_parts[m] = (float(vb[m]), float(vd[m]))
-            for n, t in net.state().items():
-                best_state[n][m] = t[m]
         since = torch.where(improved, 0, since + 1)
         history.append(
             {
@@ -251,10 +245,11 @@ def _train(
             )
         if bool((since >= cfg.patience).all()):
             break
-    net.load_state(best_state)
+    best.restore(net)
     metrics = {
         "val_bc": [p[0] for p in best_parts],
         "val_min_ade_8_m": [p[1] for p in best_parts],
+        "best_epoch": best.epoch,
         "epochs_run": epochs_run,
         "train_seconds": time.perf_counter() - t0,
         "train_targets": n_train,

@@ -1,8 +1,10 @@
-"""Training on a tiny synthetic data set of cars driving along the tiny network's lanes."""
+"""Training on a tiny synthetic data set of cars driving along the tiny network's lanes: the
+losses fall, each member keeps its best epoch, the early stop."""
 
 from __future__ import annotations
 
 import numpy as np
+import torch
 
 from predictors.base import TF, TH
 from predictors.data.dataset import SceneWindows
@@ -62,3 +64,50 @@ def test_training_lowers_the_losses(tiny_graph):
     first, last = np.array(hist[0]["train"]), np.array(hist[-1]["train"])
     assert (last < first).all()
     assert all(np.isfinite(metrics["val_min_ade_8_m"]))
+
+
+def _tiny(epochs: int, lr: float, seed: int, patience: int) -> TrainConfig:
+    arch = PGPConfig(hidden=16, decoder_hidden=16, max_nodes=12, max_hops=3, train_latents=4)
+    return TrainConfig(
+        members=2,
+        epochs=epochs,
+        batch_scenes=4,
+        lr=lr,
+        seed=seed,
+        threads=1,
+        max_scenes=12,
+        patience=patience,
+        arch=arch,
+    )
+
+
+def _val(metrics: dict) -> np.ndarray:
+    """``(epochs, K)`` validation losses of the history."""
+    return np.array([np.add(h["val_bc"], h["val_ade"]) for h in metrics["history"]])
+
+
+def test_each_member_keeps_its_best_epoch(tiny_graph):
+    """MemberBest: a member whose best epoch is not the last comes back with the parameters
+    of that epoch, the same as a run that stops there (training is seeded and a shorter
+    run is the prefix of a longer one)."""
+    w = lane_windows(tiny_graph)
+    full_net, full = train(w, tiny_graph, _tiny(6, 5e-2, 1, 6), progress=False)
+    val = _val(full)
+    assert full["best_epoch"] == (val.argmin(axis=0) + 1).tolist()
+    at_best = [full["history"][e - 1]["val_bc"][m] for m, e in enumerate(full["best_epoch"])]
+    assert full["val_bc"] == at_best
+    early = [m for m, e in enumerate(full["best_epoch"]) if e < full["epochs_run"]]
+    assert early, "the case must have a member whose best epoch is not the last"
+    m = early[0]
+    short_net, _ = train(w, tiny_graph, _tiny(full["best_epoch"][m], 5e-2, 1, 6), progress=False)
+    a, b = full_net.member(m).state(), short_net.member(m).state()
+    assert all(torch.equal(a[n], b[n]) for n in a)
+
+
+def test_training_stops_when_no_member_improved_for_patience_epochs(tiny_graph):
+    w = lane_windows(tiny_graph)
+    _, metrics = train(w, tiny_graph, _tiny(10, 2e-1, 2, 1), progress=False)
+    last_best = max(max(e, 0) for e in metrics["best_epoch"])
+    assert metrics["epochs_run"] < 10
+    assert metrics["epochs_run"] - last_best == 1  # patience 1: one stale epoch for all
+    assert (_val(metrics)[-1] >= _val(metrics).min(axis=0)).all()
