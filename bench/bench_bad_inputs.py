@@ -123,6 +123,28 @@ def _mutated_outcomes(good: Path, prefix: Path, corruptions, outcome, original) 
     return outcomes
 
 
+def pgp_weights_row(tmp: Path, count: int) -> dict:
+    """The checkpoint corruptions on a small PGP-style checkpoint, loaded by its family's
+    ``load_net`` (the shared format's checks, as GRIP+++'s)."""
+    from functools import partial
+
+    from predictors.pgp.checkpoint import load_net, save_checkpoint
+    from predictors.pgp.model import PGPConfig, PGPNet
+    from tests.predictors.data.corruptions import checkpoint_corruptions, checkpoint_outcome
+
+    good = tmp / "pgp"
+    arch = PGPConfig(
+        hidden=8, decoder_hidden=8, latent=3, max_nodes=8, max_hops=2, samples=10, clusters=3
+    )
+    save_checkpoint(PGPNet(arch, 2, seeds=[1, 2]), good)
+    state = {k: v.clone() for k, v in load_net(good)[0].state().items()}
+    outcome = partial(checkpoint_outcome, load=load_net)
+    outcomes = _mutated_outcomes(
+        good, tmp / "p", checkpoint_corruptions(count, seed=5), outcome, state
+    )
+    return {**_row(outcomes), "accepted": outcomes.count("same") + outcomes.count("wrong")}
+
+
 def artefact_rows(tmp: Path, count: int) -> tuple[dict, dict]:
     from predictors.checkpoint import load_net, save_checkpoint
     from predictors.data.dataset import load_dataset
@@ -165,12 +187,14 @@ def run(quick: bool = False) -> dict:
         show, run_row = scenario_rows(tmp / "s", 320 if not quick else 60, 12 if not quick else 3)
         cli = cli_row(tmp / "c")
         weights, data = artefact_rows(tmp / "a", 160 if not quick else 40)
+        pgp = pgp_weights_row(tmp / "a", 80 if not quick else 20)
     return {
         "rows": {
             "mutated scenario TOMLs, scenario show": show,
             "the same through run (sample)": run_row,
             "bad CLI arguments, all commands": cli,
             "corrupted weights": weights,
+            "corrupted PGP weights": pgp,
             "corrupted data sets": data,
         },
         "seconds": time.perf_counter() - t0,
