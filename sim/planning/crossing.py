@@ -207,7 +207,7 @@ def zone_meetings(
     )  # (Zn, G)
     if rows.size == 0:
         return np.zeros((0, centre.size, grid.size), bool)
-    fp = on_route(_extended(hyp, rows, c.horizon_s), route, grid, rel_heading=True)  # (H', G)
+    fp = on_route(_extended(hyp, rows, c.horizon_s, route), route, grid, rel_heading=True)
     # as the planner's agent check: inside the ego's corridor, the margin counting across
     # the route only up to max_lateral_margin_m (the next lane is close)
     half_wid = 0.5 * float(observed.size[e, 1])
@@ -241,16 +241,28 @@ def _speed_of(observed: Snapshot, ids: np.ndarray) -> np.ndarray:
     return np.where(hit, observed.speed[rows] if order.size else 0.0, np.inf)
 
 
-def _extended(hyp: Hypotheses, rows: np.ndarray, horizon_s: float) -> Hypotheses:
-    """Hypotheses ``rows`` continued at their last velocity, heading and margin."""
+def _extended(hyp: Hypotheses, rows: np.ndarray, horizon_s: float, route: Route) -> Hypotheses:
+    """Hypotheses ``rows`` continued at their last velocity, heading and margin, with their
+    projection onto ``route`` (the kept one of ``hyp`` for the frames it has, only the
+    extension's frames projected anew: each point projects on its own)."""
+    n_f = hyp.xy.shape[1]
     xy = extend(hyp.xy[rows], horizon_s)
-    extra = xy.shape[1] - hyp.xy.shape[1]
+    extra = xy.shape[1] - n_f
 
     def hold(a: np.ndarray) -> np.ndarray:
         return np.concatenate([a, np.repeat(a[:, -1:], extra, axis=1)], axis=1)
 
+    s, d, h = (x[rows] for x in hyp.projection(route))
+    if extra:
+        s_e, d_e, h_e = route.project(xy[:, n_f:])
+        s, d, h = (np.concatenate([a, b], axis=1) for a, b in ((s, s_e), (d, d_e), (h, h_e)))
     return Hypotheses(
-        xy, hold(hyp.heading[rows]), hyp.size[rows], hold(hyp.margin[rows]), hyp.agent_id[rows]
+        xy,
+        hold(hyp.heading[rows]),
+        hyp.size[rows],
+        hold(hyp.margin[rows]),
+        hyp.agent_id[rows],
+        projected=(route, s, d, h),
     )
 
 

@@ -14,7 +14,7 @@ agent, and the fallback's alternatives); around it: :mod:`sim.planning.trajector
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -43,6 +43,10 @@ class Hypotheses:
             mode, or constant velocity); the others are alternatives (fallback only).
         trailing: ``(H,)`` the agent goes the ego's way beside or behind it (not ahead of
             its front bumper, within ``TRAILING_LATERAL_M`` of the route).
+        projected: the last :meth:`projection`, ``(route, s, d, heading)`` (each ``(H, T +
+            1)``); kept so that the planner's checks, which all project onto the same route
+            window, project each hypothesis once per step. Set lazily; :meth:`subset`
+            carries it over.
     """
 
     xy: np.ndarray
@@ -53,13 +57,30 @@ class Hypotheses:
     in_lane: np.ndarray | None = None
     primary: np.ndarray | None = None
     trailing: np.ndarray | None = None
+    projected: tuple[Route, np.ndarray, np.ndarray, np.ndarray] | None = field(
+        default=None, compare=False, repr=False
+    )
 
     @property
     def count(self) -> int:
         return int(self.agent_id.shape[0])
 
+    def projection(self, route: Route) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``route.project(self.xy)``: arc length, lateral offset and route heading ``(H, T +
+        1)`` each, computed once per route object (the route is compared by identity: a
+        projection onto another route, or another window of it, is computed afresh and
+        replaces the kept one). Each point projects on its own, so a kept projection of a
+        larger set, sliced, is the same bit for bit."""
+        kept = self.projected
+        if kept is not None and kept[0] is route:
+            return kept[1], kept[2], kept[3]
+        s, d, h = route.project(self.xy)
+        object.__setattr__(self, "projected", (route, s, d, h))  # a cache, not state
+        return s, d, h
+
     def subset(self, keep: np.ndarray) -> Hypotheses:
-        """The hypotheses where ``keep (H,)`` is True."""
+        """The hypotheses where ``keep (H,)`` is True (with the rows of a kept projection)."""
+        kept = self.projected
         return Hypotheses(
             self.xy[keep],
             self.heading[keep],
@@ -69,6 +90,7 @@ class Hypotheses:
             None if self.in_lane is None else self.in_lane[keep],
             None if self.primary is None else self.primary[keep],
             None if self.trailing is None else self.trailing[keep],
+            None if kept is None else (kept[0], kept[1][keep], kept[2][keep], kept[3][keep]),
         )
 
 
@@ -151,8 +173,16 @@ def build_hypotheses(
         """``(H,)`` the hypotheses ``xy (H, F, 2)`` with ``margin (H, F)`` come near the
         route window (footprint + margin + slack), within the horizon or, with reach_s,
         extended at their last velocity to reach_s."""
-        near_xy = xy if reach_s is None else extend(xy, reach_s)
-        return route.near(near_xy, 10.0 + margin.max(axis=1, keepdims=True)).any(axis=1)
+        slack = 10.0 + margin.max(axis=1, keepdims=True)  # (H, 1)
+        near = route.near(xy, slack).any(axis=1)
+        if reach_s is None or near.all():
+            return near
+        # only the hypotheses not near within the horizon need the extension (it is the
+        # same row by row however many rows are extended)
+        far = np.flatnonzero(~near)
+        ext = extend(xy[far], reach_s)[:, xy.shape[1] :]
+        near[far] = route.near(ext, slack[far]).any(axis=1)
+        return near
 
     xys: list[np.ndarray] = []
     margins: list[np.ndarray] = []

@@ -37,7 +37,7 @@ def on_route(
 ) -> RouteFootprints:
     """Project the 2 Hz hypotheses onto ``route`` and interpolate them to ``times (T,)``
     (``rel_heading``: also the relative heading, at the nearest frame)."""
-    hs, hd, hh = route.project(hyp.xy)  # (H, T+1) each
+    hs, hd, hh = hyp.projection(route)  # (H, T+1) each, projected once per route
     rel = wrap_angle(hyp.heading - hh)
     cos, sin = np.abs(np.cos(rel)), np.abs(np.sin(rel))
     length, width = hyp.size[:, None, 0], hyp.size[:, None, 1]

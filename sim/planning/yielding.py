@@ -99,6 +99,7 @@ def zone_claims(
     keep = active | inside_now.any(axis=1)
     if not keep.any():
         return none
+    hyp.projection(route)  # all at once: the agent check projects most of them too
     fp = on_route(hyp.subset(keep), route, times)  # (H', T)
     # lateral clearance as in the agent check (the next lane is close); the extra margins
     # are along the route
