@@ -108,7 +108,9 @@ class HistoryBuffer:
         """
         rows = np.arange(now.num_agents)
         if agent_ids is not None:
-            rows = rows[np.isin(now.ids, np.asarray(agent_ids))]
+            # np.isin's answer; comparing all pairs is cheaper for a few dozen ids
+            wanted = np.asarray(agent_ids).reshape(-1)
+            rows = rows[(now.ids[:, None] == wanted[None, :]).any(axis=1)]
         if max_agents is not None and rows.size > max_agents:
             if center_xy is None:
                 if now.ego < 0:

@@ -274,7 +274,7 @@ def _exit_blocked(
     the last zone), or -1."""
     rows = np.flatnonzero(
         (np.arange(observed.num_agents) != observed.ego)
-        & np.isin(observed.kind, _VEHICLES)
+        & (observed.kind[:, None] == _VEHICLES[None, :]).any(axis=1)  # np.isin, cheaper
         & (observed.speed < c.crawl_speed_mps)
     )
     if not rows.size:

@@ -195,7 +195,7 @@ class SpeedPlanner:
         # TTC stays above the breach threshold, not only so that the ego can still stop);
         # only the ego's own share of it: an agent coming towards the ego counts as standing,
         # so standing still always keeps the term at 0
-        v_along = np.gradient(hs_t, c.dt_s, axis=1) if hs_t.shape[1] > 1 else 0.0 * hs_t
+        v_along = _gradient(hs_t, c.dt_s) if hs_t.shape[1] > 1 else 0.0 * hs_t
         closing = np.maximum(v[:, None, :] - np.maximum(v_along, 0.0)[None], 0.0)  # (C, H', T)
         ego_nose = (s + half_len)[:, None, :]
         front = np.maximum(ego_front[:, None, :], ego_nose + c.ttc_keep_s * closing)
@@ -360,6 +360,17 @@ class SpeedPlanner:
         self._last_accel = accel
         xy, _ = route.point_at(s[k])
         return PlanResult(accel, v[k].copy(), s[k].copy(), xy, k, reason)
+
+
+def _gradient(f: np.ndarray, dt: float) -> np.ndarray:
+    """``np.gradient(f, dt, axis=1)`` of ``f (H, T)``, ``T >= 2``: central differences inside,
+    one-sided at the ends, written out with numpy's own operations (the same values bit for
+    bit, without its argument handling, which cost more than the arithmetic here)."""
+    out = np.empty_like(f)
+    out[:, 1:-1] = (f[:, 2:] - f[:, :-2]) / (2.0 * dt)
+    out[:, 0] = (f[:, 1] - f[:, 0]) / dt
+    out[:, -1] = (f[:, -1] - f[:, -2]) / dt
+    return out
 
 
 def nominal_planner(config: PlannerConfig | None = None) -> SpeedPlanner:

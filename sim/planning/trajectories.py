@@ -48,6 +48,17 @@ def _frame_times(frames: int) -> np.ndarray:
     return times
 
 
+@functools.lru_cache(maxsize=16)
+def _fine_grid(end_s: float, num: int) -> tuple[np.ndarray, np.ndarray]:
+    """``np.linspace(0, end_s, num)`` and its ``np.diff`` (read-only; :func:`extend` asks for
+    the same few grids every step, and building one cost more than using it)."""
+    fine = np.linspace(0.0, end_s, num)
+    step = np.diff(fine)
+    fine.setflags(write=False)
+    step.setflags(write=False)
+    return fine, step
+
+
 def extend(
     xy: np.ndarray, horizon_s: float, dt_s: float = FRAME_DT_S, max_speed_mps: float = 20.0
 ) -> np.ndarray:
@@ -70,12 +81,12 @@ def extend(
         unit = np.where(length[:, None] > 1e-9, step / np.maximum(length, 1e-9)[:, None], 0.0)
         t = np.arange(1, n_out - n_f + 1) * dt_s  # (E,) seconds past the last frame
         # distance covered under v + a t, clamped to [0, max]: integrate on a fine grid
-        fine = np.linspace(0.0, t[-1], 8 * t.size + 1)
+        fine, fine_dt = _fine_grid(float(t[-1]), 8 * t.size + 1)
         speed = np.clip(v[:, None] + a[:, None] * fine[None], 0.0, max(max_speed_mps, 0.0))
         dist = np.concatenate(
             [
                 np.zeros((n_h, 1)),
-                np.cumsum(0.5 * (speed[:, 1:] + speed[:, :-1]) * np.diff(fine), 1),
+                np.cumsum(0.5 * (speed[:, 1:] + speed[:, :-1]) * fine_dt, 1),
             ],
             axis=1,
         )

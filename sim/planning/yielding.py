@@ -85,7 +85,7 @@ def zone_claims(
         # passes would hold the fallback through the whole green (sumo_cross seed 0: 771
         # steps); once it starts to move its main hypothesis does, a step or two later
         going = np.unique(hyp.agent_id[hyp.primary & moving])
-        moving &= np.isin(hyp.agent_id, going)
+        moving &= (hyp.agent_id[:, None] == going[None, :]).any(axis=1)  # np.isin, cheaper
     active = moving.copy()
     for mask in (hyp.in_lane, hyp.trailing):
         if mask is not None:
