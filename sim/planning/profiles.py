@@ -205,7 +205,12 @@ def _stretch_rows(
 ) -> np.ndarray:
     """``(T, C)`` speeds of every row with stretch caps ahead; fills ``s (T, C)`` as it goes
     (the caps need the position of every step). Time-major rows, so that each step works on
-    one contiguous row."""
+    one contiguous row. With finite numbers (the planner's every step) the same rule is
+    stepped in Python floats instead (:func:`_stretch_rows_floats`)."""
+    numbers = [v0, s[0, 0], cruise, half_len, dt, *(x for st in stretches for x in st)]
+    no_nan = not any(math.isnan(x) for x in numbers) and not np.isnan(acc).any()
+    if no_nan and cd >= 0.0 and all(cap2 >= 0.0 for _, _, cap2 in stretches):
+        return _stretch_rows_floats(acc, dt, cd, v0, s, cruise, stretches, half_len)
     n_c, n_t = acc.shape[0], acc.shape[1] + 1
     dv = np.ascontiguousarray((acc * dt).T)  # (T-1, C)
     v = np.empty((n_t, n_c))
@@ -223,4 +228,52 @@ def _stretch_rows(
         np.minimum(np.maximum(v_prev + dv[i - 1], 0.0), upper, out=v[i])
         if stretches:
             s[i] = s[i - 1] + half_dt * (v[i] + v_prev)
+    return v
+
+
+def _stretch_rows_floats(
+    acc: np.ndarray,
+    dt: float,
+    cd: float,
+    v0: float,
+    s: np.ndarray,
+    cruise: float,
+    stretches: list[tuple[float, float, float]],
+    half_len: float,
+) -> np.ndarray:
+    """:func:`_stretch_rows` stepped row by row in Python floats: the same IEEE operations in
+    the same order (a row of ~10 candidates made each step a dozen numpy calls on tiny
+    arrays). Valid without NaN (no NaN operand, ``cd >= 0``, every ``cap2 >= 0``: the square
+    root's argument is never negative), where ``np.maximum(a, b)`` is ``a if a > b else b``,
+    ``np.minimum(a, b)`` is ``a if a < b else b`` (signed zeros included) and ``np.sqrt`` is
+    ``math.sqrt`` (both correctly rounded)."""
+    n_c, n_t = acc.shape[0], acc.shape[1] + 1
+    v = np.empty((n_t, n_c))
+    half_dt, cd_dt, two_cd, zero = 0.5 * dt, cd * dt, 2.0 * cd, 0.0
+    sqrt = math.sqrt
+    s_rows = s.T  # (C, T) view: each row is filled in place
+    for r, row in enumerate((acc * dt).tolist()):
+        x, p = v0, float(s[0, r])
+        vs, ps = [x], [p]
+        for d in row:
+            cap = cruise
+            for s_start, s_end, cap2 in stretches:
+                front = p + (half_len + dt * x)  # where this step ends
+                g = s_start - front
+                gap = zero if zero > g else g  # np.maximum(0.0, s_start - front)
+                reach = sqrt(cap2 + two_cd * gap)
+                if front < s_end:
+                    cap = cap if cap < reach else reach  # np.minimum(cap, reach)
+            lower = x - cd_dt
+            upper = cap if cap > lower else lower  # np.maximum(cap, v_prev - cd dt)
+            y = x + d
+            y = y if y > zero else zero  # np.maximum(v_prev + dv, 0)
+            y = y if y < upper else upper  # np.minimum(..., upper)
+            p = p + half_dt * (y + x)
+            x = y
+            vs.append(x)
+            ps.append(p)
+        v[:, r] = vs
+        if stretches:
+            s_rows[r] = ps
     return v
