@@ -150,14 +150,16 @@ class SnapshotBuilder:
         (plus ``lane_of``: vehicle id -> (lane id, front position on the lane, m))."""
         keys = sorted(results)
         n = len(keys)
-        ids = np.empty(n, dtype=np.int64)
-        kind = np.empty(n, dtype=np.int64)
-        xy = np.empty((n, 2))
-        heading = np.empty(n)
-        speed = np.empty(n)
-        accel = np.empty(n)
-        size = np.empty((n, 2))
-        maneuver = np.full(n, -1, dtype=np.int64)
+        # per-agent values gathered in Python lists (an element write into a numpy array
+        # costs more than the arithmetic), converted once: the same float64 values
+        ids: list[int] = []
+        kind: list[int] = []
+        xy: list[tuple[float, float]] = []
+        heading: list[float] = []
+        speed: list[float] = []
+        accel: list[float] = []
+        size: list[tuple[float, float]] = []
+        maneuver: list[int] = []
         ego = -1
         lane_of: dict[int, tuple[str, float]] = {}
         seen_persons: dict[str, float] = {}
@@ -172,40 +174,44 @@ class SnapshotBuilder:
             if f is not None:
                 length = length * f
             half = 0.5 * length
-            ids[row] = self.int_id(sid)
-            kind[row] = k
-            xy[row, 0] = x - half * math.cos(h)
-            xy[row, 1] = y - half * math.sin(h)
-            heading[row] = math.atan2(math.sin(h), math.cos(h))
-            speed[row] = max(v, 0.0)
-            size[row, 0] = length
-            size[row, 1] = width
+            int_id = self.int_id(sid)
+            cos_h, sin_h = math.cos(h), math.sin(h)
+            ids.append(int_id)
+            kind.append(k)
+            xy.append((x - half * cos_h, y - half * sin_h))
+            heading.append(math.atan2(sin_h, cos_h))
+            v_row = max(v, 0.0)
+            size.append((length, width))
             a = vals.get(tc.VAR_ACCELERATION)
+            m_row = -1
             if a is None:  # a person
                 prev = self._prev_person_speed.get(sid)
-                accel[row] = 0.0 if prev is None else (v - prev) / self.dt_s
+                a_row = 0.0 if prev is None else (v - prev) / self.dt_s
                 seen_persons[sid] = v
             else:
-                accel[row] = a
-                maneuver[row] = self.route_maneuver(vals[tc.VAR_ROUTE_ID])
+                a_row = a
+                m_row = self.route_maneuver(vals[tc.VAR_ROUTE_ID])
                 lane = vals.get(tc.VAR_LANE_ID)
                 if lane:
                     pos = float(vals[tc.VAR_LANEPOSITION])
                     if f is not None:
-                        pos, speed[row], accel[row] = pos * f, speed[row] * f, accel[row] * f
-                    lane_of[int(ids[row])] = (lane, pos)
+                        pos, v_row, a_row = pos * f, v_row * f, a_row * f
+                    lane_of[int_id] = (lane, pos)
+            speed.append(v_row)
+            accel.append(a_row)
+            maneuver.append(m_row)
             if sid == EGO_ID:
                 ego = row
         self._prev_person_speed = seen_persons
         return {
-            "ids": ids,
-            "kind": kind,
-            "xy": xy,
-            "heading": heading,
-            "speed": speed,
-            "accel": accel,
-            "size": size,
-            "route_maneuver": maneuver,
+            "ids": np.array(ids, dtype=np.int64),
+            "kind": np.array(kind, dtype=np.int64),
+            "xy": np.array(xy, dtype=np.float64).reshape(n, 2),
+            "heading": np.array(heading, dtype=np.float64),
+            "speed": np.array(speed, dtype=np.float64),
+            "accel": np.array(accel, dtype=np.float64),
+            "size": np.array(size, dtype=np.float64).reshape(n, 2),
+            "route_maneuver": np.array(maneuver, dtype=np.int64),
             "ego": ego,
             "lane_of": lane_of,
         }
