@@ -76,18 +76,11 @@ def relevant_agents(
     cand = win.near(pts, c.distance_m)  # (N, K, Z, T) cheap box test first
     out = np.zeros(n, dtype=bool)
     lo, hi = ego_s - c.behind_m, ego_s + ahead
-    # a point that hits near the route ahead makes its agent relevant: first the candidate
-    # points of the first member (a relevant agent's usually hit), then the others' only of
-    # agents not settled yet (each point projects on its own: the same answer as projecting
-    # every candidate at once, with about half the points)
-    first = np.zeros_like(cand)
-    first[:, :1] = cand[:, :1]
-    for part in (first, cand & ~first):
-        part &= ~out[:, None, None, None]
-        if part.any():
-            s, d, _ = win.project(pts[part])
-            hit = (np.abs(d) <= c.distance_m) & (s >= lo) & (s <= hi)
-            out[part.nonzero()[0][hit]] = True
+    # every candidate point at once: a point hits near the route ahead, its agent is relevant
+    if cand.any():
+        s, d, _ = win.project(pts[cand])
+        hit = (np.abs(d) <= c.distance_m) & (s >= lo) & (s <= hi)
+        out[cand.nonzero()[0][hit]] = True
     out &= prediction.ids != observed.ego_id
     # the ego's followers are not relevant; only agents found relevant need the check
     check = out.nonzero()[0]
