@@ -10,7 +10,9 @@ Usage (from the repository root; BASE is a checkout of the baseline, e.g. ``git 
 c420d6c | tar -x -C /tmp/base``)::
 
     OMP_NUM_THREADS=1 nice -n 10 python docs/results/loop_speed/stage_ab.py BASE ROUNDS \\
-        > stage_ab.json
+        [BRANCH] > stage_ab.json
+
+(``BRANCH``: a checkout of the tree under test, by default the one holding this script.)
 """
 
 from __future__ import annotations
@@ -71,8 +73,8 @@ def run(tree: Path, case: tuple) -> dict:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def main(base: Path, rounds: int) -> dict:
-    here = Path(__file__).resolve().parents[3]
+def main(base: Path, rounds: int, branch: Path | None = None) -> dict:
+    here = Path(__file__).resolve().parents[3] if branch is None else branch.resolve()
     trees = {"base": base.resolve(), "branch": here}
     rows: dict[str, dict[str, list]] = {}
     load_before = os.getloadavg()
@@ -100,4 +102,5 @@ def main(base: Path, rounds: int) -> dict:
 
 
 if __name__ == "__main__":
-    print(json.dumps(main(Path(sys.argv[1]), int(sys.argv[2])), indent=1))
+    branch = Path(sys.argv[3]) if len(sys.argv) > 3 else None  # default: this tree
+    print(json.dumps(main(Path(sys.argv[1]), int(sys.argv[2]), branch), indent=1))
