@@ -256,14 +256,11 @@ def _extended(hyp: Hypotheses, rows: np.ndarray, horizon_s: float, route: Route)
     if extra:
         s_e, d_e, h_e = route.project(xy[:, n_f:])
         s, d, h = (np.concatenate([a, b], axis=1) for a, b in ((s, s_e), (d, d_e), (h, h_e)))
-    return Hypotheses(
-        xy,
-        hold(hyp.heading[rows]),
-        hyp.size[rows],
-        hold(hyp.margin[rows]),
-        hyp.agent_id[rows],
-        projected=(route, s, d, h),
+    out = Hypotheses(
+        xy, hold(hyp.heading[rows]), hyp.size[rows], hold(hyp.margin[rows]), hyp.agent_id[rows]
     )
+    out.keep_projection(route, s, d, h)
+    return out
 
 
 def _exit_blocked(

@@ -14,7 +14,7 @@ agent, and the fallback's alternatives); around it: :mod:`sim.planning.trajector
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -43,10 +43,12 @@ class Hypotheses:
             mode, or constant velocity); the others are alternatives (fallback only).
         trailing: ``(H,)`` the agent goes the ego's way beside or behind it (not ahead of
             its front bumper, within ``TRAILING_LATERAL_M`` of the route).
-        projected: the last :meth:`projection`, ``(route, s, d, heading)`` (each ``(H, T +
-            1)``); kept so that the planner's checks, which all project onto the same route
-            window, project each hypothesis once per step. Set lazily; :meth:`subset`
-            carries it over.
+
+    The last :meth:`projection` onto a route is kept (not a field: ``dataclasses.replace``
+    and ``fields`` do not see it, so a copy with other arrays never inherits it), so that
+    the planner's checks, which all project onto the same route window, project each
+    hypothesis once per step; :meth:`subset` carries its rows over. The arrays are not to be
+    changed in place (the planners never do).
     """
 
     xy: np.ndarray
@@ -57,9 +59,6 @@ class Hypotheses:
     in_lane: np.ndarray | None = None
     primary: np.ndarray | None = None
     trailing: np.ndarray | None = None
-    projected: tuple[Route, np.ndarray, np.ndarray, np.ndarray] | None = field(
-        default=None, compare=False, repr=False
-    )
 
     @property
     def count(self) -> int:
@@ -71,17 +70,26 @@ class Hypotheses:
         projection onto another route, or another window of it, is computed afresh and
         replaces the kept one). Each point projects on its own, so a kept projection of a
         larger set, sliced, is the same bit for bit."""
-        kept = self.projected
+        kept = self.kept_projection
         if kept is not None and kept[0] is route:
             return kept[1], kept[2], kept[3]
         s, d, h = route.project(self.xy)
-        object.__setattr__(self, "projected", (route, s, d, h))  # a cache, not state
+        self.keep_projection(route, s, d, h)
         return s, d, h
+
+    @property
+    def kept_projection(self) -> tuple[Route, np.ndarray, np.ndarray, np.ndarray] | None:
+        """``(route, s, d, heading)`` of the kept projection, or ``None``."""
+        return self.__dict__.get("_projected")
+
+    def keep_projection(self, route: Route, s: np.ndarray, d: np.ndarray, h: np.ndarray) -> None:
+        """Keep ``route.project(self.xy)`` (``(H, T + 1)`` each), computed by the caller."""
+        object.__setattr__(self, "_projected", (route, s, d, h))  # a cache, not a field
 
     def subset(self, keep: np.ndarray) -> Hypotheses:
         """The hypotheses where ``keep (H,)`` is True (with the rows of a kept projection)."""
-        kept = self.projected
-        return Hypotheses(
+        kept = self.kept_projection
+        out = Hypotheses(
             self.xy[keep],
             self.heading[keep],
             self.size[keep],
@@ -90,8 +98,10 @@ class Hypotheses:
             None if self.in_lane is None else self.in_lane[keep],
             None if self.primary is None else self.primary[keep],
             None if self.trailing is None else self.trailing[keep],
-            None if kept is None else (kept[0], kept[1][keep], kept[2][keep], kept[3][keep]),
         )
+        if kept is not None:
+            out.keep_projection(kept[0], kept[1][keep], kept[2][keep], kept[3][keep])
+        return out
 
 
 VEHICLE_KINDS = np.array([KINDS.index(k) for k in ("car", "truck", "bus", "motorcycle")])

@@ -3,6 +3,8 @@ the reach filter of gap acceptance, which extends only the hypotheses not alread
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from predictors.base import TF
@@ -41,20 +43,32 @@ def test_projection_is_kept_per_route_object_and_redone_for_another():
     for route in (straight, bent, window, straight):
         got = hyp.projection(route)
         assert _same(got, route.project(hyp.xy))
-        assert hyp.projected is not None and hyp.projected[0] is route
+        assert hyp.kept_projection is not None and hyp.kept_projection[0] is route
     assert not _same(hyp.projection(bent), straight.project(hyp.xy))
 
 
 def test_subset_carries_its_rows_of_the_kept_projection():
     hyp = _hypotheses(np.random.default_rng(4), 20)
     route = Route(np.array([[0.0, 0.0], [60.0, 0.0], [90.0, 25.0]]))
-    assert hyp.subset(hyp.primary).projected is None  # nothing kept yet: nothing carried
+    assert hyp.subset(hyp.primary).kept_projection is None  # nothing kept: nothing carried
     hyp.projection(route)
     sub = hyp.subset(hyp.primary)
-    assert sub.projected is not None and sub.projected[0] is route
+    assert sub.kept_projection is not None and sub.kept_projection[0] is route
     assert _same(sub.projection(route), route.project(sub.xy))
     other = Route(np.array([[0.0, 5.0], [100.0, 5.0]]))
     assert _same(sub.projection(other), other.project(sub.xy))
+
+
+def test_a_copy_with_other_positions_does_not_inherit_the_projection():
+    """``dataclasses.replace`` makes new hypotheses: the kept projection (not a field) of
+    the old positions does not come along."""
+    hyp = _hypotheses(np.random.default_rng(6), 8)
+    route = Route(np.array([[0.0, 0.0], [100.0, 0.0]]))
+    hyp.projection(route)
+    moved = replace(hyp, xy=hyp.xy + np.array([3.0, 4.0]))
+    assert moved.kept_projection is None
+    assert _same(moved.projection(route), route.project(moved.xy))
+    assert not _same(moved.projection(route), hyp.projection(route))
 
 
 def test_reach_filter_keeps_what_the_full_extension_would_keep():
