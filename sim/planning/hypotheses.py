@@ -43,6 +43,12 @@ class Hypotheses:
             mode, or constant velocity); the others are alternatives (fallback only).
         trailing: ``(H,)`` the agent goes the ego's way beside or behind it (not ahead of
             its front bumper, within ``TRAILING_LATERAL_M`` of the route).
+
+    The last :meth:`projection` onto a route is kept (not a field: ``dataclasses.replace``
+    and ``fields`` do not see it, so a copy with other arrays never inherits it), so that
+    the planner's checks, which all project onto the same route window, project each
+    hypothesis once per step; :meth:`subset` carries its rows over. The arrays are not to be
+    changed in place (the planners never do).
     """
 
     xy: np.ndarray
@@ -58,9 +64,32 @@ class Hypotheses:
     def count(self) -> int:
         return int(self.agent_id.shape[0])
 
+    def projection(self, route: Route) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``route.project(self.xy)``: arc length, lateral offset and route heading ``(H, T +
+        1)`` each, computed once per route object (the route is compared by identity: a
+        projection onto another route, or another window of it, is computed afresh and
+        replaces the kept one). Each point projects on its own, so a kept projection of a
+        larger set, sliced, is the same bit for bit."""
+        kept = self.kept_projection
+        if kept is not None and kept[0] is route:
+            return kept[1], kept[2], kept[3]
+        s, d, h = route.project(self.xy)
+        self.keep_projection(route, s, d, h)
+        return s, d, h
+
+    @property
+    def kept_projection(self) -> tuple[Route, np.ndarray, np.ndarray, np.ndarray] | None:
+        """``(route, s, d, heading)`` of the kept projection, or ``None``."""
+        return self.__dict__.get("_projected")
+
+    def keep_projection(self, route: Route, s: np.ndarray, d: np.ndarray, h: np.ndarray) -> None:
+        """Keep ``route.project(self.xy)`` (``(H, T + 1)`` each), computed by the caller."""
+        object.__setattr__(self, "_projected", (route, s, d, h))  # a cache, not a field
+
     def subset(self, keep: np.ndarray) -> Hypotheses:
-        """The hypotheses where ``keep (H,)`` is True."""
-        return Hypotheses(
+        """The hypotheses where ``keep (H,)`` is True (with the rows of a kept projection)."""
+        kept = self.kept_projection
+        out = Hypotheses(
             self.xy[keep],
             self.heading[keep],
             self.size[keep],
@@ -70,6 +99,9 @@ class Hypotheses:
             None if self.primary is None else self.primary[keep],
             None if self.trailing is None else self.trailing[keep],
         )
+        if kept is not None:
+            out.keep_projection(kept[0], kept[1][keep], kept[2][keep], kept[3][keep])
+        return out
 
 
 VEHICLE_KINDS = np.array([KINDS.index(k) for k in ("car", "truck", "bus", "motorcycle")])
@@ -151,8 +183,16 @@ def build_hypotheses(
         """``(H,)`` the hypotheses ``xy (H, F, 2)`` with ``margin (H, F)`` come near the
         route window (footprint + margin + slack), within the horizon or, with reach_s,
         extended at their last velocity to reach_s."""
-        near_xy = xy if reach_s is None else extend(xy, reach_s)
-        return route.near(near_xy, 10.0 + margin.max(axis=1, keepdims=True)).any(axis=1)
+        slack = 10.0 + margin.max(axis=1, keepdims=True)  # (H, 1)
+        near = route.near(xy, slack).any(axis=1)
+        if reach_s is None or near.all():
+            return near
+        # only the hypotheses not near within the horizon need the extension (it is the
+        # same row by row however many rows are extended)
+        far = np.flatnonzero(~near)
+        ext = extend(xy[far], reach_s)[:, xy.shape[1] :]
+        near[far] = route.near(ext, slack[far]).any(axis=1)
+        return near
 
     xys: list[np.ndarray] = []
     margins: list[np.ndarray] = []
