@@ -14,6 +14,9 @@
 - ``random:RATE``: falls back at random, seeded, for the gate's hold time per activation,
   so that on average a fraction ``RATE`` of the steps are in fallback (chance at a gated
   policy's own activation rate; ``random:auto`` in sweeps resolves to that rate).
+  ``random:RATE:HOLD_S`` holds each activation ``HOLD_S`` seconds instead: a twin that also
+  matches a gate's mean spell (a gate's spells outlast its hold while the uncertainty
+  persists, so a twin at the hold switches more often than its gate).
 - ``oracle``: fallback exactly when a relevant agent's most likely predicted maneuver
   differs from its ground-truth route maneuver (``Snapshot.route_maneuver``); only for
   predictors of the named maneuvers (a :class:`~sim.errors.SimError` otherwise).
@@ -200,7 +203,9 @@ class RandomFallback(Policy):
     def __init__(self, rate: float, dt_s: float, hold_s: float = DEFAULT_HOLD_S) -> None:
         if not 0.0 <= rate <= 1.0:
             raise SimError(f"random policy rate must be in [0, 1], got {rate}")
-        self.name = f"random:{rate:g}"
+        self.name = (
+            f"random:{rate:g}" if hold_s == DEFAULT_HOLD_S else f"random:{rate:g}:{hold_s:g}"
+        )
         self.rate = rate
         self.hold_steps = max(1, round(hold_s / dt_s))
         n = self.hold_steps
@@ -304,9 +309,20 @@ def make_policy(
     if kind == "random" and arg:
         if arg == "auto" or arg.startswith("auto="):
             raise SimError(f"{name} is resolved by sweeps only; give a rate, e.g. random:0.2")
+        rate_text, _, hold_text = arg.partition(":")
         try:
-            rate = float(arg)
+            rate = float(rate_text)
         except ValueError:
-            raise SimError(f"random policy needs a rate in [0, 1], got {arg!r}") from None
+            raise SimError(f"random policy needs a rate in [0, 1], got {rate_text!r}") from None
+        if hold_text:  # random:RATE:HOLD_S: the spells' length too (a spell-matched twin)
+            try:
+                spell = float(hold_text)
+            except ValueError:
+                spell = math.nan
+            if not (math.isfinite(spell) and dt_s <= spell <= 600.0):
+                raise SimError(
+                    f"random policy hold must be seconds in [{dt_s:g}, 600], got {hold_text!r}"
+                )
+            return RandomFallback(rate, dt_s, spell)
         return RandomFallback(rate, dt_s, hold_s)
     raise SimError(f"unknown policy {name!r}; valid policies: {valid_policy_names(score_names)}")

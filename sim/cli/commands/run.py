@@ -77,7 +77,7 @@ def register(app: typer.Typer) -> None:
         policy: Annotated[
             str,
             typer.Option(
-                help="ungated, gated:SCORE, task:SCORE, fallback, random:RATE or oracle. "
+                help="ungated, gated:SCORE, task:SCORE, fallback, random:RATE[:HOLD_S] or oracle. "
                 "gated:SCORE uses the gate threshold of calibration.json (predguard "
                 "calibrate-gate) when present, else the per-agent one; task:SCORE (the score "
                 "of the agents whose conflict with the ego's crossing is in doubt) its own "
