@@ -2,7 +2,8 @@
 
 Never pickled: tensors go through safetensors, everything else is JSON. The first part of
 this module is the format every model family shares (:func:`write_checkpoint`,
-:func:`read_config_json`, :func:`check_arch`, :func:`check_members`, :func:`read_weights`:
+:func:`read_config_json`, :func:`check_arch`, :func:`check_members`, :func:`read_weights`,
+:func:`load_stacked`:
 one-line :class:`~predictors.base.PredictorError` for anything that is not such a
 checkpoint: wrong JSON types, sizes out of bounds, truncated or garbage safetensors, wrong
 tensor names, shapes or dtypes, NaN or infinite weights, a weights file whose SHA-256
@@ -214,6 +215,27 @@ def read_weights(
     return {n: t.to(torch.float32) for n, t in tensors.items()}
 
 
+def load_stacked(
+    model_dir: Path | str, cfg: dict, config_cls: type, net_cls: type, shapes_of
+) -> StackedNet:
+    """The evaluation-mode network of a checked ``cfg`` (``config.json``): its ``arch`` as
+    ``config_cls`` (:func:`check_arch`), its ``members`` (:func:`check_members`), and the
+    weights in ``model_dir`` at the shapes ``shapes_of(arch)`` per member
+    (:func:`read_weights`), loaded into ``net_cls(arch, members)``.
+
+    Raises:
+        PredictorError: one line, from those checks.
+    """
+    d = Path(model_dir)
+    arch = check_arch(cfg.get("arch"), config_cls, d / CONFIG)
+    members = check_members(cfg.get("members"), d / CONFIG)
+    shapes = {n: (members, *s) for n, s in shapes_of(arch).items()}
+    tensors = read_weights(d, shapes, cfg.get("weights_sha256"))
+    net = net_cls(arch, members)
+    net.load_state(tensors)
+    return net.eval()
+
+
 # ------------------------------------------------------------------ GRIP+++
 
 FORMAT_VERSION = 1
@@ -272,15 +294,8 @@ def load_net(model_dir: Path | str) -> tuple[GripNet, dict]:
             truncated or garbage ``weights.safetensors``, tensors of the wrong names, shapes
             or dtype, and tensors holding NaN or infinities.
     """
-    d = Path(model_dir)
-    cfg = read_config(d)
-    arch_cfg = check_arch(cfg.get("arch"), GripConfig, d / CONFIG)
-    members = check_members(cfg.get("members"), d / CONFIG)
-    shapes = {n: (members, *s) for n, s in param_shapes(arch_cfg).items()}
-    tensors = read_weights(d, shapes, cfg.get("weights_sha256"))
-    net = GripNet(arch_cfg, members)
-    net.load_state(tensors)
-    return net.eval(), cfg
+    cfg = read_config(model_dir)
+    return load_stacked(model_dir, cfg, GripConfig, GripNet, param_shapes), cfg
 
 
 def load_predictor(model_dir: Path | str) -> GripPredictor:

@@ -20,12 +20,9 @@ from pathlib import Path
 
 from predictors.base import FRAME_DT_S, KINDS, TF, TH, PredictorError
 from predictors.checkpoint import (
-    CONFIG,
-    check_arch,
-    check_members,
     checkpoint_config,
+    load_stacked,
     read_config_json,
-    read_weights,
     write_checkpoint,
 )
 from predictors.pgp.model import PGPConfig, PGPNet, param_shapes
@@ -68,14 +65,8 @@ def load_net(model_dir: Path | str) -> tuple[PGPNet, dict]:
     Raises:
         PredictorError: one line (see the module docstring).
     """
-    d = Path(model_dir)
-    cfg = read_config(d)
-    arch_cfg = check_arch(cfg.get("arch"), PGPConfig, d / CONFIG)
-    members = check_members(cfg.get("members"), d / CONFIG)
-    shapes = {n: (members, *s) for n, s in param_shapes(arch_cfg).items()}
-    net = PGPNet(arch_cfg, members)
-    net.load_state(read_weights(d, shapes, cfg.get("weights_sha256")))
-    return net.eval(), cfg
+    cfg = read_config(model_dir)
+    return load_stacked(model_dir, cfg, PGPConfig, PGPNet, param_shapes), cfg
 
 
 def load_predictor(

@@ -17,11 +17,9 @@ from pathlib import Path
 from predictors.base import FRAME_DT_S, KINDS, TF, TH, PredictorError
 from predictors.checkpoint import (
     CONFIG,
-    check_arch,
-    check_members,
     checkpoint_config,
+    load_stacked,
     read_config_json,
-    read_weights,
     write_checkpoint,
 )
 from predictors.grip.features import POS_SCALE_M, SPEED_SCALE_MPS
@@ -85,14 +83,8 @@ def read_config(model_dir: Path | str) -> dict:
 def load_net(model_dir: Path | str) -> tuple[TrajectronNet, dict]:
     """The stacked network and config of a checkpoint directory (one-line errors, as
     :func:`predictors.checkpoint.read_weights`)."""
-    d = Path(model_dir)
-    cfg = read_config(d)
-    arch_cfg = check_arch(cfg.get("arch"), TrajectronConfig, d / CONFIG)
-    members = check_members(cfg.get("members"), d / CONFIG)
-    shapes = {n: (members, *s) for n, s in param_shapes(arch_cfg).items()}
-    net = TrajectronNet(arch_cfg, members)
-    net.load_state(read_weights(d, shapes, cfg.get("weights_sha256")))
-    return net.eval(), cfg
+    cfg = read_config(model_dir)
+    return load_stacked(model_dir, cfg, TrajectronConfig, TrajectronNet, param_shapes), cfg
 
 
 def load_predictor(model_dir: Path | str) -> TrajectronPredictor:
