@@ -31,8 +31,19 @@ def register(app: typer.Typer) -> None:
         out: Annotated[Path, typer.Option(help="Output folder (resumed if it has cells).")],
         levels: Annotated[str, typer.Option(help="Shift levels, comma-separated.")] = "0,0.5,1",
         seeds: Annotated[
-            int, typer.Option(min=1, max=SEED_MAX, help="Seeds 0..N-1 per level and policy.")
+            int,
+            typer.Option(
+                min=1, max=SEED_MAX, help="Seeds FIRST_SEED..FIRST_SEED+N-1 per level and policy."
+            ),
         ] = 5,
+        first_seed: Annotated[
+            int,
+            typer.Option(
+                min=0,
+                max=SEED_MAX,
+                help="The first seed (e.g. a held-out block 300..399 for a final check).",
+            ),
+        ] = 0,
         policies: Annotated[
             str,
             typer.Option(
@@ -93,11 +104,13 @@ def register(app: typer.Typer) -> None:
             ok = sum(r.get("status") == "ok" for r in cells.values())
             return f"kept {ok} finished cells in {out}; run the same command again to resume"
 
+        if first_seed + seeds - 1 > SEED_MAX:
+            raise SimError(f"--first-seed {first_seed} + --seeds {seeds} exceeds {SEED_MAX}")
         with interruptible(kept):
             records = run_sweep(
                 spec,
                 _floats(levels),
-                seeds,
+                range(first_seed, first_seed + seeds),
                 policies.split(","),
                 out,
                 workers=workers,
