@@ -72,15 +72,15 @@ def relevant_agents(
     traj = prediction.traj  # (K, N, Z, T, 2), any modes and horizon
     if not prediction.all_finite():  # non-finite points are sent far away, never near
         traj = np.nan_to_num(traj, nan=1e6, posinf=1e6, neginf=-1e6)
-    pts = traj.transpose(1, 0, 2, 3, 4)  # (N, K, Z, T, 2)
-    cand = win.near(pts, c.distance_m)  # (N, K, Z, T) cheap box test first
+    cand = win.near(traj, c.distance_m)  # (K, N, Z, T) cheap box test first
     out = np.zeros(n, dtype=bool)
     lo, hi = ego_s - c.behind_m, ego_s + ahead
-    # every candidate point at once: a point hits near the route ahead, its agent is relevant
+    # every candidate point at once (each projected on its own: their order does not
+    # matter): a point hits near the route ahead, its agent (axis 1) is relevant
     if cand.any():
-        s, d, _ = win.project(pts[cand])
+        s, d, _ = win.project(traj[cand])
         hit = (np.abs(d) <= c.distance_m) & (s >= lo) & (s <= hi)
-        out[cand.nonzero()[0][hit]] = True
+        out[cand.nonzero()[1][hit]] = True
     out &= prediction.ids != observed.ego_id
     # the ego's followers are not relevant; only agents found relevant need the check
     check = out.nonzero()[0]

@@ -85,6 +85,47 @@ def footprint_gap(box_a: np.ndarray, box_b: np.ndarray) -> np.ndarray:
     return np.where(overlap, 0.0, gap)
 
 
+def step_min_gaps(steps: list[_Step]) -> tuple[list[float], list[float]]:
+    """Per step with an ego and another agent: its time (s) and the smallest footprint gap
+    (m) of any agent to the ego (:func:`footprint_gap`), as a per-step loop over every
+    agent computes it, bit for bit, at a fraction of its numpy calls.
+
+    Every step's pairs go through one call, and only the pairs that can hold their step's
+    minimum: a gap is at most the distance of the two centres and at least that distance
+    less both half diagonals, so a pair whose lower bound exceeds its step's smallest centre
+    distance (plus 1 mm for rounding) cannot be the minimum. Each pair's gap depends on
+    that pair alone (the same operations row by row), so leaving pairs out changes nothing.
+    """
+    kept = [st for st in steps if st.ego_row >= 0 and st.ids.size >= 2]
+    if not kept:
+        return [], []
+    ego_rows, other_rows, counts = [], [], []
+    start = 0
+    for st in kept:
+        n = st.ids.size
+        ego_rows.append(np.full(n - 1, start + st.ego_row))
+        other_rows.append(start + np.flatnonzero(np.arange(n) != st.ego_row))
+        counts.append(n - 1)
+        start += n
+    xy = np.concatenate([st.xy for st in kept])
+    heading = np.concatenate([st.heading for st in kept])
+    size = np.concatenate([st.size for st in kept])
+    ego, other = np.concatenate(ego_rows), np.concatenate(other_rows)
+    firsts = np.concatenate(([0], np.cumsum(counts)[:-1]))
+    centre = np.hypot(*(xy[other] - xy[ego]).T)  # (M,) an upper bound of each gap
+    reach = 0.5 * np.hypot(size[:, 0], size[:, 1])  # half diagonals
+    bound = np.repeat(np.minimum.reduceat(centre, firsts), counts) + 1e-3
+    # NaN positions stay in (their gap decides, as in the loop over every pair)
+    pair = ~(centre - reach[ego] - reach[other] > bound)  # at least one per step
+    ego, other = ego[pair], other[pair]
+    g = footprint_gap(
+        corners(xy[ego], heading[ego], size[ego]), corners(xy[other], heading[other], size[other])
+    )
+    step_of_pair = np.repeat(np.arange(len(kept)), counts)[pair]
+    firsts = np.flatnonzero(np.r_[True, step_of_pair[1:] != step_of_pair[:-1]])
+    return [st.t for st in kept], np.minimum.reduceat(g, firsts).tolist()
+
+
 def junction_exit_s(route: Route, road_map: RoadMap) -> float:
     """Arc length along ``route`` (m) the ego's front must pass to have crossed the
     junction: the end of its last conflict zone, or of the stretch within
@@ -282,22 +323,13 @@ class EpisodeMetrics:
             return m
 
         # distances: every agent row against the ego at the same step
-        gaps_t, gaps = [], []
-        for st in self.steps:
-            if st.ego_row < 0 or st.ids.size < 2:
-                continue
-            others = np.arange(st.ids.size) != st.ego_row
-            e = st.ego_row
-            ego_box = corners(st.xy[e : e + 1], st.heading[e : e + 1], st.size[e : e + 1])
-            boxes = corners(st.xy[others], st.heading[others], st.size[others])
-            g = footprint_gap(np.repeat(ego_box, boxes.shape[0], 0), boxes)
-            gaps_t.append(st.t)
-            gaps.append(g.min())
+        gaps_t, gaps = step_min_gaps(self.steps)
         m["min_distance_m"] = float(min(gaps)) if gaps else math.inf
 
-        # TTC / PET against every foe
+        # TTC / PET against every foe (the ego's arc lengths projected once)
+        s, _, _ = self.route.project(ego.xy)
         self.encounters = [
-            encounter(ego, self.route, tr, graph=self.lane_graph)
+            encounter(ego, self.route, tr, graph=self.lane_graph, ego_s=s)
             for a, tr in tracks.items()
             if a != self.ego_id
         ]
@@ -319,7 +351,6 @@ class EpisodeMetrics:
         )
 
         # progress
-        s, _, _ = self.route.project(ego.xy)
         front = s + 0.5 * ego.length_m
         passed = np.flatnonzero(front >= self._exit_s)
         m["crossed"] = bool(passed.size)

@@ -328,19 +328,24 @@ def encounter(
     foe: Track,
     range_m: float = 50.0,
     graph: LaneGraph | None = None,
+    ego_s: np.ndarray | None = None,
 ) -> Encounter:
     """TTC over the common times and PET at each crossing of ``ego`` with ``foe``.
 
     With a lane ``graph`` and lane paths on both tracks (SUMO), crossing and merging
     conflicts come from the lane geometry as SUMO computes it (:mod:`sim.metrics.ssm_lanes`);
-    otherwise from the ego route against the foe's realized track."""
+    otherwise from the ego route against the foe's realized track.
+
+    ``ego_s``: ``(len(ego.t),)`` ``ego_route.project(ego.xy)[0]``, when the caller has it
+    (one projection for all foes; each point's projection is its own, so the rows of the
+    common times are the same numbers); ``None``: projected here."""
     common, ie, jf = np.intersect1d(ego.t, foe.t, return_indices=True)
     ttc = np.full(common.size, np.nan)
     enc = Encounter(foe.agent_id, foe.kind, common, ttc)
     if common.size == 0:
         return enc
     le, we, lf, wf = ego.length_m, ego.width_m, foe.length_m, foe.width_m
-    s_e, _, _ = ego_route.project(ego.xy[ie])
+    s_e = ego_route.project(ego.xy[ie])[0] if ego_s is None else ego_s[ie]
     v_e, a_e = ego.speed[ie], ego.accel[ie]
     fxy, v_f, a_f = foe.xy[jf], foe.speed[jf], foe.accel[jf]
     s_fe, d_fe, h_route = ego_route.project(fxy)  # foe on the ego's path

@@ -79,19 +79,22 @@ def extend(
         a = (v_step - np.hypot(prev[:, 0], prev[:, 1]) / dt_s) / dt_s  # (H,) m/s^2
         v = np.maximum(v_step + 0.5 * a * dt_s, 0.0)  # the speed at the last frame
         unit = np.where(length[:, None] > 1e-9, step / np.maximum(length, 1e-9)[:, None], 0.0)
-        t = np.arange(1, n_out - n_f + 1) * dt_s  # (E,) seconds past the last frame
-        # distance covered under v + a t, clamped to [0, max]: integrate on a fine grid
-        fine, fine_dt = _fine_grid(float(t[-1]), 8 * t.size + 1)
-        speed = np.clip(v[:, None] + a[:, None] * fine[None], 0.0, max(max_speed_mps, 0.0))
-        dist = np.concatenate(
-            [
-                np.zeros((n_h, 1)),
-                np.cumsum(0.5 * (speed[:, 1:] + speed[:, :-1]) * fine_dt, 1),
-            ],
-            axis=1,
-        )
-        covered = dist[:, 8 * np.arange(1, t.size + 1)]  # (H, E) at the frame times
-        out[:, n_f:] = xy[:, -1:, :] + covered[..., None] * unit[:, None, :]
+        n_e = n_out - n_f  # frames added, at dt_s, 2 dt_s, ... past the last one
+        # distance covered under v + a t, clamped to [0, max]: integrate on a fine grid (in
+        # place, the same operations as the plain expressions)
+        fine, fine_dt = _fine_grid(float(n_e * dt_s), 8 * n_e + 1)
+        speed = a[:, None] * fine[None]  # (H, 8 E + 1)
+        speed += v[:, None]
+        np.maximum(speed, 0.0, out=speed)
+        np.minimum(speed, max(max_speed_mps, 0.0), out=speed)
+        dist = speed[:, 1:] + speed[:, :-1]  # trapezoids, then their running sum
+        dist *= 0.5
+        dist *= fine_dt
+        np.cumsum(dist, axis=1, out=dist)
+        covered = dist[:, 8 * np.arange(1, n_e + 1) - 1]  # (H, E) at the frame times
+        ext = covered[..., None] * unit[:, None, :]
+        ext += xy[:, -1:, :]
+        out[:, n_f:] = ext
     elif n_out > n_f:
         out[:, n_f:] = xy[:, -1:, :]
     return out
