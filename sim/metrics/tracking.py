@@ -59,10 +59,9 @@ class TrackingMetrics:
         pairs: dict[int, int] = {}  # truth row -> track row (local indices)
         used: set[int] = set()  # the track rows in pairs
         k_pos = {k: j for j, k in enumerate(k_list)}
-        ok_rows = ok.tolist()  # Python bools: an element read of a numpy array costs more
         for i, tid in enumerate(t_list):  # keep established pairs that still hold
             j = k_pos.get(self._last.get(tid, -1), -1)
-            if j >= 0 and j not in used and ok_rows[i][j]:
+            if j >= 0 and j not in used and ok[i, j]:
                 pairs[i] = j
                 used.add(j)
         free_t = np.array([i for i in range(len(t_list)) if i not in pairs], np.int64)
@@ -74,14 +73,12 @@ class TrackingMetrics:
             for i, j in zip(free_t[a], free_k[b], strict=True):
                 if ok[i, j]:
                     pairs[int(i)] = int(j)
-        # the pairs' distances as Python floats, in the order of ``pairs`` (the same sum)
-        pair_d = dist[list(pairs), list(pairs.values())].tolist() if pairs else []
-        for (i, j), d in zip(pairs.items(), pair_d, strict=True):
+        for i, j in pairs.items():
             tid, kid = t_list[i], k_list[j]
             if tid in self._last and self._last[tid] != kid:
                 self.id_switches += 1
             self._last[tid] = kid
-            self._sq_err += d**2
+            self._sq_err += float(dist[i, j]) ** 2
         self.truth_count += int(t_ids.size)
         self.matches += len(pairs)
         self.misses += int(t_ids.size) - len(pairs)
