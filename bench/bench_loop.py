@@ -14,6 +14,9 @@ predictor and every score of the detector every 0.1 s step:
 - ``loop_rtf_tracking`` (grip): the same with the tracker (``LoopConfig.tracking``),
   ``tracking_over_plain_cost``, its loop time per step over the plain loop's, and
   ``stage_ms_per_step_tracking`` (the tracker is in ``history``, its metrics in ``record``).
+  ``loop_cpu_rtf_tracking``: the tracked loop's simulated seconds per CPU second
+  (:func:`cpu_rtf` over the second half of the episode: steps and the episode's metrics,
+  not the start-up), the figure a loaded shared host cannot slow down.
 - ``policy``: ``gated:TE`` with the shipped calibration (``grip``), a fixed TE threshold
   (``kinematic``), or ``ungated`` when the GRIP calibration is not there yet. The detector
   computes the policy's score every step and the full score set of every prediction for the
@@ -218,6 +221,13 @@ def loop_figures(quick: bool = False) -> dict:
             out[name]["stage_ms_per_step_tracking"] = _figures(tracked, step_s, world_rtf)[
                 "stage_ms_per_step"
             ]  # the tracker runs in history, its metrics in record
+            out[name]["loop_cpu_rtf_tracking"] = round(
+                cpu_rtf(
+                    duration / 2, duration, 1, policy, pred, det, cal,
+                    config=replace(cfg, tracking=True),
+                ),
+                2,
+            )  # fmt: skip
 
     # the recorder at --record-detail low: the same episode again with a RerunRecorder (the
     # recorder does not change what happens, so the difference is the recorder's cost)
