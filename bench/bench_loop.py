@@ -14,9 +14,10 @@ predictor and every score of the detector every 0.1 s step:
 - ``loop_rtf_tracking`` (grip): the same with the tracker (``LoopConfig.tracking``),
   ``tracking_over_plain_cost``, its loop time per step over the plain loop's, and
   ``stage_ms_per_step_tracking`` (the tracker is in ``history``, its metrics in ``record``).
-  ``loop_cpu_rtf_tracking``: the tracked loop's simulated seconds per CPU second
-  (:func:`cpu_rtf` over the second half of the episode: steps and the episode's metrics,
-  not the start-up), the figure a loaded shared host cannot slow down.
+  ``loop_cpu_rtf_tracking``: the tracked loop's simulated seconds per CPU second of its
+  steps and its end (the episode's metrics), without the start-up and warm-up
+  (:func:`cpu_loop_rtf`, fastest of ``repeats``): the time a loaded shared host makes the
+  process wait for a core is not counted (contention for caches still is).
 - ``policy``: ``gated:TE`` with the shipped calibration (``grip``), a fixed TE threshold
   (``kinematic``), or ``ungated`` when the GRIP calibration is not there yet. The detector
   computes the policy's score every step and the full score set of every prediction for the
@@ -117,6 +118,21 @@ def cpu_rtf(short_s: float, long_s: float, *args, **kwargs) -> float:
         run_episode(_scenario(dur), *args, **kwargs)
         cpu.append(time.process_time() - c0)
     return (long_s - short_s) / max(cpu[1] - cpu[0], 1e-9)
+
+
+def cpu_loop_rtf(scenario, *args, **kwargs) -> float:
+    """Simulated seconds per CPU second of one episode of
+    ``ClosedLoop(scenario, *args, **kwargs)``: the process's CPU time from after the reset
+    (the world's start-up and warm-up) to the end of ``finish`` (the episode's metrics)."""
+    from sim.loop.closed_loop import ClosedLoop
+
+    loop = ClosedLoop(scenario, *args, **kwargs)
+    loop.reset()
+    c0 = time.process_time()
+    while not loop.done:
+        loop.step()
+    res = loop.finish()
+    return res.steps * scenario.episode.step_s / max(time.process_time() - c0, 1e-9)
 
 
 def _scenario_episode_s() -> float:
@@ -222,12 +238,12 @@ def loop_figures(quick: bool = False) -> dict:
                 "stage_ms_per_step"
             ]  # the tracker runs in history, its metrics in record
             out[name]["loop_cpu_rtf_tracking"] = round(
-                cpu_rtf(
-                    duration / 2, duration, 1, policy, pred, det, cal,
-                    config=replace(cfg, tracking=True),
+                max(
+                    cpu_loop_rtf(sc, 1, policy, pred, det, cal, config=replace(cfg, tracking=True))
+                    for _ in range(repeats)
                 ),
                 2,
-            )  # fmt: skip
+            )
 
     # the recorder at --record-detail low: the same episode again with a RerunRecorder (the
     # recorder does not change what happens, so the difference is the recorder's cost)
