@@ -14,10 +14,12 @@ seed and their latent draws):
 The loss is ``L_bc + L_ade``; Adam. The scaffolding is the families' shared one
 (:mod:`predictors.training`): the episode-wise validation split (``split_by_episode``) and
 each member's parameters of its best validation epoch (``MemberBest``; training stops when
-no member improved for ``patience`` epochs). *Unlike* the other families, the gradients are
-clipped jointly over all members (``clip_grad_norm_`` at ``5 K``, not
-``clip_grad_per_member``), so a member's large gradient can shrink the others': the shipped
-weights were trained so, and switching would change training results (a retrain).
+no member improved for ``patience`` epochs), and the gradient clipping, per member
+(``clip_grad_per_member`` at ``grad_clip``): one member's large gradient never shrinks
+another's step, so the members train as independent models on shared batches (:func:`step`).
+The weights shipped before 12-17 evening were clipped jointly over all members
+(``clip_grad_norm_`` at ``5 K``); the shipped ones since are the retrain with this rule
+(``predictors/weights/MODEL_CARD.md``).
 """
 
 from __future__ import annotations
@@ -39,7 +41,7 @@ from predictors.pgp.features import (
 )
 from predictors.pgp.lane_graph import LaneGraph
 from predictors.pgp.model import PGPBatch, PGPConfig, PGPNet
-from predictors.training import MemberBest, split_by_episode
+from predictors.training import MemberBest, clip_grad_per_member, split_by_episode
 
 
 @dataclass(frozen=True)
@@ -56,6 +58,7 @@ class TrainConfig:
     patience: int = 3
     seed: int = 0
     threads: int = 2
+    grad_clip: float = 5.0
     arch: PGPConfig = field(default_factory=PGPConfig)
 
     def to_dict(self) -> dict:
@@ -133,6 +136,24 @@ def losses(
     return l_bc, l_ade
 
 
+def step(
+    net: PGPNet,
+    opt: torch.optim.Optimizer,
+    tables: GraphTables,
+    b: _Batch,
+    grad_clip: float,
+) -> torch.Tensor:
+    """One optimiser step on batch ``b``: the summed members' losses backpropagated, each
+    member's gradient clipped to norm ``grad_clip`` on its own (``clip_grad_per_member``),
+    then ``opt``'s update. Returns the per-member losses ``(K,)`` (detached)."""
+    l_bc, l_ade = losses(net, tables, b)
+    opt.zero_grad()
+    (l_bc + l_ade).sum().backward()
+    clip_grad_per_member(net, grad_clip)
+    opt.step()
+    return (l_bc + l_ade).detach()
+
+
 def train(
     windows: SceneWindows, graph: LaneGraph, cfg: TrainConfig, progress: bool = True
 ) -> tuple[PGPNet, dict]:
@@ -200,15 +221,7 @@ def _train(
         net.train()
         tot = torch.zeros(k)
         for j in rng.permutation(len(train_b)):
-            l_bc, l_ade = losses(net, tables, train_b[j])
-            opt.zero_grad()
-            (l_bc + l_ade).sum().backward()
-            # Joint clipping over all members (one member's large gradient can shrink the
-            # others'), unlike the other families' clip_grad_per_member: the shipped weights
-            # were trained so, and switching needs a retrain (predictors/weights/MODEL_CARD.md).
-            torch.nn.utils.clip_grad_norm_(net.parameters(), 5.0 * k)
-            opt.step()
-            tot += (l_bc + l_ade).detach()
+            tot += step(net, opt, tables, train_b[j], cfg.grad_clip)
         net.eval()
         vb, vd = torch.zeros(k), torch.zeros(k)
         gen = torch.Generator().manual_seed(cfg.seed + 1)  # the same latents every epoch

@@ -91,7 +91,7 @@ def test_each_member_keeps_its_best_epoch(tiny_graph):
     of that epoch, the same as a run that stops there (training is seeded and a shorter
     run is the prefix of a longer one)."""
     w = lane_windows(tiny_graph)
-    full_net, full = train(w, tiny_graph, _tiny(6, 5e-2, 1, 6), progress=False)
+    full_net, full = train(w, tiny_graph, _tiny(6, 5e-2, 0, 6), progress=False)
     val = _val(full)
     assert full["best_epoch"] == (val.argmin(axis=0) + 1).tolist()
     at_best = [full["history"][e - 1]["val_bc"][m] for m, e in enumerate(full["best_epoch"])]
@@ -99,7 +99,7 @@ def test_each_member_keeps_its_best_epoch(tiny_graph):
     early = [m for m, e in enumerate(full["best_epoch"]) if e < full["epochs_run"]]
     assert early, "the case must have a member whose best epoch is not the last"
     m = early[0]
-    short_net, _ = train(w, tiny_graph, _tiny(full["best_epoch"][m], 5e-2, 1, 6), progress=False)
+    short_net, _ = train(w, tiny_graph, _tiny(full["best_epoch"][m], 5e-2, 0, 6), progress=False)
     a, b = full_net.member(m).state(), short_net.member(m).state()
     assert all(torch.equal(a[n], b[n]) for n in a)
 
@@ -111,3 +111,37 @@ def test_training_stops_when_no_member_improved_for_patience_epochs(tiny_graph):
     assert metrics["epochs_run"] < 10
     assert metrics["epochs_run"] - last_best == 1  # patience 1: one stale epoch for all
     assert (_val(metrics)[-1] >= _val(metrics).min(axis=0)).all()
+
+
+def test_one_members_huge_gradient_leaves_the_others_step_alone(tiny_graph):
+    """Per-member clipping: member 1 made to have a huge loss (its output layer scaled by
+    1e6) changes nothing of member 0's gradient or Adam step; clipped jointly, member 0's
+    gradient would shrink by about 1e6 and its first Adam step with it (the step is
+    ``g / (|g| + eps)``, so a gradient near ``eps`` moves less)."""
+    from predictors.pgp.features import graph_tables
+    from predictors.pgp.model import PGPNet
+    from predictors.pgp.train import make_batch, step
+
+    w = lane_windows(tiny_graph, scenes=4)
+    cfg = _tiny(1, 1e-2, 0, 1)
+    tables = graph_tables(tiny_graph, cfg.arch)
+    batch = make_batch(w, np.arange(4), tables, cfg.arch)
+    runs = {}
+    for huge in (False, True):
+        torch.manual_seed(0)
+        net = PGPNet(cfg.arch, 2, seeds=[0, 1])
+        if huge:
+            with torch.no_grad():
+                net.p("dec.out")[1].mul_(1e6)
+        before = {n: t.clone() for n, t in net.state().items()}
+        opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
+        loss = step(net, opt, tables, batch, grad_clip=cfg.grad_clip)
+        grads = {n: net.p(n).grad[0].clone() for n in net.names}
+        moved = {n: net.state()[n][0] - before[n][0] for n in net.names}
+        runs[huge] = loss, grads, moved
+    (loss_a, grad_a, moved_a), (loss_b, grad_b, moved_b) = runs[False], runs[True]
+    assert loss_b[1] > 1e4 * loss_a[1] and loss_b[0] == loss_a[0]
+    for n in grad_a:
+        torch.testing.assert_close(grad_b[n], grad_a[n], rtol=0, atol=0)
+        torch.testing.assert_close(moved_b[n], moved_a[n], rtol=0, atol=0)
+    assert sum(float(g.pow(2).sum()) for g in grad_a.values()) ** 0.5 <= cfg.grad_clip * 1.0001
