@@ -24,63 +24,102 @@ import torch
 from predictors.base import PredictorError
 
 
-def _kmeanspp(xt: torch.Tensor, k: int, gen: torch.Generator) -> torch.Tensor:
-    """k-means++ seeds ``(G, k, D)`` of the points ``xt (G, D, S)``: the first uniformly, each
-    next one with probability proportional to the squared distance to the nearest seed.
-
-    The distances to each new seed are the summed squared differences (exact, no
-    cancellation, 3 ops over ``(G, D, S)``), and all the uniforms are drawn at once. When
-    every point lies on a seed (a set of fewer distinct points than ``k``) the next seed is
-    the last point: a copy of a seed wherever it is picked, so the clustering does not
-    depend on which."""
+def _augment(xt: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """The points ``xt (G, D, S)`` with a ones row, ``(G, D + 1, S)``, and their squared norms
+    ``(G, 1, S)``: a centre ``c`` as the row ``[-2 c, |c|^2]`` then scores every point by one
+    product, ``|c|^2 - 2 c.x`` (the squared distance less ``|x|^2``)."""
     g, d, s = xt.shape
-    pick = torch.randint(0, s, (g, 1, 1), generator=gen).expand(g, d, 1)
-    us = torch.rand(max(k - 1, 0), g, 1, generator=gen, dtype=xt.dtype).unbind(0)
-    c = torch.gather(xt, 2, pick)  # (G, D, 1)
-    centres = [c]
-    d2 = (xt - c).square_().sum(1)  # (G, S)
+    xa = torch.cat([xt, xt.new_ones(g, 1, s)], dim=1)
+    return xa, (xt * xt).sum(1, keepdim=True)
+
+
+def _rows(centres: torch.Tensor) -> torch.Tensor:
+    """``(G, k, D + 1)`` rows ``[-2 c, |c|^2]`` of ``centres (G, k, D)`` (see :func:`_augment`)."""
+    return torch.cat([centres * -2.0, (centres * centres).sum(-1, keepdim=True)], dim=-1)
+
+
+def _kmeanspp(
+    xt: torch.Tensor,
+    k: int,
+    runs: int,
+    gen: torch.Generator,
+    xa: torch.Tensor,
+    xx: torch.Tensor,
+) -> torch.Tensor:
+    """k-means++ seeds ``(G, R, k, D)`` of ``R = runs`` independent runs on each set of the
+    points ``xt (G, D, S)``: the first uniformly, each next one with probability
+    proportional to the squared distance to the run's nearest seed.
+
+    The squared distances to the runs' new seeds are one product per set of their rows
+    ``[-2 c, |c|^2]`` (read from every point's row, built once) with the augmented points
+    ``xa`` plus their squared norms ``xx`` (:func:`_augment`), clamped at 0: the caller
+    centres the points, so the cancellation is about 1e-6 of the set's squared spread. All
+    the uniforms are drawn at once and the seeds gathered at the end. When every point lies
+    on a seed (a set of fewer distinct points than ``k``) the next seed is a point at the
+    largest rounding residue or the last point: a copy of a seed wherever it is picked, so
+    the clustering does not depend on which."""
+    g, d, s = xt.shape
+    first = torch.randint(0, s, (g, runs), generator=gen)
+    us = torch.rand(max(k - 1, 0), g * runs, 1, generator=gen, dtype=xt.dtype).unbind(0)
+    # every point's row [-2 x, |x|^2], (G, S, D + 1): a seed's row is one gather
+    table = torch.cat([xt * -2.0, xx], dim=1).transpose(1, 2).contiguous()
+    picks = [first]
+
+    def dist(idx: torch.Tensor) -> torch.Tensor:  # (G, R, S) squared distances to the seeds
+        row = torch.gather(table, 1, idx.unsqueeze(-1).expand(g, runs, d + 1))
+        return torch.baddbmm(xx, row, xa).clamp_(min=0.0)
+
+    d2 = dist(first)
     for i in range(1, k):
-        cdf = d2.cumsum(-1)
+        cdf = d2.view(g * runs, s).cumsum(-1)
         idx = torch.searchsorted(cdf, cdf[:, -1:] * us[i - 1], right=True).clamp_(max=s - 1)
-        c = torch.gather(xt, 2, idx.unsqueeze(1).expand(g, d, 1))
-        centres.append(c)
+        picks.append(idx.view(g, runs))
         if i < k - 1:
-            d2 = torch.minimum(d2, (xt - c).square_().sum(1))
-    return torch.cat(centres, dim=2).transpose(1, 2)
+            d2 = torch.minimum(d2, dist(picks[-1]))
+    idx = torch.stack(picks, dim=2).view(g, 1, runs * k)  # (G, 1, R k)
+    seeds = torch.gather(xt, 2, idx.expand(g, d, runs * k))  # (G, D, R k)
+    return seeds.transpose(1, 2).reshape(g, runs, k, d)
 
 
-def _assign(xt: torch.Tensor, centres: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """The nearest centres of the points ``xt (G, D, S)``: a ``(G, k, S)`` float indicator
-    (1 at every centre at the least distance: a point equally near two centres has two) and
-    ``(G, 1, S)`` that least ``|c|^2 - 2 c.x``.
+def _assign(
+    xa: torch.Tensor, centres: torch.Tensor, buf: torch.Tensor | None = None
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """The nearest centres of the augmented points ``xa (G, D + 1, S)`` (:func:`_augment`)
+    among each of ``R`` runs' ``centres (G, R, k, D)``: a ``(G, R, k, S)`` float indicator
+    (1 at every centre at the least distance: a point equally near two centres has two)
+    and ``(G, R, 1, S)`` that least ``|c|^2 - 2 c.x``.
 
-    The scores ``|c|^2 - 2 c.x`` of ``centres (G, k, D)`` (the squared distance less
-    ``|x|^2``, which does not change the nearest centre) are one fused product. Only float ops
-    over the point axis: torch's CPU kernels for ``min(dim)`` with indices, ``argmin`` and
-    bool outputs are many times slower on these shapes (``(250, 10, 200)``: ``min(dim=1)``
-    2.8 ms, ``amin`` 0.15 ms)."""
-    cc = (centres * centres).sum(-1, keepdim=True)  # (G, k, 1)
-    score = torch.baddbmm(cc, centres, xt, alpha=-2.0)
-    best = score.amin(dim=1, keepdim=True)
+    The scores ``|c|^2 - 2 c.x`` (the squared distance less ``|x|^2``, which does not change
+    the nearest centre) of all runs' centres are one product per set of their rows
+    ``[-2 c, |c|^2]`` with ``xa`` (the runs of a set share its points: ``R`` times fewer,
+    larger products than one per run). Only float ops over the point axis: torch's CPU
+    kernels for ``min(dim)`` with indices, ``argmin`` and bool outputs are many times slower
+    on these shapes (``(250, 10, 200)``: ``min(dim=1)`` 2.8 ms, ``amin`` 0.15 ms).
+    ``buf``: a ``(G, R k, S)`` tensor to write the indicator into (a fresh tensor of these
+    sizes costs its page faults again at every call)."""
+    g, r, k, d = centres.shape
+    score = torch.bmm(_rows(centres.reshape(g, r * k, d)), xa, out=buf).view(g, r, k, -1)
+    best = score.amin(dim=2, keepdim=True)
     return torch.eq(score, best, out=score), best
 
 
 def _first(near: torch.Tensor) -> torch.Tensor:
-    """:func:`_assign`'s indicator with only the lowest-index nearest centre of each point
-    (in place): the one-hot labels."""
-    k = near.shape[1]
-    rank = near.mul_(torch.arange(k, 0, -1, dtype=near.dtype).view(1, k, 1))
-    return torch.eq(rank, rank.amax(dim=1, keepdim=True), out=rank)
+    """:func:`_assign`'s indicator ``(..., k, S)`` with only the lowest-index nearest centre
+    of each point (in place): the one-hot labels."""
+    k = near.shape[-2]
+    rank = near.mul_(torch.arange(k, 0, -1, dtype=near.dtype).view(k, 1))
+    return torch.eq(rank, rank.amax(dim=-2, keepdim=True), out=rank)
 
 
 def _sums(onehot: torch.Tensor, x1: torch.Tensor) -> torch.Tensor:
-    """``(G, k, D + 1)`` per-cluster sums and counts of the points ``x1 (G, S, D + 1)`` (a
-    ones column last); breaks ties in ``onehot`` first when a point counts twice (the
-    counts then add up to more than the points)."""
-    sc = torch.bmm(onehot, x1)
-    if bool(sc[..., -1].sum() > x1.shape[0] * x1.shape[1] + 0.5):
-        sc = torch.bmm(_first(onehot), x1)
-    return sc
+    """``(G, R, k, D + 1)`` per-cluster sums and counts of the points ``x1 (G, S, D + 1)``
+    (a ones column last) under ``onehot (G, R, k, S)``; breaks ties in ``onehot`` first
+    when a point counts twice (the counts then add up to more than the points)."""
+    g, r, k, s = onehot.shape
+    sc = torch.bmm(onehot.view(g, r * k, s), x1)
+    if bool(sc[..., -1].sum() > g * r * s + 0.5):
+        sc = torch.bmm(_first(onehot).view(g, r * k, s), x1)
+    return sc.view(g, r, k, -1)
 
 
 def lloyd(
@@ -128,36 +167,51 @@ def lloyd_onehot(
     """:func:`lloyd` with the final labels as a ``(G, k, S)`` float one-hot (1 at each
     point's nearest final centre, the lower index on ties) in place of the labels: what
     the cluster sums and shares are products of, without an integer round trip."""
-    g, s, d = x.shape
     if xt is None:
         xt = x.transpose(1, 2).contiguous()  # (G, D, S)
+    out, near, sse = _lloyd_runs(x, xt, _augment(xt), centres.unsqueeze(1), max_iter, tol)
+    return out.squeeze(1), near.squeeze(1), sse.squeeze(1) if inertia else None
+
+
+def _lloyd_runs(
+    x: torch.Tensor,
+    xt: torch.Tensor,
+    aug: tuple[torch.Tensor, torch.Tensor],
+    centres: torch.Tensor,
+    max_iter: int,
+    tol: float,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """:func:`lloyd_onehot` of ``R`` runs per set from ``centres (G, R, k, D)`` (each run
+    stops on its own): centres ``(G, R, k, D)``, one-hot ``(G, R, k, S)`` and inertia
+    ``(G, R)``; ``aug = _augment(xt)``."""
+    g, s, d = x.shape
+    r = centres.shape[1]
+    xa, xx = aug
     # per-coordinate variance over the points (the contiguous last axis of xt)
     var = (xt * xt).mean(dim=-1) - xt.mean(dim=-1) ** 2
-    limit = tol * var.clamp(min=0).mean(-1)
+    limit = (tol * var.clamp(min=0).mean(-1)).view(g, 1)
     # points with a ones column: one product gives every cluster's sum and count
     x1 = torch.cat([x, x.new_ones(g, s, 1)], dim=2)
     out = centres
-    fresh = torch.ones(g, 1, 1, dtype=torch.bool)  # the sets that have not stopped yet
-    # a stopped set keeps its centres (frozen in the batch: at a few updates, cheaper than
-    # taking it out); the loop ends when every set has stopped
+    buf = x.new_empty(g, r * centres.shape[2], s)
+    fresh = torch.ones(g, r, 1, 1, dtype=torch.bool)  # the runs that have not stopped yet
+    # a stopped run keeps its centres (frozen in the batch: at a few updates, cheaper than
+    # taking it out); the loop ends when every run has stopped
     for _ in range(max_iter):
-        near, _ = _assign(xt, out)
+        near, _ = _assign(xa, out, buf)
         sc = _sums(near, x1)
         sums, counts = sc[..., :d], sc[..., d:]
         new_c = torch.where(counts > 0, sums / counts.clamp(min=1), out)
-        shift = ((new_c - out) ** 2).sum(dim=(1, 2))
+        shift = ((new_c - out) ** 2).sum(dim=(2, 3))
         out = torch.where(fresh, new_c, out)
-        fresh = fresh & (shift > limit).view(g, 1, 1)
+        fresh = fresh & (shift > limit).view(g, r, 1, 1)
         if not bool(fresh.any()):
             break
-    near, best = _assign(xt, out)
+    near, best = _assign(xa, out, buf)
     # a point equally near two centres counts twice: break such ties (rare) to the lower
-    if bool((near.sum(dim=(1, 2)) > s + 0.5).any()):
+    if bool(near.sum() > g * r * s + 0.5):
         near = _first(near)
-    sse = None
-    if inertia:
-        xx = (xt * xt).sum(1)  # (G, S)
-        sse = (best.squeeze(1) + xx).clamp(min=0).sum(-1)
+    sse = (best + xx.unsqueeze(1)).clamp(min=0).sum((2, 3))
     return out, near, sse
 
 
@@ -200,20 +254,24 @@ def kmeans_onehot(
     tol: float = 1e-4,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """:func:`kmeans_torch` with the labels as a ``(G, k, S)`` float one-hot
-    (:func:`lloyd_onehot`)."""
+    (:func:`lloyd_onehot`). The ``n_init`` runs of a set are seeded and iterated side by
+    side (each its own k-means++ seeds from the one generator, each stopping on its own);
+    the run of the least inertia is kept (the first on a tie)."""
     g, s, d = x.shape
     if s < k or k < 1:
         raise PredictorError(f"K-means needs at least k = {k} >= 1 points per set, got {s}")
+    if n_init < 1:
+        raise PredictorError(f"K-means needs n_init >= 1 restarts, got {n_init}")
     gen = torch.Generator().manual_seed(int(seed))
-    xr = x.repeat(n_init, 1, 1) if n_init > 1 else x  # restart r of set i is row r * G + i
-    xt = xr.transpose(1, 2).contiguous()
-    seeds = _kmeanspp(xt, k, gen)
-    centres, onehot, inertia = lloyd_onehot(xr, seeds, max_iter, tol, xt, inertia=n_init > 1)
+    xt = x.transpose(1, 2).contiguous()
+    aug = _augment(xt)
+    seeds = _kmeanspp(xt, k, n_init, gen, *aug)  # (G, R, k, D)
+    centres, onehot, inertia = _lloyd_runs(x, xt, aug, seeds, max_iter, tol)
     if n_init == 1:
-        return centres, onehot
-    best = inertia.reshape(n_init, g).argmin(0)
-    pick = best * g + torch.arange(g)
-    return centres[pick], onehot[pick]
+        return centres[:, 0], onehot[:, 0]
+    best = inertia.argmin(1)  # (G,)
+    rows = torch.arange(g)
+    return centres[rows, best], onehot[rows, best]
 
 
 def kmeans_sklearn(
