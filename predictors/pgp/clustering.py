@@ -180,10 +180,13 @@ def _lloyd_runs(
     centres: torch.Tensor,
     max_iter: int,
     tol: float,
+    prune_after: int | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """:func:`lloyd_onehot` of ``R`` runs per set from ``centres (G, R, k, D)`` (each run
-    stops on its own): centres ``(G, R, k, D)``, one-hot ``(G, R, k, S)`` and inertia
-    ``(G, R)``; ``aug = _augment(xt)``."""
+    stops on its own): centres ``(G, R', k, D)``, one-hot ``(G, R', k, S)`` and inertia
+    ``(G, R')``; ``aug = _augment(xt)``. ``prune_after``: after this many updates keep only
+    each set's run of the least inertia (to its current centres; the first on a tie) and
+    iterate that one alone (``R' = 1``); ``None``: every run to the end (``R' = R``)."""
     g, s, d = x.shape
     r = centres.shape[1]
     xa, xx = aug
@@ -197,8 +200,14 @@ def _lloyd_runs(
     fresh = torch.ones(g, r, 1, 1, dtype=torch.bool)  # the runs that have not stopped yet
     # a stopped run keeps its centres (frozen in the batch: at a few updates, cheaper than
     # taking it out); the loop ends when every run has stopped
-    for _ in range(max_iter):
-        near, _ = _assign(xa, out, buf)
+    for it in range(max_iter):
+        near, best = _assign(xa, out, buf)
+        if it == prune_after and r > 1:
+            keep = (best + xx.unsqueeze(1)).clamp(min=0).sum((2, 3)).argmin(1)  # (G,)
+            sets = torch.arange(g)
+            out, fresh = out[sets, keep].unsqueeze(1), fresh[sets, keep].unsqueeze(1)
+            buf = buf.view(g, r, -1, s)[sets, keep]  # a (G, k, S) copy: the one-hot
+            near, r = buf.view(g, 1, -1, s), 1
         sc = _sums(near, x1)
         sums, counts = sc[..., :d], sc[..., d:]
         new_c = torch.where(counts > 0, sums / counts.clamp(min=1), out)
@@ -252,11 +261,13 @@ def kmeans_onehot(
     max_iter: int = 30,
     seed: int = 0,
     tol: float = 1e-4,
+    prune_after: int | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """:func:`kmeans_torch` with the labels as a ``(G, k, S)`` float one-hot
     (:func:`lloyd_onehot`). The ``n_init`` runs of a set are seeded and iterated side by
     side (each its own k-means++ seeds from the one generator, each stopping on its own);
-    the run of the least inertia is kept (the first on a tie)."""
+    the run of the least inertia is kept (the first on a tie). ``prune_after``: keep only
+    the best run after this many updates and iterate it alone (:func:`_lloyd_runs`)."""
     g, s, d = x.shape
     if s < k or k < 1:
         raise PredictorError(f"K-means needs at least k = {k} >= 1 points per set, got {s}")
@@ -266,8 +277,8 @@ def kmeans_onehot(
     xt = x.transpose(1, 2).contiguous()
     aug = _augment(xt)
     seeds = _kmeanspp(xt, k, n_init, gen, *aug)  # (G, R, k, D)
-    centres, onehot, inertia = _lloyd_runs(x, xt, aug, seeds, max_iter, tol)
-    if n_init == 1:
+    centres, onehot, inertia = _lloyd_runs(x, xt, aug, seeds, max_iter, tol, prune_after)
+    if centres.shape[1] == 1:
         return centres[:, 0], onehot[:, 0]
     best = inertia.argmin(1)  # (G,)
     rows = torch.arange(g)
@@ -301,6 +312,7 @@ def cluster_trajectories(
     seed: int = 0,
     frames: tuple[int, ...] | None = None,
     origin: torch.Tensor | None = None,
+    prune_after: int | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """Modes of sampled trajectories.
 
@@ -313,6 +325,9 @@ def cluster_trajectories(
             modes are then the means of each cluster's full trajectories.
         origin: ``(G, 1, 1, 2)`` a point of each set (metres) the K-means works relative
             to (better conditioned sums; the partition is the same); ``None``: the origin.
+        prune_after: torch only: keep each set's best restart after this many updates and
+            iterate it alone (:func:`kmeans_onehot`); ``None``: every restart to the end
+            (scikit-learn's ``n_init``).
 
     Returns:
         ``traj (G, k, T, 2)`` the cluster means and ``probs (G, k)`` the cluster shares,
@@ -333,7 +348,7 @@ def cluster_trajectories(
         feats = samples.index_select(2, torch.tensor(frames))
         feats = (feats if origin is None else feats - origin).reshape(g, s, 2 * len(frames))
     if method == "torch":
-        centres, onehot = kmeans_onehot(feats, k, n_init, max_iter, seed)
+        centres, onehot = kmeans_onehot(feats, k, n_init, max_iter, seed, prune_after=prune_after)
     elif method == "sklearn":
         c, lab = kmeans_sklearn(feats.double().numpy(), k, n_init, max_iter, seed)
         centres = torch.from_numpy(c).to(flat.dtype)

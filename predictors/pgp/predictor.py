@@ -36,7 +36,7 @@ from predictors.pgp.clustering import cluster_trajectories
 from predictors.pgp.features import GraphTables, build_batch, graph_tables, start_nodes
 from predictors.pgp.lane_graph import LaneGraph, load_lane_graph
 from predictors.pgp.model import PGPNet
-from predictors.pgp.sampling import decode_world, draw_paths
+from predictors.pgp.sampling import decode_world, draw_traversals
 
 # K-means defaults: one k-means++ start, at most 3 Lloyd updates, on the positions at 1.5 s
 # and 3 s (frames 2 and 5 of TF = 6; the modes are the cluster means of the whole
@@ -47,6 +47,7 @@ from predictors.pgp.sampling import decode_world, draw_paths
 N_INIT = 1
 MAX_ITER = 3
 FRAMES = (2, 5)
+PRUNE_AFTER: int | None = None
 
 
 def needs_network(predictor: object) -> bool:
@@ -69,6 +70,8 @@ class PGPPredictor:
         name: ``Prediction.source``.
         samples: trajectories per agent and member (``S``; default the config's).
         frames: the frames whose positions the K-means clusters (``None``: all ``TF``).
+        prune_after: keep each set's best K-means restart after this many updates and
+            iterate it alone (``None``: every restart to the end).
     """
 
     def __init__(
@@ -84,6 +87,7 @@ class PGPPredictor:
         name: str = "",
         samples: int | None = None,
         frames: tuple[int, ...] | None = FRAMES,
+        prune_after: int | None = PRUNE_AFTER,
     ) -> None:
         self.net = net.eval()
         self.cfg = net.cfg
@@ -95,6 +99,7 @@ class PGPPredictor:
         self.keep_samples = keep_samples
         self.samples = int(samples) if samples is not None else net.cfg.samples
         self.frames = None if frames is None else tuple(int(f) for f in frames)
+        self.prune_after = prune_after
         self.name = name or (f"pgp_ens{net.members}" + ("_uc" if unified else ""))
         self.inference = f"torch/{torch.__version__}"
         self._tables: GraphTables | None = None
@@ -127,6 +132,7 @@ class PGPPredictor:
             "keep_samples": self.keep_samples,
             "samples": self.samples,
             "frames": self.frames,
+            "prune_after": self.prune_after,
         } | changes
         out = PGPPredictor(self.net, None, **opts)
         out._tables, out._codes = self._tables, self._codes
@@ -165,9 +171,9 @@ class PGPPredictor:
         now = torch.from_numpy(np.ascontiguousarray(hist[:, -1, :3]))
         with torch.inference_mode():
             enc = self.net.encode(batch, self._codes)
-            weights = draw_paths(enc, self._tables.paths, torch.from_numpy(start), s, gen)
+            paths = draw_traversals(enc, self._tables.paths, torch.from_numpy(start), s, gen)
             z = torch.randn(k, n, s, self.cfg.latent, generator=gen)
-            world = decode_world(self.net, enc, weights, z, now).numpy()  # (K, N, S, TF, 2)
+            world = decode_world(self.net, enc, *paths, z, now).numpy()  # (K, N, S, TF, 2)
         ok &= np.isfinite(world).all(axis=(0, 2, 3, 4))
         return world, ok
 
@@ -204,6 +210,7 @@ class PGPPredictor:
                 seed=self.seed,
                 frames=self.frames,
                 origin=t.mean(dim=(1, 2), keepdim=True),
+                prune_after=self.prune_after,
             )
             traj = centres.reshape(km, kn, z, TF, 2).numpy()
             probs = shares.reshape(km, kn, z).numpy()

@@ -10,10 +10,12 @@ frame, laid out for inference (no gradients; ``K`` members, ``B`` agents, ``S`` 
   uniform per draw, instead of drawing ``max_hops`` decisions one by one. The same
   distribution (tested against the step-by-step sampler), not the same random stream: for a
   given seed the draws differ from the step-by-step sampler's;
-- the decoder's first layer is one batched product per agent and member,
-  ``[w / sum w, z] @ [agg_v ; W_z] + (base or the off-map context)``, and its output layer
-  a second one whose weights and bias hold the output scale, the constant-velocity prior, the
-  agent's heading and position: it writes world-frame metres directly.
+- the decoder's first layer, ``(w / sum w) @ agg_v + z @ W_z + (base or the off-map
+  context)``, is linear in the aggregation weights ``w``: its traversal part is one batched
+  product per enumerated traversal (``P``, tens per agent, not ``S = 100`` draws), which
+  each draw reads and adds its latent's product to; the output layer is a second product
+  whose weights and bias hold the output scale, the constant-velocity prior, the agent's
+  heading and position: it writes world-frame metres directly.
 
 Given the same traversals and latents, the decoder equals ``PGPNet.decode`` and the rotation
 to float32 rounding (tested to 1e-4 m on positions of tens of metres;
@@ -94,12 +96,13 @@ def traversal_paths(edges: np.ndarray, max_hops: int) -> TraversalPaths:
     return TraversalPaths(t(step), t(present), t(real), t(visit))
 
 
-def draw_paths(
+def draw_traversals(
     enc: Encoded, paths: TraversalPaths, start: torch.Tensor, samples: int, gen: torch.Generator
-) -> torch.Tensor:
-    """``(K, B, S, V)`` normalised aggregation weights of ``S`` traversals per member and
-    agent drawn from the policy: ``enc.agg_w`` over the visited nodes, summing to 1 (all 0
-    for agents off the graph).
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """``S`` traversals per member and agent drawn from the policy, as indices into the
+    enumerated traversals: ``weights (K, B, P, V)``, every traversal's normalised aggregation
+    weights (``enc.agg_w`` over its visited nodes, summing to 1; all 0 for padding and for
+    agents off the graph), and ``idx (K, B, S)`` int64, the traversal of each draw.
 
     Each draw picks one whole traversal with its probability (one uniform per draw from
     ``gen``, ``(K, B, S)``, by inverse CDF over the enumerated traversals): the distribution of
@@ -126,34 +129,59 @@ def draw_paths(
     idx = torch.searchsorted(cdf, u, right=True).clamp_(max=p - 1)  # (K, B, S)
     on = enc.on_graph.to(enc.agg_w.dtype)[None, :, None, None]
     w = paths.visit.index_select(0, safe).unsqueeze(0) * (enc.agg_w.unsqueeze(2) * on)
-    w = w / w.sum(-1, keepdim=True).clamp(min=1e-12)
+    return w / w.sum(-1, keepdim=True).clamp(min=1e-12), idx
+
+
+def draw_paths(
+    enc: Encoded, paths: TraversalPaths, start: torch.Tensor, samples: int, gen: torch.Generator
+) -> torch.Tensor:
+    """``(K, B, S, V)`` normalised aggregation weights of ``S`` traversals per member and
+    agent drawn from the policy (:func:`draw_traversals`, each draw's row of its traversal's
+    weights: ``enc.agg_w`` over the visited nodes, summing to 1, all 0 off the graph)."""
+    w, idx = draw_traversals(enc, paths, start, samples, gen)
+    k, b, p, v = w.shape
     rows = idx + (torch.arange(k * b) * p).view(k, b, 1)
     return w.reshape(k * b * p, v).index_select(0, rows.reshape(-1)).view(k, b, samples, v)
 
 
 def decode_world(
-    net: PGPNet, enc: Encoded, weights: torch.Tensor, z: torch.Tensor, now: torch.Tensor
+    net: PGPNet,
+    enc: Encoded,
+    weights: torch.Tensor,
+    idx: torch.Tensor,
+    z: torch.Tensor,
+    now: torch.Tensor,
 ) -> torch.Tensor:
     """World-frame trajectories ``(K, B, S, TF, 2)`` (metres).
+
+    The decoder's first layer is linear in the aggregation weights, so its traversal part
+    (``weights @ agg_v`` plus the agent's bias) is computed once per enumerated traversal
+    (``P``, tens) rather than per draw (``S = 100``), and each draw reads its traversal's row
+    and adds its latent's part.
 
     Args:
         net: the network (decoder parameters).
         enc: the encoding of ``B`` agents.
-        weights: ``(K, B, S, V)`` normalised aggregation weights (:func:`draw_paths`).
+        weights: ``(K, B, P, V)`` normalised aggregation weights of the traversals
+            (:func:`draw_traversals`; ``P = S`` and ``idx = arange(S)`` decode given draws).
+        idx: ``(K, B, S)`` int64 traversal of each draw, ``0 .. P - 1``.
         z: ``(K, B, S, latent)`` latent draws.
         now: ``(B, 3)`` current ``x, y`` (metres) and heading (radians), network frame.
     """
     p = net.weights()
-    k, b, s, v = weights.shape
-    lat = z.shape[-1]
+    k, b, n_paths, v = weights.shape
+    s, lat = idx.shape[2], z.shape[-1]
     kb = k * b
-    inp = torch.empty(kb * s, v + lat)
-    inp[:, :v] = weights.reshape(-1, v)
-    inp[:, v:] = z.reshape(-1, lat)
-    inp = inp.view(kb, s, v + lat)
-    mat = torch.cat([enc.agg_v, p["dec.z"].unsqueeze(1).expand(-1, b, -1, -1)], dim=2)
     on = enc.on_graph[None, :, None]
     bias = enc.base + torch.where(on, 0.0, p["dec.off"][:, None, :])  # (K, B, D)
+    d = bias.shape[-1]
+    # the first layer's traversal part, (K B P, D): bias + weights @ agg_v per traversal
+    ctx = torch.baddbmm(
+        bias.reshape(kb, 1, d), weights.reshape(kb, n_paths, v), enc.agg_v.reshape(kb, v, d)
+    ).view(kb * n_paths, d)
+    rows = (idx + (torch.arange(kb) * n_paths).view(k, b, 1)).view(-1)  # (K B S,)
+    wz = p["dec.z"].unsqueeze(1).expand(k, b, lat, d).reshape(kb, lat, d)
+    zz = z.reshape(kb, s, lat)
     # output layer in the world frame: rotate the (x, y) columns of each step by the heading
     c, si = torch.cos(now[:, 2]), torch.sin(now[:, 2])  # (B,)
     wo = p["dec.out"].reshape(k, 1, -1, TF, 2) * OUT_SCALE_M  # (K, 1, D, TF, 2)
@@ -169,7 +197,6 @@ def decode_world(
         [cb * bx - sb * by + now[None, :, None, 0], sb * bx + cb * by + now[None, :, None, 1]],
         dim=-1,
     )  # (K, B, TF, 2)
-    bias, mat = bias.reshape(kb, 1, -1), mat.reshape(kb, v + lat, -1)
     b_world, w_world = b_world.reshape(kb, 1, TF * 2), w_world.reshape(kb, -1, TF * 2)
     # both layers a chunk of (member, agent) pairs at a time: the chunk's hidden layer stays
     # in the core's cache (the whole one is 6.4 MB at K = 5, B = 50, S = 100; at S = 200
@@ -177,10 +204,11 @@ def decode_world(
     # S = 100 chunks of 5-50 pairs ran alike: fewer chunks, fewer ops)
     out = torch.empty(kb, s, TF * 2)
     chunk = max(1, DECODE_ROWS // s)
-    buf = torch.empty(min(kb, chunk), s, mat.shape[-1])
+    buf = torch.empty(min(kb, chunk) * s, d)
     for i in range(0, kb, chunk):
         j = min(i + chunk, kb)
-        hid = torch.baddbmm(bias[i:j], inp[i:j], mat[i:j], out=buf[: j - i])
+        hid = torch.index_select(ctx, 0, rows[i * s : j * s], out=buf[: (j - i) * s])
+        hid = hid.view(j - i, s, d).baddbmm_(zz[i:j], wz[i:j])
         tf.leaky_relu(hid, inplace=True)
         torch.baddbmm(b_world[i:j], hid, w_world[i:j], out=out[i:j])
     return out.reshape(k, b, s, TF, 2)

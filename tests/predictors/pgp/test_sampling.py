@@ -100,7 +100,9 @@ def test_world_decoder_equals_decode_then_rotate(encoded, chunk, monkeypatch):
         weights = weights / weights.sum(-1, keepdim=True).clamp(min=1e-12)
         now = inp.hist[:, -1].astype(np.float64)
         now[2, 2] = 2.1  # the pedestrian heads north-west: every sign of the rotation
-        got = decode_world(net, enc, weights, z, torch.from_numpy(now[:, :3]).float())
+        # the draws as their own traversals (P = S), each draw reading its own row
+        idx = torch.arange(CFG.samples).expand(3, 3, -1)
+        got = decode_world(net, enc, weights, idx, z, torch.from_numpy(now[:, :3]).float())
     c, s = np.cos(now[:, 2])[None, :, None, None], np.sin(now[:, 2])[None, :, None, None]
     want = np.stack(
         [
@@ -111,3 +113,23 @@ def test_world_decoder_equals_decode_then_rotate(encoded, chunk, monkeypatch):
     )
     assert got.shape == (3, 3, CFG.samples, TF, 2)
     np.testing.assert_allclose(got.numpy(), want, rtol=0, atol=1e-4)
+
+
+def test_decoding_per_traversal_equals_decoding_per_draw(encoded, tiny_graph):
+    """The first layer's traversal part computed once per enumerated traversal and read by
+    each draw gives the trajectories of decoding each draw's own weights."""
+    from predictors.pgp.sampling import draw_traversals
+
+    net, enc, inp = encoded
+    tables = graph_tables(tiny_graph, CFG)
+    start = torch.from_numpy(start_nodes(tables, inp.hist, inp.kind))
+    now = torch.from_numpy(inp.hist[:, -1, :3]).float()
+    with torch.no_grad():
+        w, idx = draw_traversals(enc, tables.paths, start, CFG.samples, torch.Generator())
+        per_draw = draw_paths(enc, tables.paths, start, CFG.samples, torch.Generator())
+        z = torch.randn(3, 3, CFG.samples, CFG.latent, generator=torch.Generator())
+        by_path = decode_world(net, enc, w, idx, z, now)
+        own = torch.arange(CFG.samples).expand(3, 3, -1)
+        by_draw = decode_world(net, enc, per_draw, own, z, now)
+    assert w.shape[2] == tables.paths.step.shape[1] and len(torch.unique(idx[0, 0])) > 3
+    torch.testing.assert_close(by_path, by_draw, rtol=0, atol=1e-4)
