@@ -236,17 +236,29 @@ class PGPNet(StackedNet):
         x = node_feats.unsqueeze(0).expand(k, *node_feats.shape)
         return gru(x, self.weights(), "ngru")
 
+    def agent_codes(self, batch: PGPBatch) -> torch.Tensor:
+        """``(K, B, H)`` codes of every agent of ``batch``: the history GRU plus the kind
+        embedding (what :meth:`encode` attends to and decodes from)."""
+        p = self.weights()
+        x = batch.hist.unsqueeze(0).expand(self.members, *batch.hist.shape)
+        # index_select, not a tensor index: aten::index costs 4-6x more on these shapes
+        return gru(x, p, "agru") + p["kind"].index_select(1, batch.kind)
+
     def encode(
-        self, batch: PGPBatch, node_codes: torch.Tensor, rows: torch.Tensor | None = None
+        self,
+        batch: PGPBatch,
+        node_codes: torch.Tensor,
+        rows: torch.Tensor | None = None,
+        h_all: torch.Tensor | None = None,
     ) -> Encoded:
         """Everything up to the policy, for the agents ``rows`` of ``batch`` (all when None;
-        every agent of the batch is encoded, as a neighbour) and the graph's ``node_codes``."""
+        every agent of the batch is encoded, as a neighbour) and the graph's ``node_codes``;
+        ``h_all``: :meth:`agent_codes` of the batch when the caller has them."""
         p = self.weights()
         k = self.members
         hsz = self.cfg.hidden
-        x = batch.hist.unsqueeze(0).expand(k, *batch.hist.shape)
-        # index_select, not a tensor index: aten::index costs 4-6x more on these shapes
-        h_all = gru(x, p, "agru") + p["kind"].index_select(1, batch.kind)  # (K, B_all, H)
+        if h_all is None:
+            h_all = self.agent_codes(batch)  # (K, B_all, H)
         every = rows is None  # all the batch's agents: no row selection to copy
         if every:
             rows = torch.arange(batch.hist.shape[0])

@@ -36,18 +36,21 @@ from predictors.pgp.clustering import cluster_trajectories
 from predictors.pgp.features import GraphTables, build_batch, graph_tables, start_nodes
 from predictors.pgp.lane_graph import LaneGraph, load_lane_graph
 from predictors.pgp.model import PGPNet
-from predictors.pgp.sampling import decode_world, draw_traversals
+from predictors.pgp.sampling import decode_world, draw_traversals, encode_agents
 
-# K-means defaults: one k-means++ start, at most 3 Lloyd updates, on the positions at 1.5 s
-# and 3 s (frames 2 and 5 of TF = 6; the modes are the cluster means of the whole
-# trajectories). On the Table VIII data (120 scenes, 5108 samples, 100 samples per member),
-# seeds 0 / 1: minADE 0.404 / 0.407 m; with 5 updates 0.404 / 0.406, with 3 starts and 5
-# updates 0.402 / 0.404 (at 2.5x the clustering time), on all 12 coordinates with 10 updates
-# 0.404 (seed 0); IS within the seed noise (docs/results/offline/table8_pgp.md).
-N_INIT = 1
+# K-means defaults: 3 seeded k-means++ starts, each set's best (least inertia) kept after the
+# first Lloyd update and iterated alone, at most 3 updates, on the positions at 1.5 s and 3 s
+# (frames 2 and 5 of TF = 6; the modes are the cluster means of the whole trajectories).
+# The restarts are there so that the scores do not jitter with the clustering's seed: on
+# bench_pgp's N = 50 scene (same samples, 8 seeds) the seed-to-seed spread of meanAPE is 0.25
+# of its spread over agents with one start, 0.19 with these restarts, 0.18 with all 3 starts
+# run to the end (1.3x the pruned restarts' clustering time); DE 0.46 / 0.32 / 0.30
+# (bench_pgp ``score_jitter``). Table VIII with these settings:
+# docs/results/offline/table8_pgp.md.
+N_INIT = 3
 MAX_ITER = 3
 FRAMES = (2, 5)
-PRUNE_AFTER: int | None = None
+PRUNE_AFTER: int | None = 1
 
 
 def needs_network(predictor: object) -> bool:
@@ -170,7 +173,7 @@ class PGPPredictor:
         gen = torch.Generator().manual_seed(int(self.seed))
         now = torch.from_numpy(np.ascontiguousarray(hist[:, -1, :3]))
         with torch.inference_mode():
-            enc = self.net.encode(batch, self._codes)
+            enc = encode_agents(self.net, batch, self._codes)
             paths = draw_traversals(enc, self._tables.paths, torch.from_numpy(start), s, gen)
             z = torch.randn(k, n, s, self.cfg.latent, generator=gen)
             world = decode_world(self.net, enc, *paths, z, now).numpy()  # (K, N, S, TF, 2)

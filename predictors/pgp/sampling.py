@@ -31,7 +31,7 @@ import torch
 from torch.nn import functional as tf
 
 from predictors.base import FRAME_DT_S, TF
-from predictors.pgp.model import OUT_SCALE_M, Encoded, PGPNet
+from predictors.pgp.model import OUT_SCALE_M, Encoded, PGPBatch, PGPNet, lin
 
 DECODE_ROWS = 4000  # sampled trajectories per decoder product (the hidden layer: 1 MB)
 
@@ -94,6 +94,33 @@ def traversal_paths(edges: np.ndarray, max_hops: int) -> TraversalPaths:
             visit[g, i, nodes] = 1.0
     t = torch.from_numpy
     return TraversalPaths(t(step), t(present), t(real), t(visit))
+
+
+def encode_agents(net: PGPNet, batch: PGPBatch, node_codes: torch.Tensor) -> Encoded:
+    """:meth:`PGPNet.encode` of every agent of ``batch``, with the lane-graph part (node
+    attention, graph attention, policy) run for the agents on the graph only: an agent
+    off the graph (every pedestrian; a third of the closed loop's agents) decodes from its
+    own code and the off-map context alone, and its policy and aggregation entries are 0
+    (which :func:`draw_traversals` and :func:`decode_world` ignore for it). The same values
+    as ``net.encode(batch, node_codes)`` on the graph's agents (to float rounding; tested)."""
+    on = batch.on_graph
+    if bool(on.all()):
+        return net.encode(batch, node_codes)
+    p = net.weights()
+    h_all = net.agent_codes(batch)  # (K, B, H)
+    k, b, _ = h_all.shape
+    rows = torch.nonzero(on).flatten()
+    v, e = batch.edges.shape[1:]
+    log_pi = h_all.new_zeros(k, b, v, e + 1)
+    agg_w = h_all.new_zeros(k, b, v)
+    agg_v = h_all.new_zeros(k, b, v, p["dec.c"].shape[-1])
+    base = lin(h_all, p["dec.a"], p["dec.b"])
+    if len(rows):
+        part = net.encode(batch, node_codes, rows, h_all=h_all)
+        log_pi.index_copy_(1, rows, part.log_pi)
+        agg_w.index_copy_(1, rows, part.agg_w)
+        agg_v.index_copy_(1, rows, part.agg_v)
+    return Encoded(h_all, log_pi, agg_w, agg_v, base, on, batch.speed, batch.edges)
 
 
 def draw_traversals(

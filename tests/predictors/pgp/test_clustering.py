@@ -102,3 +102,52 @@ def test_equally_near_points_go_to_the_lower_centre():
     for start, want in (([[0.0], [2.0]], [0, 0, 1, 1]), ([[5.0], [5.0]], [0, 0, 0, 0])):
         _, lab, _ = lloyd(x, torch.tensor([start], dtype=torch.float64), max_iter=1)
         assert lab[0].tolist() == want
+
+
+def _runs(x: torch.Tensor, k: int, n_init: int, seed: int) -> torch.Tensor:
+    """The k-means++ seeds ``(G, R, k, D)`` kmeans_onehot draws for ``seed``."""
+    from predictors.pgp.clustering import _augment, _kmeanspp
+
+    xt = x.transpose(1, 2).contiguous()
+    return _kmeanspp(xt, k, n_init, torch.Generator().manual_seed(seed), *_augment(xt))
+
+
+def _onehot_labels(onehot: torch.Tensor) -> torch.Tensor:
+    return onehot.argmax(-2)  # (..., k, S) -> (..., S)
+
+
+def test_restarts_side_by_side_equal_each_run_alone():
+    """The R runs of a set iterated side by side: the kept one is the run of the least
+    inertia among the same seeds each iterated alone by lloyd."""
+    from predictors.pgp.clustering import kmeans_onehot
+
+    x = torch.from_numpy(np.random.default_rng(3).normal(size=(6, 80, 4)))
+    seeds = _runs(x, 5, 3, seed=11)
+    alone = [lloyd(x, seeds[:, r], max_iter=4) for r in range(3)]
+    sse = torch.stack([a[2] for a in alone], 1)  # (G, R)
+    assert (sse.argmin(1) != 0).any()  # a restart other than the first wins somewhere
+    centres, onehot = kmeans_onehot(x, 5, n_init=3, max_iter=4, seed=11)
+    for i, r in enumerate(sse.argmin(1).tolist()):
+        torch.testing.assert_close(centres[i], alone[r][0][i])
+        assert torch.equal(_onehot_labels(onehot[i]), alone[r][1][i])
+
+
+def test_pruned_restarts_continue_the_best_run_after_the_first_update():
+    """prune_after = 1: every run updated once, each set's run of the least inertia to its
+    updated centres kept and iterated alone (tol 0: a run stops only at a fixed point, so
+    splitting the iterations changes nothing)."""
+    from predictors.pgp.clustering import kmeans_onehot
+
+    x = torch.from_numpy(np.random.default_rng(4).normal(size=(8, 60, 4)))
+    seeds = _runs(x, 6, 3, seed=5)
+    first = [lloyd(x, seeds[:, r], max_iter=1, tol=0.0) for r in range(3)]
+    keep = torch.stack([f[2] for f in first], 1).argmin(1)
+    start = torch.stack([first[r][0][i] for i, r in enumerate(keep.tolist())])
+    want_c, want_l, _ = lloyd(x, start, max_iter=2, tol=0.0)
+    centres, onehot = kmeans_onehot(x, 6, n_init=3, max_iter=3, seed=5, tol=0.0, prune_after=1)
+    torch.testing.assert_close(centres, want_c)
+    assert torch.equal(_onehot_labels(onehot), want_l)
+    full, _ = kmeans_onehot(x, 6, n_init=3, max_iter=3, seed=5, tol=0.0)
+    never, _ = kmeans_onehot(x, 6, n_init=3, max_iter=3, seed=5, tol=0.0, prune_after=3)
+    assert torch.equal(never, full)  # pruning after the last update is no pruning
+    assert not torch.equal(centres, full)  # and pruning after the first one differs here

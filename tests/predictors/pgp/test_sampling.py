@@ -133,3 +133,25 @@ def test_decoding_per_traversal_equals_decoding_per_draw(encoded, tiny_graph):
         by_draw = decode_world(net, enc, per_draw, own, z, now)
     assert w.shape[2] == tables.paths.step.shape[1] and len(torch.unique(idx[0, 0])) > 3
     torch.testing.assert_close(by_path, by_draw, rtol=0, atol=1e-4)
+
+
+def test_encoding_skips_the_graph_for_agents_off_it(encoded, tiny_graph):
+    """encode_agents: the agents on the graph get net.encode's values, the pedestrian (off
+    the graph) its own code's decoder bias and zero policy and aggregation entries."""
+    from predictors.pgp.model import lin
+    from predictors.pgp.sampling import encode_agents
+
+    net, enc, inp = encoded
+    tables = graph_tables(tiny_graph, CFG)
+    batch = build_batch(tables, CFG, inp.hist, inp.valid, inp.kind)
+    assert batch.on_graph.tolist() == [True, True, False]
+    with torch.no_grad():
+        got = encode_agents(net, batch, net.encode_nodes(tables.node_feats))
+        p = net.weights()
+        base = lin(enc.h_a, p["dec.a"], p["dec.b"])
+    for name in ("log_pi", "agg_w", "agg_v"):
+        torch.testing.assert_close(getattr(got, name)[:, :2], getattr(enc, name)[:, :2])
+        assert (getattr(got, name)[:, 2] == 0).all()
+    torch.testing.assert_close(got.base, enc.base)
+    torch.testing.assert_close(got.base[:, 2], base[:, 2])
+    torch.testing.assert_close(got.h_a, enc.h_a)
