@@ -11,22 +11,30 @@ time includes the time the process waited for a core):
 
 - ``predict_ms[N]``: ``PGPPredictor.predict`` end to end with the defaults (K = 5 members x
   100 samples, per-member batched torch K-means into 10 modes on the positions at 1.5 s and
-  3 s, one k-means++ start, at most 3 Lloyd updates); bar at N = 50: <= 30 ms;
+  3 s, 3 seeded k-means++ restarts pruned to each set's best after the first Lloyd update,
+  at most 3 updates); bar at N = 50: <= 30 ms;
 - ``grip_ms[N]``: the shipped GRIP+++ ensemble on the same scene (the baseline of this run),
   and ``predict_over_grip[N]`` the ratio of the medians (CPU time);
 - at N = 50 also: ``sample_ms`` (the network and the sampling alone), ``cluster_ms`` (the
-  per-member K-means alone), ``unified_ms`` (the unified clustering, 50 sets of 500),
-  ``predict_s200_ms`` (200 samples per member), ``predict_restarts3_ms`` (3 k-means++ starts,
-  at most 5 updates), ``predict_before_ms`` (the settings before 12-17 afternoon: 200
-  samples, K-means on all 12 coordinates, at most 10 updates), and ``sklearn_cluster_ms``
-  (scikit-learn ``KMeans`` per agent and member, the reference, one pass).
+  per-member K-means alone), ``cluster_one_start_ms`` (one k-means++ start),
+  ``unified_ms`` (the unified clustering, 50 sets of 500), ``predict_one_start_ms`` (one
+  start), ``predict_restarts3_full_ms`` (the 3 restarts all iterated to the end),
+  ``predict_s200_ms`` (200 samples per member), ``predict_before_ms`` (the settings before
+  12-17 afternoon: 200 samples, one start, K-means on all 12 coordinates, at most 10
+  updates), and ``sklearn_cluster_ms`` (scikit-learn ``KMeans`` per agent and member, the
+  reference, one pass);
+- ``score_jitter`` (N = 50, the same samples clustered with 8 seeds): per clustering setting
+  (``one_start``, ``defaults``, ``restarts3_full``) the seed-to-seed standard deviation of the
+  ``meanAPE`` and ``DE`` scores over their spread across the agents (mean over agents; 0:
+  the scores do not move with the seed), and of the top mode's probability (absolute).
 
 ``loop``: one ``sumo_cross`` episode (``duration_s`` 40 s, quick: 8 s) with the predictor bound
 to the scenario's network, ``ungated``, predicting every 0.1 s step, online detection off:
 ``loop_rtf`` (simulated over wall seconds of the loop's stages; bar >= 5), the per-stage ms
 per step, the same predicting every second step (``predict_every_2_loop_rtf``,
-``LoopConfig.predict_every = 2``), and the same episode with the kinematic predictor in the same
-run (``kinematic_loop_rtf``); beside each, ``*loop_cpu_rtf``: simulated seconds per CPU second
+``LoopConfig.predict_every = 2``), with one K-means start (``one_start_loop_rtf``), and the
+same episode with the kinematic predictor in the same run (``kinematic_loop_rtf``); beside
+each, ``*loop_cpu_rtf``: simulated seconds per CPU second
 of the loop (``bench_loop.cpu_rtf``: the 20-40 s stretch of the episode, so the time spent
 waiting for a core on a loaded host does not count; full mode only).
 """
@@ -45,6 +53,9 @@ from predictors.base import KINDS, TH, PredictionInput
 N_AGENTS = (10, 50, 100)
 SCENARIO = "sumo_cross"
 STAGES = ("world", "history", "predict", "detect", "plan", "record")
+ONE_START = {"n_init": 1, "prune_after": None}
+RESTARTS3_FULL = {"n_init": 3, "prune_after": None}
+JITTER_SEEDS = 8
 
 
 def _stats(ms: list[float]) -> dict:
@@ -101,14 +112,17 @@ def _timing(quick: bool, pgp) -> dict:
     inp = scenes[50]
     samples, ok = pgp.sample(inp)
     fns = {f"predict_ms[{n}]": (lambda x=x: pgp.predict(x)) for n, x in scenes.items()}
-    s200, restarts = pgp.with_options(samples=200), pgp.with_options(n_init=3, max_iter=5)
-    before = pgp.with_options(samples=200, frames=None, max_iter=10)
+    one, full = pgp.with_options(**ONE_START), pgp.with_options(**RESTARTS3_FULL)
+    s200 = pgp.with_options(samples=200)
+    before = pgp.with_options(samples=200, frames=None, max_iter=10, **ONE_START)
     fns |= {
         "sample_ms": lambda: pgp.sample(inp),
         "cluster_ms": lambda: pgp.cluster(samples, ok, inp.ids, unified=False),
+        "cluster_one_start_ms": lambda: one.cluster(samples, ok, inp.ids, unified=False),
         "unified_ms": lambda: pgp.cluster(samples, ok, inp.ids, unified=True),
+        "predict_one_start_ms": lambda: one.predict(inp),
+        "predict_restarts3_full_ms": lambda: full.predict(inp),
         "predict_s200_ms": lambda: s200.predict(inp),
-        "predict_restarts3_ms": lambda: restarts.predict(inp),
         "predict_before_ms": lambda: before.predict(inp),
     }
     try:
@@ -131,11 +145,37 @@ def _timing(quick: bool, pgp) -> dict:
     t0 = time.perf_counter()  # scikit-learn's reference: one pass (250 KMeans fits)
     sk.cluster(samples, ok, inp.ids, unified=False)
     res["sklearn_cluster_ms"] = _stats([(time.perf_counter() - t0) * 1e3])
+    res["score_jitter"] = _jitter(pgp, inp, samples, ok)
     if grip is not None:
         for n in N_AGENTS:
             ratio = res[f"predict_ms[{n}]"]["cpu_ms"] / res[f"grip_ms[{n}]"]["cpu_ms"]
             res[f"predict_over_grip[{n}]"] = round(ratio, 2)
     return res
+
+
+def _jitter(pgp, inp: PredictionInput, samples: np.ndarray, ok: np.ndarray) -> dict:
+    """How much the scores move with the clustering's seed (module docstring)."""
+    from detectors.detector import FailureDetector
+
+    det = FailureDetector()
+    out = {}
+    settings = {"one_start": ONE_START, "defaults": {}, "restarts3_full": RESTARTS3_FULL}
+    for name, opts in settings.items():
+        scores: dict[str, list[np.ndarray]] = {"meanAPE": [], "DE": []}
+        top = []
+        for seed in range(JITTER_SEEDS):
+            pred = pgp.with_options(seed=seed, **opts).cluster(samples, ok, inp.ids, False)
+            sc = det.score(pred, names=tuple(scores))
+            for key in scores:
+                scores[key].append(np.asarray(sc[key], np.float64))
+            top.append(pred.probs[:, ok, 0])
+        row = {}
+        for key, vals in scores.items():
+            a = np.stack(vals)[:, ok]  # (seeds, agents)
+            row[key] = round(float(a.std(0).mean() / max(a.mean(0).std(), 1e-12)), 4)
+        row["top_prob_std"] = round(float(np.stack(top).std(0).mean()), 4)
+        out[name] = row
+    return out
 
 
 def _loop(quick: bool, pgp) -> dict:
@@ -157,6 +197,7 @@ def _loop(quick: bool, pgp) -> dict:
     runs = (
         ("", pgp, cfg),
         ("predict_every_2_", pgp, replace(cfg, predict_every=2)),
+        ("one_start_", pgp.with_options(**ONE_START), cfg),
         ("kinematic_", KinematicPredictor(), cfg),
     )
     for prefix, pred, conf in runs:
@@ -186,6 +227,7 @@ def run(quick: bool = False) -> dict:
             "samples": pgp.samples,
             "clusters": pgp.cfg.clusters,
             "n_init": pgp.n_init,
+            "prune_after": pgp.prune_after,
             "max_iter": pgp.max_iter,
             "frames": list(pgp.frames) if pgp.frames is not None else None,
             "load_average_1min": round(os.getloadavg()[0], 2),

@@ -8,10 +8,10 @@ dtypes, NaN or infinite weights, sizes out of bounds, a mistyped config or a
 ``arch`` (:class:`~predictors.pgp.model.PGPConfig`, including the output rule's ``samples``
 and ``clusters``), ``kinds``, ``th``/``tf``/``frame_dt_s``, ``data_manifest_hash``,
 ``training`` (the :class:`~predictors.pgp.train.TrainConfig`), ``metrics`` and
-``weights_sha256`` (checked at load when present). The shipped weights
-(``predictors/weights/pgp/``) predate the hash and load as they are; the key order of a new
-``config.json`` is theirs with the hash first. The checkpoint holds no map: the weights fit
-any SUMO network, and :func:`load_predictor` binds one when given.
+``weights_sha256`` (checked at load when present; the shipped weights,
+``predictors/weights/pgp/``, carry it since their 12-17 evening retrain, and a checkpoint
+written without it still loads). The checkpoint holds no map: the weights fit any SUMO
+network, and :func:`load_predictor` binds one when given.
 """
 
 from __future__ import annotations

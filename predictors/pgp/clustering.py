@@ -8,7 +8,10 @@ seeded restarts, the lowest inertia kept):
 - :func:`kmeans_torch` clusters every group (agent x member) in one batched pass of torch
   ops; it is the predictor's default, because the closed loop clusters 50 agents x 5 members
   per step and scikit-learn's per-call cost (about 1-3 ms per ``KMeans.fit``) alone would
-  exceed the step budget.
+  exceed the step budget. The restarts of a group run side by side as extra centre rows
+  (``(G, R, k, .)``: one product per group scores every run's centres against its points),
+  and may be pruned to each group's best run after a few updates (``prune_after``; the
+  predictor's default keeps the best of 3 after the first update).
 - :func:`kmeans_sklearn` calls :class:`sklearn.cluster.KMeans` per group (the reference; the
   tests check that both give the same clusters on separable data).
 

@@ -217,8 +217,14 @@ def _evaluate_pgp(data: Path, weights: Path, out: Path, max_scenes: int | None, 
             + ", ".join(f"{(f + 1) * FRAME_DT_S:g}" for f in pgp.frames)
             + " s"
         )
-        + f", {pgp.n_init} k-means++ start(s), at most {pgp.max_iter} Lloyd updates, seed "
-        f"{pgp.seed}); {seconds:.0f} s for {windows.num_scenes} scenes.",
+        + f", {pgp.n_init} k-means++ start(s)"
+        + (
+            f" pruned to each set's best after {pgp.prune_after} update(s)"
+            if pgp.n_init > 1 and pgp.prune_after is not None
+            else ""
+        )
+        + f", at most {pgp.max_iter} Lloyd updates, seed {pgp.seed}); "
+        f"{seconds:.0f} s for {windows.num_scenes} scenes.",
     ]
     header = (
         f"Data: `{data}` ({windows.num_scenes} scenes"

@@ -121,12 +121,14 @@ def test_each_corruption_is_one_line_naming_it(good, tmp_path, why, mutate, word
     assert words in str(err.value) and "\n" not in str(err.value)
 
 
-def test_a_new_checkpoint_is_the_shipped_layout_plus_its_hash(good: Path) -> None:
+def test_a_new_checkpoint_has_the_shipped_layout(good: Path) -> None:
+    """The shipped checkpoint (written by save_checkpoint, hash first) and a new one have the
+    same keys in the same order."""
     from predictors.registry import default_weights_root
 
     cfg = json.loads((good / "config.json").read_text())
     shipped = json.loads((default_weights_root() / "pgp" / "config.json").read_text())
-    assert list(cfg) == ["weights_sha256", *shipped]
+    assert list(cfg) == list(shipped) and list(cfg)[0] == "weights_sha256"
     assert cfg["model"] == shipped["model"] and cfg["data_manifest_hash"] == "abc"
     net, _ = load_net(good)
     assert all(

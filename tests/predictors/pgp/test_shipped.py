@@ -34,16 +34,19 @@ def test_another_family_beside_the_calibrated_ones_keeps_the_hash(tmp_path):
 
 
 def test_shipped_weights_load_unchanged_through_the_shared_reader():
-    """The shipped checkpoint predates ``weights_sha256``: it loads tensor for tensor as
-    written, and a copy with a NaN weight is still refused by the content check."""
+    """The shipped checkpoint (the 12-17 evening retrain) records ``weights_sha256`` of its
+    weights file and loads tensor for tensor as written."""
     from safetensors.torch import load_file
 
+    from predictors.data.dataset import file_sha256
     from predictors.pgp.checkpoint import load_net
 
     shipped = registry.default_weights_root() / "pgp"
     net, cfg = load_net(shipped)
     raw = load_file(str(shipped / "weights.safetensors"))
     assert set(raw) == set(net.state()) and cfg["members"] == 5
+    assert cfg["weights_sha256"] == file_sha256(shipped / "weights.safetensors")
+    assert cfg["training"]["grad_clip"] == 5.0  # trained with per-member clipping
     assert all(t.dtype == torch.float32 and torch.equal(net.state()[n], t) for n, t in raw.items())
 
 
