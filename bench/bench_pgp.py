@@ -12,7 +12,7 @@ time includes the time the process waited for a core):
 - ``predict_ms[N]``: ``PGPPredictor.predict`` end to end with the defaults (K = 5 members x
   100 samples, per-member batched torch K-means into 10 modes on the positions at 1.5 s and
   3 s, 3 seeded k-means++ restarts pruned to each set's best after the first Lloyd update,
-  at most 3 updates); bar at N = 50: <= 30 ms;
+  at most 2 updates); bar at N = 50: <= 30 ms;
 - ``grip_ms[N]``: the shipped GRIP+++ ensemble on the same scene (the baseline of this run),
   and ``predict_over_grip[N]`` the ratio of the medians (CPU time);
 - at N = 50 also: ``sample_ms`` (the network and the sampling alone), ``cluster_ms`` (the
