@@ -36,17 +36,22 @@ from predictors.pgp.clustering import cluster_trajectories
 from predictors.pgp.features import GraphTables, build_batch, graph_tables, start_nodes
 from predictors.pgp.lane_graph import LaneGraph, load_lane_graph
 from predictors.pgp.model import PGPNet
-from predictors.pgp.sampling import decode_world, draw_paths
+from predictors.pgp.sampling import decode_world, draw_traversals, encode_agents
 
-# K-means defaults: one k-means++ start, at most 3 Lloyd updates, on the positions at 1.5 s
-# and 3 s (frames 2 and 5 of TF = 6; the modes are the cluster means of the whole
-# trajectories). On the Table VIII data (120 scenes, 5108 samples, 100 samples per member),
-# seeds 0 / 1: minADE 0.404 / 0.407 m; with 5 updates 0.404 / 0.406, with 3 starts and 5
-# updates 0.402 / 0.404 (at 2.5x the clustering time), on all 12 coordinates with 10 updates
-# 0.404 (seed 0); IS within the seed noise (docs/results/offline/table8_pgp.md).
-N_INIT = 1
-MAX_ITER = 3
+# K-means defaults: 3 seeded k-means++ starts, each set's best (least inertia) kept after the
+# first Lloyd update and iterated alone, at most 2 updates (then the final assignment), on
+# the positions at 1.5 s and 3 s (frames 2 and 5 of TF = 6; the modes are the cluster means
+# of the whole trajectories). The restarts are there so that the scores do not jitter with
+# the clustering's seed: on bench_pgp's N = 50 scene (the 12-17 evening weights, the same
+# samples clustered with 8 seeds) the seed-to-seed spread of meanAPE is 0.22 of its spread
+# over agents with one start, 0.19 with these restarts (0.18 with all 3 run to the end, at
+# 1.3x the clustering time; a third update changes nothing measurable, 0.185); DE 0.43 /
+# 0.30 / 0.29 (bench_pgp ``score_jitter``). Table VIII with these settings:
+# docs/results/offline/table8_pgp.md.
+N_INIT = 3
+MAX_ITER = 2
 FRAMES = (2, 5)
+PRUNE_AFTER: int | None = 1
 
 
 def needs_network(predictor: object) -> bool:
@@ -69,6 +74,8 @@ class PGPPredictor:
         name: ``Prediction.source``.
         samples: trajectories per agent and member (``S``; default the config's).
         frames: the frames whose positions the K-means clusters (``None``: all ``TF``).
+        prune_after: keep each set's best K-means restart after this many updates and
+            iterate it alone (``None``: every restart to the end).
     """
 
     def __init__(
@@ -84,6 +91,7 @@ class PGPPredictor:
         name: str = "",
         samples: int | None = None,
         frames: tuple[int, ...] | None = FRAMES,
+        prune_after: int | None = PRUNE_AFTER,
     ) -> None:
         self.net = net.eval()
         self.cfg = net.cfg
@@ -95,6 +103,7 @@ class PGPPredictor:
         self.keep_samples = keep_samples
         self.samples = int(samples) if samples is not None else net.cfg.samples
         self.frames = None if frames is None else tuple(int(f) for f in frames)
+        self.prune_after = prune_after
         self.name = name or (f"pgp_ens{net.members}" + ("_uc" if unified else ""))
         self.inference = f"torch/{torch.__version__}"
         self._tables: GraphTables | None = None
@@ -127,6 +136,7 @@ class PGPPredictor:
             "keep_samples": self.keep_samples,
             "samples": self.samples,
             "frames": self.frames,
+            "prune_after": self.prune_after,
         } | changes
         out = PGPPredictor(self.net, None, **opts)
         out._tables, out._codes = self._tables, self._codes
@@ -164,10 +174,10 @@ class PGPPredictor:
         gen = torch.Generator().manual_seed(int(self.seed))
         now = torch.from_numpy(np.ascontiguousarray(hist[:, -1, :3]))
         with torch.inference_mode():
-            enc = self.net.encode(batch, self._codes)
-            weights = draw_paths(enc, self._tables.paths, torch.from_numpy(start), s, gen)
+            enc = encode_agents(self.net, batch, self._codes)
+            paths = draw_traversals(enc, self._tables.paths, torch.from_numpy(start), s, gen)
             z = torch.randn(k, n, s, self.cfg.latent, generator=gen)
-            world = decode_world(self.net, enc, weights, z, now).numpy()  # (K, N, S, TF, 2)
+            world = decode_world(self.net, enc, *paths, z, now).numpy()  # (K, N, S, TF, 2)
         ok &= np.isfinite(world).all(axis=(0, 2, 3, 4))
         return world, ok
 
@@ -204,6 +214,7 @@ class PGPPredictor:
                 seed=self.seed,
                 frames=self.frames,
                 origin=t.mean(dim=(1, 2), keepdim=True),
+                prune_after=self.prune_after,
             )
             traj = centres.reshape(km, kn, z, TF, 2).numpy()
             probs = shares.reshape(km, kn, z).numpy()
