@@ -6,6 +6,7 @@ World frame, metres, radians (heading 0 along +x, counter-clockwise), seconds. K
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 
@@ -55,6 +56,10 @@ class Snapshot:
         collisions: collisions reported during the step that ended at ``t_s``.
         ego_signal: signal state ahead of the ego on its lane (SUMO letters: ``G``, ``g``,
             ``y``, ``r``, ``u``, ``o``; ``""`` when there is none).
+        ego_signal_red_in_s: seconds until that signal stops the ego (shows red or
+            red-yellow): the rest of its green and amber, as a connected vehicle learns it
+            from the signal's SPaT message; 0 while it shows red, ``inf`` without a signal
+            ahead or a backend that does not know (the planners then ignore it).
         signal_xy: ``(M, 2)`` position of each signal head (end of the controlled lane).
         signal_state: ``(M,)`` str state letter of each signal head.
         lane_of: agent id -> ``(lane id, front-bumper position along that lane in m)`` for
@@ -75,6 +80,7 @@ class Snapshot:
     route_maneuver: np.ndarray | None = None
     collisions: tuple[Collision, ...] = ()
     ego_signal: str = ""
+    ego_signal_red_in_s: float = math.inf
     signal_xy: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     signal_state: np.ndarray = field(default_factory=lambda: np.zeros((0,), dtype="<U1"))
     lane_of: Mapping[int, tuple[str, float]] | None = None

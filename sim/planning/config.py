@@ -50,3 +50,10 @@ class PlannerConfig:
     gap_accel_mps2: float = 1.5  # the ego's go profile: this acceleration ...
     gap_buffer_s: float = 1.0  # ... time kept between an agent and the ego in a zone
     fallback_gap_buffer_s: float = 1.5  # the fallback's buffer (it crosses at junction speed)
+    # SPaT (part of the crossing rules): the ego knows how long its signal still lets it go
+    # (Snapshot.ego_signal_red_in_s, a connected vehicle's signal message) and passes the
+    # stop line only when its go profile gets its rear out of the junction that long before
+    # the signal stops it; standing at the line it waits for the next green instead of
+    # entering at the end of this one (it was hit standing just past the line: seed 37)
+    spat: bool = True
+    spat_margin_s: float = 1.0  # ... seconds kept before the red

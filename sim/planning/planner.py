@@ -12,6 +12,13 @@ stays clear of every hypothesis of every nearby agent (an "s-t" check on the rou
   laterally and its along-route extent, grown by a margin, overlaps the ego's footprint;
 - a stop wall (a red or stoppable yellow signal) must not be crossed by the front bumper,
   and the ego must still be able to stop comfortably before it at the end of the horizon;
+  the wall stands ``stop_margin_m`` before the stop line, or, for an ego creeping at the line
+  that can no longer stop that early, where a comfortable stop ends, while that is still
+  before the line (:meth:`SpeedPlanner._hold_wall`);
+- with the crossing rules, before that point of no return the ego also waits for a gap over
+  the whole crossing and for room past the exit (:mod:`sim.planning.crossing`), and, knowing
+  its signal's remaining green and amber (SPaT, ``PlannerConfig.spat``), for a green long
+  enough to get its rear out of the junction ``spat_margin_s`` before the red;
 - no feasible candidate: brake at the emergency rate ("emergency").
 
 Nominal: each predicted agent's most probable maneuver (ensemble mean of probabilities),
@@ -34,6 +41,7 @@ Values (metres, seconds, m/s, m/s^2, m/s^3) are in :class:`PlannerConfig`.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
@@ -42,7 +50,7 @@ import numpy as np
 from predictors.base import Prediction
 from sim.geometry.route import Route, RouteCache
 from sim.planning.config import PlannerConfig
-from sim.planning.crossing import GapConfig, check_gap
+from sim.planning.crossing import GapConfig, check_gap, go_times
 from sim.planning.hypotheses import Hypotheses, build_hypotheses
 from sim.planning.profiles import speed_profiles
 from sim.planning.route_footprints import on_route
@@ -66,7 +74,8 @@ class PlanResult:
             -1 when there was nothing to plan (no ego).
         reason: ``"free"``, ``"agent"`` (an agent limited the plan), ``"stop_line"``,
             ``"gap"`` (waiting for a gap over the whole crossing), ``"keep_clear"`` (the
-            junction's exit has no room), ``"yield"`` (a conflict-zone wall),
+            junction's exit has no room), ``"signal"`` (the green left is too short to
+            clear the junction, SPaT), ``"yield"`` (a conflict-zone wall),
             ``"speed_cap"``, ``"emergency"``, ``"hold"`` (standing, nothing feasible) or
             ``"no_ego"``.
     """
@@ -149,9 +158,41 @@ class SpeedPlanner:
 
     def _can_stop_before(self, front0: float, v0: float, wall: float) -> bool:
         """A comfortable stop (after the jerk-limited ramp to full braking) fits."""
+        return front0 + self._stop_distance(v0) <= wall
+
+    def _stop_distance(self, v0: float) -> float:
+        """Metres a comfortable stop from ``v0`` (m/s) takes, the jerk-limited ramp to full
+        comfortable braking included."""
         c = self.config
         ramp_s = c.comfort_decel_mps2 / c.jerk_max_mps3
-        return front0 + v0 * ramp_s + v0**2 / (2.0 * c.comfort_decel_mps2) <= wall
+        return v0 * ramp_s + v0**2 / (2.0 * c.comfort_decel_mps2)
+
+    def _hold_wall(self, front0: float, v0: float, line: float) -> float | None:
+        """Where the front bumper (at ``front0``, moving at ``v0``) is held before ``line``
+        (metres): ``stop_margin_m`` before it when a comfortable stop fits there; else, for
+        an ego creeping at the line, where a comfortable stop from now ends, if that is still
+        before the line (it has not entered yet: the check of an entry must not lapse
+        because it crept 0.2 m past the margin; seed 37 entered so at the end of its green);
+        ``None`` past this point of no return."""
+        wall = line - self.config.stop_margin_m
+        reach = front0 + self._stop_distance(v0)
+        if reach <= wall:
+            return wall
+        return reach if reach <= line else None
+
+    def _green_too_short(
+        self, observed: Snapshot, s0: float, v0: float, half_len: float, j_hi: float
+    ) -> bool:
+        """SPaT: the ego's signal stops it (``Snapshot.ego_signal_red_in_s``) before its
+        go profile (the gap check's: ``gap_accel_mps2`` up to its crossing speed) gets its
+        rear past the junction's end ``j_hi`` with ``spat_margin_s`` to spare. False
+        without a known remaining time or with ``spat`` off."""
+        red_in = float(observed.ego_signal_red_in_s)
+        if not self.config.spat or not math.isfinite(red_in) or not math.isfinite(j_hi):
+            return False
+        g = self.gap
+        t_out = go_times(s0, v0, np.array([j_hi + half_len]), g.accel_mps2, g.speed_mps)[0]
+        return bool(t_out + self.config.spat_margin_s > red_in)
 
     def _agent_ok(
         self,
@@ -275,8 +316,7 @@ class SpeedPlanner:
         j_lo, j_hi = self._routes.junction_span(road_map, c.junction_radius_m)
         entry = None
         if line is not None and front0 < line:
-            wall = line - c.stop_margin_m
-            entry = wall if self._can_stop_before(front0, v0, wall) else None
+            entry = self._hold_wall(front0, v0, line)
         clearing = line is not None and entry is None and s0 - half_len < j_hi
         inside = line is not None and front0 >= line and s0 - half_len < j_hi
         caps = [(-np.inf, np.inf, float(road_map.speed_limit_mps))]
@@ -312,10 +352,14 @@ class SpeedPlanner:
         sig = observed.ego_signal
         stop_line = float(road_map.ego_stop_s_m)
         if np.isfinite(stop_line) and front0 < stop_line + 0.5:
-            wall = stop_line - c.stop_margin_m
-            if sig in STOP_SIGNALS or (sig == "y" and self._can_stop_before(front0, v0, wall)):
-                walls.append(("stop_line", wall))
+            hold = self._hold_wall(front0, v0, stop_line) if front0 < stop_line else None
+            if sig in STOP_SIGNALS:
+                walls.append(("stop_line", stop_line - c.stop_margin_m if hold is None else hold))
+            elif sig == "y" and hold is not None:
+                walls.append(("stop_line", hold))
         if rules and entry is not None:  # not yet in: enter only when the crossing is clear
+            if sig not in STOP_SIGNALS and self._green_too_short(observed, s0, v0, half_len, j_hi):
+                walls.append(("signal", entry))
             gap = check_gap(observed, win, road_map.conflict_zones, hyp, s0, self.gap)
             if not gap.clear:
                 walls.append((gap.reason, entry))

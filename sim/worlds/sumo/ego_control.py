@@ -31,6 +31,7 @@ import libsumo
 from sim.errors import SimError
 from sim.worlds.sumo.ego_spawn import EgoSpawn
 from sim.worlds.sumo.runtime import insert_ego
+from sim.worlds.sumo.signal_heads import program_phases, red_in_s
 from sim.worlds.sumo.snapshot import EGO_ID, VEHICLE_VARS
 
 tc = libsumo.constants
@@ -57,6 +58,7 @@ class EgoControl:
         """When the ego appeared (the end of its insertion step), s; NaN before."""
         self.start_pos_m = math.nan
         """Its front's lane position when it appeared, m; NaN before."""
+        self._phases: dict[str, tuple] = {}  # tls id -> its program's phases (this episode)
 
     def start_episode(self, t0: float, depart_s: float) -> None:
         """A new episode that starts at ``t0`` (s, after the warm-up): the ego (if any) is due
@@ -65,6 +67,7 @@ class EgoControl:
         self._speed = 0.0
         self._factor = 1.0
         self.depart_t_s, self.start_pos_m = math.nan, math.nan
+        self._phases = {}
         if self.spawn is not None:
             self.state = "scheduled"
             self._due_t = t0 + depart_s
@@ -119,14 +122,15 @@ class EgoControl:
         ):
             self.state = "gone"
 
-    def observe(self, results: dict) -> tuple[dict, str]:
+    def observe(self, results: dict) -> tuple[dict, str, float]:
         """The junction's context-subscription ``results`` with the active ego's values in
-        them (it is always in the snapshot while in the network, even outside the radius), and
-        the state of its next signal (``""``: none, or no ego). An ego at its exit is removed
-        here, and left out."""
+        them (it is always in the snapshot while in the network, even outside the radius), the
+        state of its next signal (``""``: none, or no ego) and the seconds until that signal
+        stops it (SPaT, :func:`sim.worlds.sumo.signal_heads.red_in_s`; ``inf`` without one).
+        An ego at its exit is removed here, and left out."""
         if self.state != "active":
-            return results, ""
-        ego_signal = ""
+            return results, "", math.inf
+        ego_signal, red_in = "", math.inf
         ego_vals = libsumo.vehicle.getSubscriptionResults(EGO_ID)
         if ego_vals and self._at_exit(ego_vals):
             # its exit inside the radius: gone, as if it had arrived in this step (its
@@ -143,10 +147,14 @@ class EgoControl:
                 lane = ego_vals.get(tc.VAR_LANE_ID, "")
                 self._factor = self._lane_factors.get(lane, 1.0)
             nxt = libsumo.vehicle.getNextTLS(EGO_ID)
-            ego_signal = nxt[0][3] if nxt else ""
+            if nxt:
+                tls, link, _, ego_signal = nxt[0]
+                if tls not in self._phases:  # the program is set at the reset, then fixed
+                    self._phases[tls] = program_phases(tls)
+                red_in = red_in_s(tls, link, self._phases[tls])
         else:
             self.state = "gone"
-        return results, ego_signal
+        return results, ego_signal, red_in
 
     def _at_exit(self, ego_vals: dict) -> bool:
         """Whether the ego reached its exit inside the radius of interest."""

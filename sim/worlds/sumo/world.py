@@ -289,7 +289,7 @@ class SumoWorld:
         self._expected_none = libsumo.simulation.getMinExpectedNumber() <= 0
         self._ego.track()
         results = libsumo.junction.getContextSubscriptionResults(self.junction_id)
-        results, ego_signal = self._ego.observe(results)
+        results, ego_signal, red_in = self._ego.observe(results)
         arr = self._builder.arrays(results)
         collisions = self._builder.collisions()
         signal_state = signal_states(self._tls_ids, self._heads)
@@ -306,6 +306,7 @@ class SumoWorld:
             route_maneuver=arr["route_maneuver"],
             collisions=collisions,
             ego_signal=ego_signal,
+            ego_signal_red_in_s=red_in,
             signal_xy=self._head_xy,
             signal_state=signal_state,
             lane_of=arr["lane_of"],
