@@ -151,7 +151,7 @@ class EgoControl:
                 tls, link, _, ego_signal = nxt[0]
                 if tls not in self._phases:  # the program is set at the reset, then fixed
                     self._phases[tls] = program_phases(tls)
-                red_in = red_in_s(tls, link, self._phases[tls])
+                red_in = red_in_s(tls, link, self.dt_s, self._phases[tls])
         else:
             self.state = "gone"
         return results, ego_signal, red_in

@@ -60,11 +60,13 @@ STOP_LETTERS = "rRu"
 its link shows one of them."""
 
 
-def red_in_s(tls: str, link_index: int, phases: tuple | None = None) -> float:
-    """Seconds until link ``link_index`` of ``tls`` next shows a stop state (red or
-    red-yellow): what is left of its current phase, plus the phases of the running program
-    that follow while they let the link go (green, amber). 0 when it shows one now; ``inf``
-    when the program never stops it. ``phases`` are the program's phases (as
+def red_in_s(tls: str, link_index: int, dt_s: float, phases: tuple | None = None) -> float:
+    """Seconds from now until the first step at which link ``link_index`` of ``tls`` shows a
+    stop state (red or red-yellow): what is left of its current phase, plus the phases of
+    the running program that follow while they let the link go (green, amber). 0 when it
+    shows one now; ``inf`` when the program never stops it. A state read at time t holds for
+    the step to t + ``dt_s`` (SUMO's next switch is the last step of the phase), hence the
+    one step added. ``phases`` are the program's phases (as
     ``getAllProgramLogics(...)[k].phases``) if the caller keeps them; looked up otherwise.
 
     Exact for fixed-time programs (the presets'); for actuated ones it counts each phase at
@@ -77,7 +79,7 @@ def red_in_s(tls: str, link_index: int, phases: tuple | None = None) -> float:
         return math.inf
     if phases[k].state[link_index] in STOP_LETTERS:
         return 0.0
-    left = libsumo.trafficlight.getNextSwitch(tls) - libsumo.simulation.getTime()
+    left = libsumo.trafficlight.getNextSwitch(tls) - libsumo.simulation.getTime() + dt_s
     for j in range(1, len(phases)):
         phase = phases[(k + j) % len(phases)]
         if phase.state[link_index] in STOP_LETTERS:
