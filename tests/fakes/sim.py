@@ -31,8 +31,10 @@ def scene(
     ego_v: float,
     others: list[tuple[float, float, float, float]] = (),
     signal: str = "",
+    red_in_s: float = np.inf,
 ) -> Snapshot:
-    """Ego (id 0) at ``(ego_x, 0)`` heading +x; ``others``: ``(x, y, heading, speed)``."""
+    """Ego (id 0) at ``(ego_x, 0)`` heading +x; ``others``: ``(x, y, heading, speed)``;
+    ``signal`` the ego's signal letter, ``red_in_s`` its SPaT (seconds until it shows red)."""
     rows = [(ego_x, 0.0, 0.0, ego_v), *others]
     n = len(rows)
     arr = np.array(rows, dtype=np.float64)
@@ -48,6 +50,7 @@ def scene(
         ego=0,
         route_maneuver=np.zeros(n, dtype=np.int64),
         ego_signal=signal,
+        ego_signal_red_in_s=red_in_s,
     )
 
 
