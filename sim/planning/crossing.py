@@ -22,7 +22,9 @@ arrives. This check answers that before the ego enters:
   its lane, or must yield to it), and that move (more than 1 m over the
   prediction horizon, and observed at ``waiting_speed_mps`` or faster now) or stand inside a
   zone now: a road user waiting at the kerb or at its red light does not block the ego, even
-  under a fallback's alternative hypothesis that it might move off;
+  under a fallback's alternative hypothesis that it might move off; nor, when the caller
+  names them (``held``, :mod:`sim.planning.signal_holds`), does a vehicle its red light
+  holds;
 - **keep clear**: the ego also waits while a vehicle stands or crawls (below
   ``crawl_speed_mps``) in its lane within one ego length plus ``exit_gap_m`` past the last
   zone: it would have to stop inside the junction behind it.
@@ -128,6 +130,7 @@ def check_gap(
     hyp: Hypotheses,
     ego_s: float,
     config: GapConfig | None = None,
+    held: np.ndarray | None = None,
 ) -> GapCheck:
     """May the ego, at arc length ``ego_s`` (its centre, metres) of ``route``, enter now?
 
@@ -138,6 +141,7 @@ def check_gap(
         zones: the road map's conflict zones along the route.
         hyp: the planner's hypotheses (their ``in_lane`` and ``trailing`` masks are used).
         config: the check's numbers.
+        held: ids of agents taken to stop at their red light (not counted), or ``None``.
     """
     c = config or GapConfig()
     if not zones or not observed.has_ego:
@@ -161,6 +165,8 @@ def check_gap(
     for mask in (hyp.in_lane, hyp.trailing):
         if mask is not None:
             counted &= ~mask
+    if held is not None and len(held):
+        counted &= ~(hyp.agent_id[:, None] == np.asarray(held)[None]).any(axis=1)
     if not counted.any():
         return GapCheck(True)
     rows = np.flatnonzero(counted)

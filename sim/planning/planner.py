@@ -54,6 +54,7 @@ from sim.planning.crossing import GapConfig, check_gap, go_times
 from sim.planning.hypotheses import Hypotheses, build_hypotheses
 from sim.planning.profiles import speed_profiles
 from sim.planning.route_footprints import on_route
+from sim.planning.signal_holds import held_at_red
 from sim.planning.yielding import zone_claims, zone_ok
 from sim.types import GateDecision, RoadMap, Snapshot
 
@@ -193,6 +194,16 @@ class SpeedPlanner:
         g = self.gap
         t_out = go_times(s0, v0, np.array([j_hi + half_len]), g.accel_mps2, g.speed_mps)[0]
         return bool(t_out + self.config.spat_margin_s > red_in)
+
+    def _held_at_red(self, observed: Snapshot, road_map: RoadMap, hyp: Hypotheses) -> np.ndarray:
+        """Ids of the agents of ``hyp`` their red light holds
+        (:func:`sim.planning.signal_holds.held_at_red`, at ``comfort_decel_mps2``); none
+        without SPaT (``spat``), whose entry rule is what makes the assumption hold."""
+        if not self.config.spat or hyp.count == 0 or not observed.signal_xy.shape[0]:
+            return np.zeros(0, np.int64)
+        ids = np.unique(hyp.agent_id)
+        mask = held_at_red(observed, ids, road_map.junction_center, self.config.comfort_decel_mps2)
+        return ids[mask]
 
     def _agent_ok(
         self,
@@ -360,7 +371,8 @@ class SpeedPlanner:
         if rules and entry is not None:  # not yet in: enter only when the crossing is clear
             if sig not in STOP_SIGNALS and self._green_too_short(observed, s0, v0, half_len, j_hi):
                 walls.append(("signal", entry))
-            gap = check_gap(observed, win, road_map.conflict_zones, hyp, s0, self.gap)
+            held = self._held_at_red(observed, road_map, hyp)
+            gap = check_gap(observed, win, road_map.conflict_zones, hyp, s0, self.gap, held)
             if not gap.clear:
                 walls.append((gap.reason, entry))
         for reason, wall in walls:

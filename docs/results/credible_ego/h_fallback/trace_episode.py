@@ -23,8 +23,8 @@ LAST_GAP: list = [None]
 _check_gap = planner_module.check_gap
 
 
-def _recording_check_gap(observed, route, zones, hyp, ego_s, config=None):
-    out = _check_gap(observed, route, zones, hyp, ego_s, config)
+def _recording_check_gap(observed, route, zones, hyp, ego_s, *args):
+    out = _check_gap(observed, route, zones, hyp, ego_s, *args)
     LAST_GAP[0] = (out, observed, route)
     return out
 
