@@ -47,7 +47,8 @@ def test_every_link_of_its_lane_end_must_stop_it():
     heads = np.array([[70.0, -10.0], [70.0, -10.0]])
 
     def held(letters, at=heads) -> bool:
-        return bool(held_at_red(northbound(-60.0, 12.0, letters, at), np.array([1]), CENTRE, 3.0)[0])
+        snap = northbound(-60.0, 12.0, letters, at)
+        return bool(held_at_red(snap, np.array([1]), CENTRE, 3.0)[0])
 
     assert not held(("r", "g")) and held(("r", "r"))
     # a head in the next lane (3.2 m across) or behind it is not its own
