@@ -95,7 +95,11 @@ def _ssm_episode(seed: int, out):
     sc = sc.model_copy(update={"ego": sc.ego.model_copy(update={"turn": Turn.LEFT})})
     world = SumoWorld(sc, ssm_output=out)
     snap = world.reset(seed)
-    planner = nominal_planner(PlannerConfig(target_speed_mps=sc.ego.target_speed_mps))
+    # without the crossing rules: the comparison needs close encounters, which the rules
+    # avoid (with SPaT and the red holds, 2 crossing conflicts and 1 PET on these 7 seeds,
+    # none on seeds 7-10; 2026-12-17)
+    cfg = PlannerConfig(target_speed_mps=sc.ego.target_speed_mps, crossing_rules=False)
+    planner = nominal_planner(cfg)
     metrics = EpisodeMetrics(world.road_map, world.dt_s)
     metrics.update(snap)
     while not world.done:
