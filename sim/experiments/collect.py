@@ -27,6 +27,7 @@ import time
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, wait
 from concurrent.futures.process import BrokenProcessPool
+from dataclasses import asdict
 from datetime import UTC, datetime
 from multiprocessing import util as mp_util
 from pathlib import Path
@@ -41,6 +42,7 @@ from sim.experiments.collect_episode import collect_windows, window_counts
 from sim.experiments.episode_pool import episode_pool
 from sim.experiments.provenance import provenance
 from sim.metrics.maneuver_labels import DEFAULT_THRESHOLDS
+from sim.perception.tracker import TrackerConfig
 from sim.worlds.base import World, make_world
 
 WorldFactory = Callable[[Scenario], World]
@@ -74,14 +76,14 @@ def _write_json(path: Path, obj: dict) -> None:
 def _worker_episode(args: tuple) -> dict:
     """Run one episode in a worker; write its shard and sidecar. Never raises."""
     global _WORLD
-    scenario, factory, out_dir, episode, seed, stride_s = args
+    scenario, factory, out_dir, episode, seed, stride_s, tracking = args
     started = time.perf_counter()
     record: dict = {"episode": episode, "seed": seed}
     try:
         if _WORLD is None:
             _WORLD = factory(scenario)
             mp_util.Finalize(None, _WORLD.close, exitpriority=10)
-        windows, stats = collect_windows(_WORLD, episode, seed, stride_s)
+        windows, stats = collect_windows(_WORLD, episode, seed, stride_s, tracking)
     except SimError as exc:
         return _record_failure(out_dir, record, str(exc))
     except Exception as exc:  # a backend fault not (yet) wrapped in SimError: same treatment
@@ -113,8 +115,15 @@ def _record_failure(out_dir: Path, record: dict, message: str) -> dict:
 # ---------------------------------------------------------------- manifest
 
 
-def collection_header(scenario: Scenario, episodes: int, seed: int, stride_s: float) -> dict:
-    """What identifies a collection (a resume must match it) and how it was made."""
+def collection_header(
+    scenario: Scenario, episodes: int, seed: int, stride_s: float, tracking: bool = True
+) -> dict:
+    """What identifies a collection (a resume must match it) and how it was made.
+
+    ``tracking``: the histories are the tracker's tracks (its configuration, matched to the
+    scenario's sensor as the loop matches it, is recorded as ``tracker``); else raw
+    detections (``tracker: null``)."""
+    tracker = asdict(TrackerConfig.for_sensing(scenario.sensing)) if tracking else None
     return {
         "scenario": scenario.model_dump(mode="json"),
         "scenario_name": scenario.name,
@@ -126,6 +135,12 @@ def collection_header(scenario: Scenario, episodes: int, seed: int, stride_s: fl
         "episodes_requested": episodes,
         "episode_seeds": {str(i): seed + i for i in range(episodes)},
         "stride_s": stride_s,
+        "tracking": tracking,
+        "tracker": tracker,
+        "histories": "tracker tracks (ids >= 1,000,000); futures, labels and route maneuvers "
+        "of the world agent each track followed"
+        if tracking
+        else "raw detections under their world ids",
         "labeler_thresholds": DEFAULT_THRESHOLDS.as_dict(),
         "provenance": provenance(scenario),  # no predictor runs: inference "none"
     }
@@ -187,7 +202,9 @@ def _check_resume(out_dir: Path, header: dict) -> None:
         old = json.loads(path.read_text())
     except json.JSONDecodeError:
         return  # rebuilt from the shards anyway
-    for key in ("scenario", "base_seed", "stride_s"):
+    old.setdefault("tracking", False)  # collections before the tracker were raw detections
+    old.setdefault("tracker", None)
+    for key in ("scenario", "base_seed", "stride_s", "tracking", "tracker"):
         if old.get(key) != header[key]:
             raise SimError(
                 f"{out_dir} holds a collection with a different {key}; "
@@ -207,6 +224,7 @@ def collect(
     stride_s: float = 1.0,
     world_factory: WorldFactory = make_world,
     progress: bool = True,
+    tracking: bool = True,
 ) -> dict:
     """Collect ``episodes`` episodes of ``scenario`` into ``out_dir``; return the manifest.
 
@@ -222,6 +240,12 @@ def collect(
             so that the worker process can import it); defaults to
             :func:`sim.worlds.base.make_world`.
         progress: show a tqdm bar over episodes.
+        tracking: the histories are the tracker's tracks, as the closed loop's predictor sees
+            them (the default, as in ``run``); ``False``: the raw detections.
+
+    Raises:
+        SimError: bad counts or stride, or ``out_dir`` holding a collection made with other
+            arguments (scenario, seed, stride, tracking or tracker configuration).
     """
     if episodes < 1 or workers < 1:
         raise SimError(f"--episodes and --workers must be >= 1, got {episodes} and {workers}")
@@ -232,7 +256,7 @@ def collect(
         )
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    header = collection_header(scenario, episodes, seed, stride_s)
+    header = collection_header(scenario, episodes, seed, stride_s, tracking)
     _check_resume(out_dir, header)
     for tmp in out_dir.glob("*.tmp*"):
         tmp.unlink()  # leftovers of a killed write
@@ -245,7 +269,7 @@ def collect(
         desc=f"collect {scenario.name}",
         disable=not progress,
     )
-    jobs = [(scenario, world_factory, out_dir, i, seed + i, stride_s) for i in todo]
+    jobs = [(scenario, world_factory, out_dir, i, seed + i, stride_s, tracking) for i in todo]
     while jobs:
         jobs = _run_pool(jobs, min(workers, len(jobs)), out_dir, header, bar)
     bar.close()
@@ -290,7 +314,8 @@ def summary_lines(manifest: dict) -> list[str]:
     lines = [
         f"{manifest['num_episodes']} episodes, {manifest['num_scenes']} scene windows, "
         f"{manifest['num_samples']} samples (shift {manifest['shift_level']:g} "
-        f"{','.join(manifest['shift_axes']) or '-'})",
+        f"{','.join(manifest['shift_axes']) or '-'}; "
+        f"{'tracked' if manifest.get('tracking') else 'raw detections'})",
         "per class: " + ", ".join(f"{k} {v}" for k, v in manifest["per_class"].items()),
         "per kind:  " + ", ".join(f"{k} {v}" for k, v in manifest["per_kind"].items()),
         f"labeler vs route agreement: {rate} of {agree['total']} junction-crossing samples",

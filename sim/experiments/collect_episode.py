@@ -1,12 +1,22 @@
-"""One episode of ``predguard collect``: the closed loop with a data sink that cuts it into
-scene windows (:func:`collect_windows`).
+"""One episode of ``predguard collect``: the closed loop, stepped, with a window cutter that
+cuts it into scene windows (:func:`collect_windows`).
 
 Per window (every ``stride_s`` from the first time a full 6-frame history exists, while 3 s of
-ground truth remain): every agent present in the *observed* snapshot (sensing applied), its
-observed 2 Hz history, and from the *ground truth* at the window's true time its future, its
-label (:func:`sim.metrics.maneuver_labels.label_maneuvers`) and its route maneuver. ``t_s`` is the
+ground truth remain): every agent present in the *observed* snapshot, its observed 2 Hz
+history, and from the *ground truth* at the window's true time its future, its label
+(:func:`sim.metrics.maneuver_labels.label_maneuvers`) and its route maneuver. ``t_s`` is the
 true time; with sensing latency the last history frame is ``latency_steps`` steps older. The ego
 (when present) is part of the scene but never a target: its motion is the controller's.
+
+*Observed* is what the loop's prediction stage sees. With ``tracking`` (the default, as in
+``run``) that is the tracker's snapshot: rows are tracks (ids from
+:data:`~sim.perception.tracker.TRACK_ID_BASE`), histories their filtered states, and the future,
+label and route maneuver are those of the world agent the track followed (the tracker's
+association, ``StepView.truth_ids``, mapped as the loop's online detection and
+``calibrate-gate`` map it: :func:`sim.loop.prediction_stage.truth_ids_for`). A track whose world
+agent is absent from the truth at the window's time is not a target; when several tracks follow
+one world agent, only the one with the most valid history frames is. Without tracking, rows are
+the raw detections under their world ids (the collection before 2026-12-17).
 """
 
 from __future__ import annotations
@@ -18,8 +28,9 @@ import numpy as np
 from predictors.base import FRAME_DT_S, KINDS, MANEUVERS, TF, TH, PredictionInput
 from predictors.data.dataset import SceneWindows
 from sim.errors import SimError
-from sim.loop.closed_loop import run_episode
+from sim.loop.closed_loop import ClosedLoop
 from sim.loop.config import LoopConfig
+from sim.loop.prediction_stage import truth_ids_for
 from sim.metrics.maneuver_labels import STOP, label_maneuvers
 from sim.perception.history import HistoryBuffer
 from sim.planning.speed_keeper import SpeedKeeper
@@ -45,8 +56,10 @@ class _Track:
 
 
 class WindowCutter:
-    """The closed loop's :class:`~sim.loop.step_view.StepSink` of ``collect``: keeps the ground
-    truth and the observed 2 Hz history, and marks a window every ``stride_s``.
+    """Cuts ``collect``'s windows from the loop's steps: keeps the ground truth and the
+    observed 2 Hz history, and marks a window every ``stride_s``. A
+    :class:`~sim.loop.step_view.StepSink` for raw detections (the observed ids are world ids);
+    with the tracker, :meth:`step` needs each step's ``truth_ids``.
 
     Args:
         stride_s: seconds between windows, a positive multiple of the episode step.
@@ -58,7 +71,8 @@ class WindowCutter:
     def __init__(self, stride_s: float) -> None:
         self.stride_s = float(stride_s)
         self.track = _Track(steps={})
-        self.cuts: list[tuple[int, PredictionInput, int]] = []  # (true step, window, ego id)
+        # (true step, window, ego id, world id behind each of the window's rows)
+        self.cuts: list[tuple[int, PredictionInput, int, np.ndarray]] = []
         self.road_map: RoadMap | None = None
         self.dt_s = 0.0
         self.last_step = -1
@@ -75,7 +89,12 @@ class WindowCutter:
         self._hist = HistoryBuffer(dt_s)
         self.track, self.cuts, self.last_step, self._step0 = _Track(steps={}), [], -1, None
 
-    def step(self, truth: Snapshot, observed: Snapshot) -> None:
+    def step(
+        self, truth: Snapshot, observed: Snapshot, truth_ids: np.ndarray | None = None
+    ) -> None:
+        """One step: ``truth``, the ``observed`` snapshot the predictor saw, and ``truth_ids
+        (N,)``, the world id behind each row of ``observed`` (``None``: its own ids, raw
+        detections)."""
         step = int(round(truth.t_s / self.dt_s))
         if self._step0 is None:
             self._step0 = step
@@ -84,7 +103,9 @@ class WindowCutter:
         self._hist.push(observed)
         k = step - self._step0 - (TH - 1) * self._fs
         if k >= 0 and k % self._stride == 0:
-            self.cuts.append((step, self._hist.window(observed), truth.ego_id))
+            inp = self._hist.window(observed)
+            world = inp.ids if truth_ids is None else truth_ids_for(observed, truth_ids, inp.ids)
+            self.cuts.append((step, inp, truth.ego_id, world))
         self.last_step = step
 
     def windows(self, episode: int) -> tuple[SceneWindows | None, dict]:
@@ -100,22 +121,24 @@ class WindowCutter:
         center, radius = _junction_radius(self.road_map)
         times = _crossing_times(self.track, center, radius, dt_s)
         parts = [
-            _cut(self.track, step, inp, ego_id, fs, dt_s, episode, times, stats)
-            for step, inp, ego_id in cuts
+            _cut(self.track, step, inp, world, ego_id, fs, dt_s, episode, times, stats)
+            for step, inp, ego_id, world in cuts
         ]
         return SceneWindows.concatenate(parts), stats
 
 
 def collect_windows(
-    world: World, episode: int, seed: int, stride_s: float = 1.0
+    world: World, episode: int, seed: int, stride_s: float = 1.0, tracking: bool = True
 ) -> tuple[SceneWindows | None, dict]:
     """Roll out one episode of ``world``'s scenario with the data-collection ego driver and
     cut its scene windows.
 
-    The episode is the closed loop (:func:`sim.loop.closed_loop.run_episode`) with the
-    :class:`~sim.planning.speed_keeper.SpeedKeeper` as the ego's controller, no predictor,
-    the ``ungated`` policy and a :class:`WindowCutter` as its sink; it runs until the world
-    is done (also after the ego has left). Its seeds are the loop's (:mod:`sim.seeding`).
+    The episode is the closed loop (:class:`sim.loop.closed_loop.ClosedLoop`, stepped as
+    ``run_episode`` steps it) with the :class:`~sim.planning.speed_keeper.SpeedKeeper` as the
+    ego's controller, no predictor, the ``ungated`` policy, and every step's view handed to a
+    :class:`WindowCutter`; it runs until the world is done (also after the ego has left). Its
+    seeds are the loop's (:mod:`sim.seeding`). ``tracking``: the histories are the tracker's
+    tracks, as the loop's predictor sees them (``LoopConfig.tracking``); else raw detections.
 
     Returns:
         The windows (None when none could be cut) and stats: ``agree``/``agree_total``
@@ -128,12 +151,21 @@ def collect_windows(
     scenario = world.scenario
     cutter = WindowCutter(stride_s)
     driver = SpeedKeeper(scenario.ego.target_speed_mps, scenario.behavior)
-    # the data sets are ground truth; the collection ego keeps the raw detections it was
-    # collected with (the shipped weights were trained on them)
-    cfg = LoopConfig(stop_when_ego_gone=False, online_detection=False, tracking=False)
-    result = run_episode(
-        scenario, seed, "ungated", None, world=world, config=cfg, controller=driver, sink=cutter
-    )
+    # the collection ego follows its leader as observed: with the tracker, as the tracks
+    # show it (as in ``run``), so its motion, a neighbour's context, may differ slightly
+    cfg = LoopConfig(stop_when_ego_gone=False, online_detection=False, tracking=tracking)
+    loop = ClosedLoop(scenario, seed, "ungated", None, world=world, config=cfg, controller=driver)
+    try:
+        view = loop.reset()
+        cutter.begin(loop.road_map, loop.dt_s)
+        cutter.step(view.truth, view.observed, view.truth_ids if tracking else None)
+        while not loop.done:
+            view = loop.step()
+            cutter.step(view.truth, view.observed, view.truth_ids if tracking else None)
+    except BaseException:
+        loop.close()
+        raise
+    result = loop.finish()
     windows, stats = cutter.windows(episode)
     stats["collision"] = bool(result.metrics.get("collision", False))
     return windows, stats
@@ -168,6 +200,7 @@ def _cut(
     track: _Track,
     step: int,
     inp: PredictionInput,
+    world: np.ndarray,
     ego_id: int,
     fs: int,
     dt_s: float,
@@ -175,8 +208,10 @@ def _cut(
     times: dict,
     stats: dict,
 ) -> SceneWindows:
-    """One scene window: observed history + ground-truth future, labels and route maneuver."""
-    ids = inp.ids
+    """One scene window: observed history + ground-truth future, labels and route maneuver of
+    the world agent behind each row (``world (N,)``: world ids; ``inp.ids`` for raw
+    detections, the tracks' associated agents with the tracker)."""
+    ids = world
     n = ids.size
     now, rows, present = track.rows(step, ids)
     future = np.zeros((n, TF, 2), dtype=np.float32)
@@ -201,6 +236,7 @@ def _cut(
     if now is not None and now.route_maneuver is not None:
         route[present] = now.route_maneuver[rows[present]]
     target = fut_valid.all(axis=1) & (label >= 0) & (ids != ego_id)
+    target &= _first_of_each_agent(ids, inp.valid.sum(axis=1))
 
     # labeler vs route: vehicles whose whole junction crossing lies inside the horizon
     t_now = step * dt_s
@@ -216,7 +252,7 @@ def _cut(
         hist=inp.hist[None],
         valid=inp.valid[None],
         kind=inp.kind.astype(np.int8)[None],
-        ids=ids[None],
+        ids=inp.ids[None],
         agent_mask=np.ones((1, n), dtype=bool),
         future=future[None],
         future_valid=fut_valid[None],
@@ -226,6 +262,18 @@ def _cut(
         episode=np.array([episode], dtype=np.int32),
         t_s=np.array([t_now], dtype=np.float32),
     )
+
+
+def _first_of_each_agent(world: np.ndarray, frames: np.ndarray) -> np.ndarray:
+    """``(N,)`` bool: per world id, the row with the most valid history frames (``frames
+    (N,)``; the first such row on a tie). All True when the ids are distinct (raw detections);
+    with the tracker, a second track on one agent is not a second sample of its future."""
+    order = np.lexsort((np.arange(world.size), -frames, world))  # by id, most frames first
+    keep = np.zeros(world.size, dtype=bool)
+    first = np.ones(world.size, dtype=bool)
+    first[1:] = world[order][1:] != world[order][:-1]
+    keep[order[first]] = True
+    return keep
 
 
 def window_counts(w: SceneWindows) -> dict:

@@ -44,6 +44,15 @@ def register(app: typer.Typer) -> None:
                 help="Drive a speed-keeping ego (default: the scenario's ego.enabled).",
             ),
         ] = None,
+        tracking: Annotated[
+            bool,
+            typer.Option(
+                "--tracking/--no-tracking",
+                help="Histories are the tracker's tracks, as the closed loop's predictor sees "
+                "them (futures and labels stay the tracked agent's ground truth). "
+                "--no-tracking: raw detections (collections before 2026-12-17).",
+            ),
+        ] = True,
         quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
     ) -> None:
         """Collect scene windows (observed history, true future, maneuver labels) from FILE."""
@@ -76,6 +85,7 @@ def register(app: typer.Typer) -> None:
                 workers=workers,
                 stride_s=stride_s,
                 progress=not quiet,
+                tracking=tracking,
             )
         typer.echo(f"wrote {out}")
         for line in summary_lines(manifest):

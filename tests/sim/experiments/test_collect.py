@@ -138,8 +138,10 @@ class ObservedLog:
 
 
 def test_collect_rollout_is_the_loop_with_the_same_draws(tmp_path: Path) -> None:
-    """`collect` and `run` (with a predictor) driven by the same ego driver see the same
-    traffic and the same observation noise, dropout and latency: one driver, one seed rule."""
+    """`collect --no-tracking` and `run --no-tracking` (with a predictor) driven by the same
+    ego driver see the same traffic and the same observation noise, dropout and latency: one
+    driver, one seed rule. The collection is the raw-detection one of before the tracker: the
+    window cutter as the loop's step sink (the old code path) cuts the same windows."""
     from scenarios.loader import load_scenario as load
     from sim.experiments.collect_episode import WindowCutter
     from sim.loop.closed_loop import run_episode
@@ -151,9 +153,13 @@ def test_collect_rollout_is_the_loop_with_the_same_draws(tmp_path: Path) -> None
     scenario = load(path, shift_level=0.6, shift_axes=("sensing", "behavior"))
     assert scenario.sensing.pos_noise_std_m > 0 and scenario.sensing.dropout_prob > 0
     seed = 7
-    manifest = collect(scenario, tmp_path / "data", episodes=1, seed=seed, progress=False)
+    manifest = collect(
+        scenario, tmp_path / "data", episodes=1, seed=seed, progress=False, tracking=False
+    )
     assert manifest["failed"] == []
+    assert manifest["tracking"] is False and manifest["tracker"] is None
     collected, _ = load_dataset(tmp_path / "data")
+    assert collected.ids.max() < 1_000_000  # world ids, not track ids
 
     def loop(predictor, sink):
         driver = SpeedKeeper(scenario.ego.target_speed_mps, scenario.behavior)
