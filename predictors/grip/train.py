@@ -49,6 +49,8 @@ class TrainConfig:
     annealing_epochs: int = 10
     threads: int = 2
     arch: GripConfig = field(default_factory=GripConfig)
+    init_from: str = ""  # a checkpoint the members start from (fine-tuning); "" = random init
+    init_weights_sha256: str = ""  # that checkpoint's weights.safetensors
 
     @property
     def stage1(self) -> int:
@@ -158,25 +160,48 @@ def validate(net: GripNet, data: _Data, idx: np.ndarray, cfg: TrainConfig) -> di
     return out
 
 
-def train(windows: SceneWindows, cfg: TrainConfig, progress: bool = True) -> tuple[GripNet, dict]:
+def train(
+    windows: SceneWindows,
+    cfg: TrainConfig,
+    progress: bool = True,
+    init: GripNet | None = None,
+) -> tuple[GripNet, dict]:
     """Train ``cfg.members`` members (or the EDL model) on ``windows``.
+
+    Args:
+        init: start from this network's parameters instead of a random initialisation
+            (fine-tuning; ``cfg.init_from`` says where it came from). Its validation figures
+            are epoch 0 of the history, and a member none of whose epochs beats them keeps
+            its initial parameters.
 
     Returns:
         The network with every member at its best validation epoch, and the metrics:
         per-epoch history, best epoch per member, final validation figures, timing.
+
+    Raises:
+        PredictorError: an EDL model with more than one member; an ``init`` of another
+            architecture or member count.
     """
     if cfg.edl and cfg.members != 1:
         raise PredictorError(f"the EDL model has one member; got --members {cfg.members}")
+    if init is not None and (init.cfg != cfg.arch or init.members != cfg.members):
+        raise PredictorError(
+            f"cannot fine-tune from {cfg.init_from or 'the given network'}: it has "
+            f"{init.members} members of {init.cfg}, the training asks for {cfg.members} of "
+            f"{cfg.arch}"
+        )
     old_threads = torch.get_num_threads()
     torch.set_num_threads(cfg.threads)
     torch.use_deterministic_algorithms(True)
     try:
-        return _train(windows, cfg, progress)
+        return _train(windows, cfg, progress, init)
     finally:
         torch.set_num_threads(old_threads)
 
 
-def _train(windows: SceneWindows, cfg: TrainConfig, progress: bool) -> tuple[GripNet, dict]:
+def _train(
+    windows: SceneWindows, cfg: TrainConfig, progress: bool, init: GripNet | None
+) -> tuple[GripNet, dict]:
     k = cfg.members
     train_idx, val_idx = split_by_episode(windows, cfg.val_frac, cfg.seed)
     tr, va = _Data(windows.subset(train_idx)), _Data(windows.subset(val_idx))
@@ -185,11 +210,18 @@ def _train(windows: SceneWindows, cfg: TrainConfig, progress: bool) -> tuple[Gri
     has_val = len(va) > 0
     seeds = [cfg.seed * 1000 + i for i in range(k)]
     net = GripNet(cfg.arch, k, seeds=seeds)
+    history = []
+    if init is not None:
+        net.load_state({n: t.detach().clone() for n, t in init.state().items()})
     opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
     shufflers = [torch.Generator().manual_seed(cfg.seed * 1000 + 500 + i) for i in range(k)]
     best = MemberBest(net)
     stale = 0
-    history = []
+    if init is not None and has_val:  # the starting point competes as epoch 0
+        net.eval()
+        val0 = validate(net, va, np.arange(len(va)), cfg)
+        best.update(net, val0["criterion"], 0)
+        history.append({"epoch": 0, "stage": 0, "seconds": 0.0, "val": val0})
     steps = math.ceil(len(tr) / cfg.batch_scenes)
     t0 = time.perf_counter()
     for epoch in range(cfg.epochs):
@@ -246,12 +278,12 @@ def _train(windows: SceneWindows, cfg: TrainConfig, progress: bool) -> tuple[Gri
             )
         if stage == 2 and stale >= cfg.patience:
             break
-    if max(best.epoch) > 0:
+    if max(best.epoch) >= 0:
         best.restore(net)
     net.eval()
     total = time.perf_counter() - t0
     final = validate(net, va, np.arange(len(va)), cfg) if has_val else {}
-    epochs_run = len(history)
+    epochs_run = sum(1 for h in history if h["epoch"] > 0)
     metrics = {
         "history": history,
         "best_epoch": best.epoch,

@@ -45,3 +45,29 @@ def test_bad_data_dir_is_exit_2(tmp_path, capsys):
     (tmp_path / "d" / "shard_0001.npz").unlink()
     assert main(["train", str(tmp_path / "d"), "--out", str(tmp_path / "w")]) == 2
     assert "not on disk" in capsys.readouterr().err
+
+
+def test_train_init_fine_tunes_and_records_its_start(tmp_path, capsys):
+    write_dataset(tmp_path / "data", make_windows(episodes=4, scenes_per_episode=6, seed=2))
+    common = ["--epochs", "1", "--stage1-epochs", "0", "--quiet", "--threads", "1"]
+    data, w = str(tmp_path / "data"), tmp_path / "w"
+    assert main(["train", data, "--members", "2", "--out", str(w / "a"), *common]) == 0
+    assert main(["train", data, "--edl", "--out", str(w / "edl"), *common]) == 0
+    args = ["train", data, "--members", "2", "--init", str(w / "a"), "--out", str(w / "b")]
+    assert main([*args, *common]) == 0
+    from predictors.data.dataset import file_sha256
+
+    training = json.loads((w / "b" / "config.json").read_text())["training"]
+    assert training["init_from"] == str(w / "a")
+    assert training["init_weights_sha256"] == file_sha256(w / "a" / "weights.safetensors")
+    metrics = json.loads((w / "b" / "metrics.json").read_text())
+    assert [h["epoch"] for h in metrics["history"]] == [0, 1]
+    capsys.readouterr()
+    # an EDL checkpoint cannot start an ensemble, nor 2 members a 3-member run: one line each
+    bad = ["train", data, "--members", "2", "--init", str(w / "edl"), "--out", str(w / "c")]
+    assert main([*bad, *common]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "grip_edl checkpoint" in err and err.count("\n") == 0
+    bad = ["train", data, "--members", "3", "--init", str(w / "a"), "--out", str(w / "c")]
+    assert main([*bad, *common]) == 2
+    assert "cannot fine-tune" in capsys.readouterr().err

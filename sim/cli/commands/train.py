@@ -78,6 +78,14 @@ def register(app: typer.Typer) -> None:
         decoder_hidden: Annotated[
             int, typer.Option("--decoder-hidden", min=1, max=1024, help="GRU decoder width H.")
         ] = 32,
+        init: Annotated[
+            Path | None,
+            typer.Option(
+                "--init",
+                help="grip: start every member from this checkpoint (fine-tuning; same "
+                "architecture, member count and head, ensemble or EDL).",
+            ),
+        ] = None,
         quiet: Annotated[bool, typer.Option("--quiet", help="No progress output.")] = False,
         model: Annotated[
             str, typer.Option("--model", help="Model family: grip, trajectron or pgp.")
@@ -140,6 +148,18 @@ def register(app: typer.Typer) -> None:
             return
         if model != "grip":
             raise PredictorError(f"unknown --model {model!r}; expected grip or trajectron")
+        init_net, init_from, init_sha = None, "", ""
+        if init is not None:
+            from predictors.checkpoint import WEIGHTS, load_net
+            from predictors.data.dataset import file_sha256
+
+            init_net, init_cfg = load_net(init)
+            if (init_cfg["model"] == "grip_edl") != edl:
+                raise PredictorError(
+                    f"--init {init} is a {init_cfg['model']} checkpoint; "
+                    f"this run trains {'the EDL model' if edl else 'an ensemble'}"
+                )
+            init_from, init_sha = str(init), file_sha256(Path(init) / WEIGHTS)
         windows, manifest = load_dataset(data)
         cfg = TrainConfig(
             members=1 if edl else members,
@@ -154,13 +174,15 @@ def register(app: typer.Typer) -> None:
             patience=patience,
             threads=threads,
             arch=GripConfig(hidden=hidden, decoder_hidden=decoder_hidden, blocks=blocks),
+            init_from=init_from,
+            init_weights_sha256=init_sha,
         )
         if not quiet:
             typer.echo(
                 f"{data}: {windows.num_scenes} scenes, {windows.num_samples} target samples; "
                 f"training {'the EDL model' if edl else f'{cfg.members} members'}"
             )
-        net, metrics = train(windows, cfg, progress=not quiet)
+        net, metrics = train(windows, cfg, progress=not quiet, init=init_net)
         save_checkpoint(
             net,
             out,

@@ -1,3 +1,5 @@
+from dataclasses import replace
+
 import numpy as np
 import pytest
 import torch
@@ -48,3 +50,28 @@ def test_trained_ensemble_beats_its_start(trained):
 def test_edl_training_needs_one_member(windows):
     with pytest.raises(PredictorError, match="one member"):
         train(windows, TrainConfig(members=3, edl=True, arch=SMALL), progress=False)
+
+
+def test_fine_tuning_starts_from_the_given_network_and_keeps_it_unless_beaten(windows, trained):
+    start, _ = trained  # K = 3, SMALL
+    cfg = TrainConfig(
+        members=3, epochs=1, stage1_epochs=0, seed=2, threads=1, arch=SMALL, init_from="t"
+    )
+    # epoch 0 is the starting network's validation; with lr 0 no epoch beats it
+    frozen, m = train(windows, replace(cfg, lr=0.0), False, init=start)
+    assert m["history"][0]["epoch"] == 0 and m["epochs_run"] == 1
+    assert m["best_epoch"] == [0, 0, 0]
+    for name, t in start.state().items():
+        torch.testing.assert_close(frozen.state()[name], t, atol=0, rtol=0)
+    # with a learning rate it trains on from there: epoch 1 starts at the init's loss level
+    tuned, m = train(windows, cfg, False, init=start)
+    fresh, f = train(windows, replace(cfg, init_from=""), False)
+    assert np.mean(m["history"][1]["val"]["ade"]) < np.mean(f["history"][0]["val"]["ade"])
+    assert not torch.equal(tuned.p("g.w"), start.p("g.w"))  # start's tensors not modified
+    torch.testing.assert_close(start.state()["g.w"], trained[0].state()["g.w"])
+
+
+def test_fine_tuning_refuses_another_architecture(windows, trained):
+    start, _ = trained
+    with pytest.raises(PredictorError, match="cannot fine-tune"):
+        train(windows, TrainConfig(members=2, epochs=1, arch=SMALL), False, init=start)
