@@ -16,7 +16,8 @@
 - The same seeds for every policy (paired comparison).
 - ``random:auto`` runs after the other cells of its level: its rate is the mean gate
   fallback fraction of the first ``gated:`` or ``task:`` policy of the sweep at that level,
-  from its finished cells; ``random:auto=POLICY`` matches the named one (:func:`auto_target`).
+  from its finished cells; ``random:auto=POLICY`` matches the named one (:func:`auto_target`);
+  ``random:spell`` (``=POLICY``) its mean spell too (:func:`resolve_twin`).
 - Executors: ``local`` = a process pool with a fresh process per cell
   (:mod:`sim.experiments.episode_pool`; one libsumo per process, the predictor loaded in each),
   ``ray`` =
@@ -42,7 +43,7 @@ from pathlib import Path
 
 from sim.errors import SimError
 from sim.experiments.cell_group import check_shareable
-from sim.experiments.random_twin import auto_rate, auto_target
+from sim.experiments.random_twin import auto_target, resolve_twin
 from sim.experiments.spec import RunSpec, build_components, check_policy
 from sim.experiments.sweep_cells import Cell, read_cells, write_cell
 from sim.experiments.sweep_executors import check_ray_address, execute
@@ -130,7 +131,7 @@ def run_sweep(
         first = [(c, c.policy) for c in todo if auto_target(c.policy, policies) is None]
         execute(spec, first, workers, executor, address, on_done, share_warmup, out)
         second = [
-            (c, f"random:{auto_rate(records, c.level, target):.6f}")
+            (c, resolve_twin(c.policy, records, c.level, target))
             for c in todo
             if (target := auto_target(c.policy, policies)) is not None
         ]

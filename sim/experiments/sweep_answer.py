@@ -222,7 +222,8 @@ def answer_markdown(records: list[dict], levels: list[float], policies: list[str
         "Exact Clopper-Pearson intervals; exact McNemar tests on the seeds both cells of a "
         "comparison finished: b/c = episodes with the event under the reference only / "
         "under the policy only, two-sided p. A gate policy's random twin falls back at "
-        "random at its own fallback rate (random:auto, random:auto=POLICY).",
+        "random at its own fallback rate (random:auto, random:auto=POLICY; random:spell "
+        "matches its mean spell too).",
         "",
         *answer_lines(rows),
         "",

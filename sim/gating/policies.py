@@ -307,7 +307,7 @@ def make_policy(
             return TaskGated(arg, float(th[key]), hold_s)
         return Gated(arg, float(th[key]), hold_s)
     if kind == "random" and arg:
-        if arg == "auto" or arg.startswith("auto="):
+        if arg in ("auto", "spell") or arg.startswith(("auto=", "spell=")):
             raise SimError(f"{name} is resolved by sweeps only; give a rate, e.g. random:0.2")
         rate_text, _, hold_text = arg.partition(":")
         try:

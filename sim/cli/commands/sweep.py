@@ -50,7 +50,8 @@ def register(app: typer.Typer) -> None:
                 help="Comma-separated policies: ungated, gated:SCORE, task:SCORE, fallback, "
                 "oracle, random:RATE[:HOLD_S] (HOLD_S: seconds per activation, default 1), "
                 "random:auto (at the rate of the first gated:/task: "
-                "policy) or random:auto=POLICY (at POLICY's). gated:SCORE uses the gate "
+                "policy) or random:auto=POLICY (at POLICY's), random:spell[=POLICY] (at its rate "
+                "and mean spell, the fair twin). gated:SCORE uses the gate "
                 "threshold of calibration.json (predguard calibrate-gate) when present, else "
                 "the per-agent one; task:SCORE its own, else gated:SCORE's."
             ),

@@ -103,8 +103,13 @@ def test_task_policy_and_its_random_twin(tmp_path, cal_dir):
     """task:TE runs in a sweep (with gated:TE's threshold: no task:TE calibrated), its twin
     random:auto=task:TE at its rate, and the report answers with both."""
     out = tmp_path / "task"
-    pols = ["ungated", "gated:TE", "task:TE", "random:auto", "random:auto=task:TE"]
+    pols = ["ungated", "gated:TE", "task:TE", "random:auto", "random:auto=task:TE", "random:spell"]
     recs = {r["policy"]: r for r in sweep(out, cal_dir, policies=pols)}
+    g = recs["gated:TE"]["metrics"]
+    spell = g["gate_fallback_fraction"] * g["duration_s"] / g["gate_activations"]
+    assert g["gate_activations"] > 0  # else the spell below is the default, not a match
+    spell_twin = recs["random:spell"]["resolved_policy"]
+    assert spell_twin == f"random:{g['gate_fallback_fraction']:.6f}:{max(spell, 0.1):.3f}"
     assert all(r["status"] == "ok" for r in recs.values())
     task = recs["task:TE"]["metrics"]["gate_fallback_fraction"]
     gated = recs["gated:TE"]["metrics"]["gate_fallback_fraction"]

@@ -152,6 +152,9 @@ def test_task_thresholds_and_names():
         make_policy("task:XX", thresholds=th, score_names=("TE",), dt_s=0.1)
     with pytest.raises(SimError, match="random:auto=task:TE is resolved by sweeps only"):
         make_policy("random:auto=task:TE", thresholds=th, score_names=("TE",), dt_s=0.1)
+    for twin in ("random:spell", "random:spell=task:TE"):
+        with pytest.raises(SimError, match=f"{twin} is resolved by sweeps only"):
+            make_policy(twin, thresholds=th, score_names=("TE",), dt_s=0.1)
     with pytest.raises(SimError, match="road map"):
         snap = crossing_scene()
         pred = prediction(snap, np.full((2, 3), 0.5))
