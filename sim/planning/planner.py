@@ -49,11 +49,11 @@ import numpy as np
 
 from predictors.base import Prediction
 from sim.geometry.route import Route, RouteCache
+from sim.planning.agent_check import agent_ok
 from sim.planning.config import PlannerConfig
 from sim.planning.crossing import GapConfig, check_gap, go_times
 from sim.planning.hypotheses import Hypotheses, build_hypotheses
 from sim.planning.profiles import speed_profiles
-from sim.planning.route_footprints import on_route
 from sim.planning.signal_holds import held_at_red
 from sim.planning.yielding import zone_claims, zone_ok
 from sim.types import GateDecision, RoadMap, Snapshot
@@ -214,46 +214,8 @@ class SpeedPlanner:
         ego_size: np.ndarray,
         cautious: bool,
     ) -> np.ndarray:
-        """``(C,)`` True where no hypothesis overlaps the ego footprint grown by the margins
-        (``cautious``: the fallback's extra margin and headway)."""
-        n_c = s.shape[0]
-        if hyp.count == 0:
-            return np.ones(n_c, dtype=bool)
-        c = self.config
-        half_len, half_wid = 0.5 * ego_size[0], 0.5 * ego_size[1]
-        fp = on_route(hyp, route, self.times)
-        hs_t, hd_t, ext_t, lat_t, margin_t = fp.s, fp.d, fp.ext, fp.lat, fp.margin  # (H, T)
-        # across the route the hypothesis margin counts only up to max_lateral_margin_m
-        lat_grow = np.minimum(margin_t, c.max_lateral_margin_m)
-        in_corridor = np.abs(hd_t) < half_wid + lat_t + c.lat_margin_m + lat_grow  # (H, T)
-        # only hypotheses that enter the corridor can block: (H',) of them
-        rows = in_corridor.any(axis=1)
-        if not rows.any():
-            return np.ones(n_c, dtype=bool)
-        hs_t, ext_t, margin_t, in_corridor = (x[rows] for x in (hs_t, ext_t, margin_t, in_corridor))
-        ego_rear = s - half_len  # (C, T)
-        headway = c.fallback_headway_s if cautious else c.headway_s
-        ego_front = s + half_len + c.long_margin_m + headway * v
-        # the fallback's extra margin is along the route only: across it, the next lane's
-        # traffic is only ~1.4 m away and would otherwise block the ego
-        long_t = margin_t + (c.fallback_margin_m if cautious else 0.0)
-        a_lo = hs_t - ext_t - long_t  # (H', T)
-        a_hi = hs_t + ext_t + long_t
-        # agents behind the ego's rear are its followers: not the ego's to avoid; with the
-        # overlap's "a_hi >= rear": min(a_hi, hs) >= rear (NaN in either: False)
-        rear_test = np.minimum(a_hi, hs_t)
-        # time to collision: where the ego closes in on the hypothesis along the route, the
-        # gap is at least ttc_keep_s of the closing speed (a queue is approached so that the
-        # TTC stays above the breach threshold, not only so that the ego can still stop);
-        # only the ego's own share of it: an agent coming towards the ego counts as standing,
-        # so standing still always keeps the term at 0
-        v_along = _gradient(hs_t, c.dt_s) if hs_t.shape[1] > 1 else 0.0 * hs_t
-        closing = np.maximum(v[:, None, :] - np.maximum(v_along, 0.0)[None], 0.0)  # (C, H', T)
-        ego_nose = (s + half_len)[:, None, :]
-        front = np.maximum(ego_front[:, None, :], ego_nose + c.ttc_keep_s * closing)
-        hit = (a_lo[None] <= front) & (rear_test[None] >= ego_rear[:, None, :])
-        hit &= in_corridor[None]  # (C, H', T)
-        return ~hit.any(axis=(1, 2))
+        """``(C,)`` :func:`sim.planning.agent_check.agent_ok` on this planner's grid."""
+        return agent_ok(self.config, self.times, s, v, hyp, route, ego_size, cautious)
 
     def _yield_ok(
         self,
@@ -343,9 +305,7 @@ class SpeedPlanner:
         win = route.window(s0 - 15.0, s0 + reach)
         # in the junction (front past the stop line, centre not yet out) the ego has the
         # right of way over vehicles standing and waiting for it (sim.planning.hypotheses)
-        committed = front0 > float(road_map.ego_stop_s_m) and (
-            s0 < self._routes.junction_span(road_map, c.junction_radius_m)[1]
-        )
+        committed = front0 > float(road_map.ego_stop_s_m) and s0 < j_hi
         hyp = build_hypotheses(
             observed,
             prediction,
@@ -416,17 +376,6 @@ class SpeedPlanner:
         self._last_accel = accel
         xy, _ = route.point_at(s[k])
         return PlanResult(accel, v[k].copy(), s[k].copy(), xy, k, reason)
-
-
-def _gradient(f: np.ndarray, dt: float) -> np.ndarray:
-    """``np.gradient(f, dt, axis=1)`` of ``f (H, T)``, ``T >= 2``: central differences inside,
-    one-sided at the ends, written out with numpy's own operations (the same values bit for
-    bit, without its argument handling, which cost more than the arithmetic here)."""
-    out = np.empty_like(f)
-    out[:, 1:-1] = (f[:, 2:] - f[:, :-2]) / (2.0 * dt)
-    out[:, 0] = (f[:, 1] - f[:, 0]) / dt
-    out[:, -1] = (f[:, -1] - f[:, -2]) / dt
-    return out
 
 
 def nominal_planner(config: PlannerConfig | None = None) -> SpeedPlanner:
