@@ -98,6 +98,20 @@ def checkpoint_config(
     }
 
 
+def expected_config(format_version: int, model: str, conventions: dict) -> dict[str, Any]:
+    """The keys a family's ``config.json`` must hold for this code to read it: the mirror of
+    :func:`checkpoint_config`'s ``format_version``, ``model``, ``conventions`` and
+    ``th``/``tf``/``frame_dt_s`` (for :func:`read_config_json`'s ``expect``)."""
+    return {
+        "format_version": format_version,
+        "model": model,
+        **conventions,
+        "th": TH,
+        "tf": TF,
+        "frame_dt_s": FRAME_DT_S,
+    }
+
+
 def read_config_json(model_dir: Path | str, expect: dict[str, Any], written_by: str) -> dict:
     """``config.json`` of a checkpoint folder, with every key of ``expect`` equal to its
     value (this code's conventions).

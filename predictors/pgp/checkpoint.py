@@ -18,9 +18,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from predictors.base import FRAME_DT_S, KINDS, TF, TH, PredictorError
+from predictors.base import KINDS, PredictorError
 from predictors.checkpoint import (
     checkpoint_config,
+    expected_config,
     load_stacked,
     read_config_json,
     write_checkpoint,
@@ -30,6 +31,7 @@ from predictors.pgp.predictor import PGPPredictor
 
 FORMAT_VERSION = 1
 MODEL = "pgp_ensemble"
+CONVENTIONS = {"kinds": list(KINDS)}
 
 
 def save_checkpoint(
@@ -41,21 +43,14 @@ def save_checkpoint(
 ) -> Path:
     """Write ``net`` to ``out_dir`` (created); returns the directory."""
     config = checkpoint_config(
-        net, FORMAT_VERSION, MODEL, {"kinds": list(KINDS)}, data_manifest_hash, training, metrics
+        net, FORMAT_VERSION, MODEL, CONVENTIONS, data_manifest_hash, training, metrics
     )
     return write_checkpoint(net, out_dir, config)
 
 
 def read_config(model_dir: Path | str) -> dict:
     """``config.json`` of a PGP checkpoint, checked against this code; one-line errors."""
-    expect = {
-        "format_version": FORMAT_VERSION,
-        "model": MODEL,
-        "kinds": list(KINDS),
-        "th": TH,
-        "tf": TF,
-        "frame_dt_s": FRAME_DT_S,
-    }
+    expect = expected_config(FORMAT_VERSION, MODEL, CONVENTIONS)
     return read_config_json(model_dir, expect, "`predguard train --model pgp`")
 
 

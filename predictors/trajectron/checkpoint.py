@@ -14,10 +14,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from predictors.base import FRAME_DT_S, KINDS, TF, TH, PredictorError
+from predictors.base import KINDS, PredictorError
 from predictors.checkpoint import (
     CONFIG,
     checkpoint_config,
+    expected_config,
     load_stacked,
     read_config_json,
     write_checkpoint,
@@ -38,6 +39,8 @@ INPUTS = {
     "edge_features": FE,
     "unicycle_kinds": list(UNICYCLE_KINDS),
 }
+CONVENTIONS = {"inputs": INPUTS, "kinds": list(KINDS)}
+"""What a checkpoint records of this code's inputs (written and checked on reading)."""
 
 
 def save_checkpoint(
@@ -50,9 +53,8 @@ def save_checkpoint(
     seed: int = 0,
 ) -> Path:
     """Write ``net`` to ``out_dir`` (created); returns the directory."""
-    conventions = {"inputs": INPUTS, "kinds": list(KINDS)}
     config = checkpoint_config(
-        net, FORMAT_VERSION, MODEL, conventions, data_manifest_hash, training, metrics,
+        net, FORMAT_VERSION, MODEL, CONVENTIONS, data_manifest_hash, training, metrics,
         output_rule={"samples": samples, "seed": seed},
     )  # fmt: skip
     return write_checkpoint(net, out_dir, config)
@@ -60,15 +62,7 @@ def save_checkpoint(
 
 def read_config(model_dir: Path | str) -> dict:
     """``config.json`` of a checkpoint, checked against this code; one-line errors."""
-    expect = {
-        "format_version": FORMAT_VERSION,
-        "model": MODEL,
-        "kinds": list(KINDS),
-        "th": TH,
-        "tf": TF,
-        "frame_dt_s": FRAME_DT_S,
-        "inputs": INPUTS,
-    }
+    expect = expected_config(FORMAT_VERSION, MODEL, CONVENTIONS)
     cfg = read_config_json(model_dir, expect, "`predguard train --model trajectron`")
     path = Path(model_dir) / CONFIG
     if not isinstance(cfg.get("samples"), int) or cfg["samples"] < 1:
