@@ -71,3 +71,22 @@ def test_train_init_fine_tunes_and_records_its_start(tmp_path, capsys):
     bad = ["train", data, "--members", "3", "--init", str(w / "a"), "--out", str(w / "c")]
     assert main([*bad, *common]) == 2
     assert "cannot fine-tune" in capsys.readouterr().err
+
+
+def test_train_trajectron_through_the_cli(tmp_path, capsys):
+    """The model card's `train --model trajectron` command runs (it was unreachable behind
+    the PGP branch's model check) and writes a checkpoint the family loads."""
+    write_dataset(tmp_path / "data", make_windows(episodes=4, scenes_per_episode=6, seed=2))
+    out = tmp_path / "w" / "trajectron"
+    args = ["train", str(tmp_path / "data"), "--model", "trajectron", "--members", "2"]
+    more = ["--epochs", "1", "--samples-per-epoch", "64", "--threads", "1", "--quiet"]
+    assert main([*args, *more, "--out", str(out)]) == 0
+    assert "wrote" in capsys.readouterr().out
+    config = json.loads((out / "config.json").read_text())
+    assert config["model"].startswith("trajectron") and config["training"]["members"] == 2
+    from predictors.trajectron.checkpoint import load_net
+
+    assert load_net(out)[0].members == 2
+    assert main(["train", str(tmp_path / "data"), "--model", "grap", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "grip, trajectron or pgp" in err

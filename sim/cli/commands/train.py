@@ -120,11 +120,10 @@ def register(app: typer.Typer) -> None:
                 quiet,
             )
             return
-        if model != "grip":
-            from predictors.base import PredictorError
-
-            raise PredictorError(f"unknown --model {model!r}; use grip or pgp")
         from predictors.base import PredictorError
+
+        if model not in ("grip", "trajectron"):
+            raise PredictorError(f"unknown --model {model!r}; use grip, trajectron or pgp")
         from predictors.checkpoint import save_checkpoint
         from predictors.data.dataset import load_dataset, manifest_hash
         from predictors.grip.model import GripConfig
@@ -146,8 +145,6 @@ def register(app: typer.Typer) -> None:
             )  # fmt: skip
             typer.echo(tj.train_to_dir(data, out, tj_cfg, progress=not quiet)[1])
             return
-        if model != "grip":
-            raise PredictorError(f"unknown --model {model!r}; expected grip or trajectron")
         init_net, init_from, init_sha = None, "", ""
         if init is not None:
             from predictors.checkpoint import WEIGHTS, load_net
