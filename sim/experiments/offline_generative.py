@@ -143,12 +143,12 @@ def calibrate_family(
     family's model folder as ``calibration.json`` (with its weights hash); the gated
     policies of ``predguard run`` read them with ``--calibration`` that folder."""
     from detectors.calibration import calibrate, weights_hash
-    from detectors.registry import REGISTRY, Stage, agents_ok
+    from detectors.registry import REGISTRY, Stage
 
     model = registry.model_dir(family, weights)
     assert model is not None
     pred = _predict(registry.load(family, model), windows, batch_scenes=8)
-    ok = agents_ok(pred)
+    ok = pred.usable_agents()
     scores = {
         name: spec.compute(pred, None, ok)[ok]
         for name, spec in REGISTRY.items()
