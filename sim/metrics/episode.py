@@ -12,7 +12,9 @@ as in the returned dict):
   ``min_distance_m``: smallest footprint-to-footprint gap to any agent.
 - ``min_ttc_s`` (``inf`` when never defined), ``ttc_exposed_s``: time with TTC below
   ``ttc_breach_s`` (1.5 s), ``ttc_breach`` (bool), ``min_pet_s`` at path crossings; TTC and
-  PET as SUMO's SSM device defines them (:mod:`sim.metrics.ssm`), against every road user.
+  PET as SUMO's SSM device defines them (:mod:`sim.metrics.ssm`), against every road user;
+  ``min_ttc_t_s``, ``min_ttc_with``, ``min_ttc_geometry``, ... describe its worst moment
+  (:mod:`sim.metrics.ttc_context`).
 - ``hard_brakes``: onsets of ego deceleration below -4 m/s^2; ``max_jerk_mps3``: largest
   |change of the ego's acceleration| per second.
 - ``crossed`` (the ego's front passed the end of the junction: its last conflict zone, or
@@ -45,9 +47,18 @@ from predictors.base import KINDS
 from sim.geometry.route import JUNCTION_RADIUS_M, Route, junction_span
 from sim.metrics.ssm import Encounter, Track, encounter
 from sim.metrics.ssm_lanes import LaneGraph, LanePath
+from sim.metrics.ttc_context import NONE as NO_TTC_CONTEXT
+from sim.metrics.ttc_context import min_ttc_context
 from sim.types import DecisionLog, RoadMap, Snapshot
 
 ALARM_REASONS = ("alarm", "oracle", "random")
+WITHOUT_EGO: dict[str, float | int | bool | str] = {
+    **dict(min_distance_m=math.inf, min_ttc_s=math.inf, ttc_exposed_s=0.0, ttc_breach=False),
+    **dict(min_pet_s=math.inf, hard_brakes=0, max_jerk_mps3=0.0, crossed=False),
+    **dict(time_to_cross_s=math.nan, route_completed=False, detection_lead_s=math.nan),
+    **NO_TTC_CONTEXT,
+}
+"""The metrics of an episode whose ego never appeared (its route or track is missing)."""
 
 
 def corners(xy: np.ndarray, heading: np.ndarray, size: np.ndarray) -> np.ndarray:
@@ -307,19 +318,7 @@ class EpisodeMetrics:
         m["collision_ego_stationary"] = bool(self.collision and v_hit < self.stationary_mps)
         m.update(self._gate_metrics())
         if ego is None or self.route is None:
-            m.update(
-                min_distance_m=math.inf,
-                min_ttc_s=math.inf,
-                ttc_exposed_s=0.0,
-                ttc_breach=False,
-                min_pet_s=math.inf,
-                hard_brakes=0,
-                max_jerk_mps3=0.0,
-                crossed=False,
-                time_to_cross_s=math.nan,
-                route_completed=False,
-                detection_lead_s=math.nan,
-            )
+            m.update(WITHOUT_EGO)
             return m
 
         # distances: every agent row against the ego at the same step
@@ -341,6 +340,7 @@ class EpisodeMetrics:
         m["ttc_exposed_s"] = float(np.sum(per_step < self.ttc_breach_s) * self.dt_s)
         m["ttc_breach"] = bool(m["min_ttc_s"] < self.ttc_breach_s)
         m["min_pet_s"] = min((e.min_pet for e in self.encounters), default=math.inf)
+        m.update(min_ttc_context(per_step, ego, self.encounters, tracks, self.decisions))
 
         # comfort
         acc = ego.accel
