@@ -71,7 +71,7 @@ def min_ttc_context(
     geometry = "crossing" if dpsi >= ALIGNED_RAD else ("rear" if along < 0 else "front")
     fallback, since = _gate_at(decisions, t)
     return {
-        "min_ttc_t_s": t - float(ego.t[0]),
+        "min_ttc_t_s": round(t - float(ego.t[0]), 6),
         "min_ttc_with": KINDS[enc.kind] if 0 <= enc.kind < len(KINDS) else "unknown",
         "min_ttc_geometry": geometry,
         "min_ttc_ego_speed_mps": float(ego.speed[i]),
@@ -95,4 +95,4 @@ def _gate_at(decisions: DecisionLog, t: float) -> tuple[bool, float]:
         if prev is not None and d.fallback != prev:
             switched = td
         prev = fallback = d.fallback
-    return bool(fallback), (t - switched) if math.isfinite(switched) else math.nan
+    return bool(fallback), round(t - switched, 6) if math.isfinite(switched) else math.nan
