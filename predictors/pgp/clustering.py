@@ -187,11 +187,19 @@ def _lloyd_runs(
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """:func:`lloyd_onehot` of ``R`` runs per set from ``centres (G, R, k, D)`` (each run
     stops on its own): centres ``(G, R', k, D)``, one-hot ``(G, R', k, S)`` and inertia
-    ``(G, R')``; ``aug = _augment(xt)``. ``prune_after``: after this many updates keep only
-    each set's run of the least inertia (to its current centres; the first on a tie) and
-    iterate that one alone (``R' = 1``); ``None``: every run to the end (``R' = R``)."""
+    ``(G, R')``; ``aug = _augment(xt)``.
+
+    ``prune_after``: after this many updates (fewer than ``max_iter``) keep only each set's
+    run of the least k-means objective after that update (the squared distances of the
+    points to the means of the clusters the update formed; the first on a tie) and iterate
+    that one alone (``R' = 1``); ``0``: the run of the least inertia to its starting
+    centres; ``None``: every run to the end (``R' = R``). The objective after an update is
+    known from its cluster sums (``sum |x|^2 - sum_c |sum_c|^2 / n_c``, the first term the
+    set's), so pruning needs no distances of the ``R`` runs' updated centres: with
+    ``prune_after = 1`` only the first assignment is ``R`` runs wide (it was two until
+    12-17, when the runs were ranked by the inertia to their updated centres)."""
     g, s, d = x.shape
-    r = centres.shape[1]
+    r, k = centres.shape[1:3]
     xa, xx = aug
     # per-coordinate variance over the points (the contiguous last axis of xt)
     var = (xt * xt).mean(dim=-1) - xt.mean(dim=-1) ** 2
@@ -199,24 +207,37 @@ def _lloyd_runs(
     # points with a ones column: one product gives every cluster's sum and count
     x1 = torch.cat([x, x.new_ones(g, s, 1)], dim=2)
     out = centres
-    buf = x.new_empty(g, r * centres.shape[2], s)
+    buf = x.new_empty(g, r * k, s)
     fresh = torch.ones(g, r, 1, 1, dtype=torch.bool)  # the runs that have not stopped yet
+    sets = torch.arange(g)
+    near: torch.Tensor | None = None
+    if prune_after == 0 and r > 1:
+        near, best = _assign(xa, out, buf)
+        keep = (best + xx.unsqueeze(1)).clamp(min=0).sum((2, 3)).argmin(1)  # (G,)
+        out = out[sets, keep].unsqueeze(1)
+        # the kept run's one-hot, copied to the front of buf (a (G, k, S) view of it)
+        picked = near[sets, keep]
+        buf = buf.view(-1)[: g * k * s].view(g, k, s)
+        near = buf.copy_(picked).view(g, 1, k, s)
+        fresh, r = fresh[:, :1], 1
     # a stopped run keeps its centres (frozen in the batch: at a few updates, cheaper than
     # taking it out); the loop ends when every run has stopped
     for it in range(max_iter):
-        near, best = _assign(xa, out, buf)
-        if it == prune_after and r > 1:
-            keep = (best + xx.unsqueeze(1)).clamp(min=0).sum((2, 3)).argmin(1)  # (G,)
-            sets = torch.arange(g)
-            out, fresh = out[sets, keep].unsqueeze(1), fresh[sets, keep].unsqueeze(1)
-            buf = buf.view(g, r, -1, s)[sets, keep]  # a (G, k, S) copy: the one-hot
-            near, r = buf.view(g, 1, -1, s), 1
+        if near is None:
+            near, _ = _assign(xa, out, buf)
         sc = _sums(near, x1)
+        near = None
         sums, counts = sc[..., :d], sc[..., d:]
         new_c = torch.where(counts > 0, sums / counts.clamp(min=1), out)
         shift = ((new_c - out) ** 2).sum(dim=(2, 3))
         out = torch.where(fresh, new_c, out)
         fresh = fresh & (shift > limit).view(g, r, 1, 1)
+        if it + 1 == prune_after and it + 1 < max_iter and r > 1:
+            # least objective = most sum_c |sum_c|^2 / n_c (sum |x|^2 is the set's, common)
+            gain = (sums * sums).sum(-1, keepdim=True).div_(counts.clamp(min=1)).sum((2, 3))
+            keep = gain.argmax(1)  # (G,), the first on a tie
+            out, fresh = out[sets, keep].unsqueeze(1), fresh[sets, keep].unsqueeze(1)
+            buf, r = buf.view(-1)[: g * k * s].view(g, k, s), 1
         if not bool(fresh.any()):
             break
     near, best = _assign(xa, out, buf)

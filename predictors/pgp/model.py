@@ -223,8 +223,18 @@ class PGPNet(StackedNet):
         super().__init__(cfg, members, seeds, param_shapes(cfg), _init)
 
     def weights(self) -> dict[str, torch.Tensor]:
-        """Parameters by dotted name, each ``(K, ...)`` (for the layers' many reads)."""
-        return {name: self.p(name) for name in self.names}
+        """Parameters by dotted name, each ``(K, ...)`` (for the layers' many reads; read
+        it, do not modify it).
+
+        The same dict on every call, built at the first: a prediction reads it four times,
+        and building it costs about 0.2 ms (41 ``ParameterDict`` look-ups). The parameters
+        are updated in place (training, :meth:`load_state`, ``Module.to``) and never
+        replaced, so the dict stays current."""
+        cached = self.__dict__.get("_weights")
+        if cached is None:
+            cached = {name: self.p(name) for name in self.names}
+            self.__dict__["_weights"] = cached
+        return cached
 
     def state(self) -> dict[str, torch.Tensor]:
         """Parameters by dotted name, detached, each ``(K, ...)``."""

@@ -132,16 +132,33 @@ def test_restarts_side_by_side_equal_each_run_alone():
         assert torch.equal(_onehot_labels(onehot[i]), alone[r][1][i])
 
 
+def _objective_after_update(x: torch.Tensor, seeds: torch.Tensor) -> torch.Tensor:
+    """``(G,)`` k-means objective after one update from ``seeds (G, k, D)``: the squared
+    distances of the points to the means of the clusters their nearest seeds form."""
+    lab = torch.cdist(x, seeds).argmin(-1)  # (G, S)
+    out = []
+    for g in range(x.shape[0]):
+        tot = x.new_zeros(())
+        for c in lab[g].unique():
+            pts = x[g, lab[g] == c]
+            tot = tot + ((pts - pts.mean(0)) ** 2).sum()
+        out.append(tot)
+    return torch.stack(out)
+
+
 def test_pruned_restarts_continue_the_best_run_after_the_first_update():
-    """prune_after = 1: every run updated once, each set's run of the least inertia to its
-    updated centres kept and iterated alone (tol 0: a run stops only at a fixed point, so
-    splitting the iterations changes nothing)."""
+    """prune_after = 1: every run updated once, each set's run of the least objective after
+    that update (points to the means of the clusters it formed) kept and iterated alone
+    (tol 0: a run stops only at a fixed point, so splitting the iterations changes
+    nothing)."""
     from predictors.pgp.clustering import kmeans_onehot
 
     x = torch.from_numpy(np.random.default_rng(4).normal(size=(8, 60, 4)))
     seeds = _runs(x, 6, 3, seed=5)
     first = [lloyd(x, seeds[:, r], max_iter=1, tol=0.0) for r in range(3)]
-    keep = torch.stack([f[2] for f in first], 1).argmin(1)
+    obj = torch.stack([_objective_after_update(x, seeds[:, r]) for r in range(3)], 1)
+    keep = obj.argmin(1)
+    assert len(keep.unique()) > 1  # the kept run differs between sets here
     start = torch.stack([first[r][0][i] for i, r in enumerate(keep.tolist())])
     want_c, want_l, _ = lloyd(x, start, max_iter=2, tol=0.0)
     centres, onehot = kmeans_onehot(x, 6, n_init=3, max_iter=3, seed=5, tol=0.0, prune_after=1)
@@ -151,3 +168,22 @@ def test_pruned_restarts_continue_the_best_run_after_the_first_update():
     never, _ = kmeans_onehot(x, 6, n_init=3, max_iter=3, seed=5, tol=0.0, prune_after=3)
     assert torch.equal(never, full)  # pruning after the last update is no pruning
     assert not torch.equal(centres, full)  # and pruning after the first one differs here
+
+
+def test_pruned_before_any_update_keeps_the_seeds_of_least_inertia():
+    """prune_after = 0: each set's run whose seeds have the least inertia is iterated
+    alone from its seeds."""
+    from predictors.pgp.clustering import kmeans_onehot
+
+    x = torch.from_numpy(np.random.default_rng(6).normal(size=(8, 60, 4)))
+    seeds = _runs(x, 6, 3, seed=2)
+    inertia = torch.stack(
+        [(torch.cdist(x, seeds[:, r]).amin(-1) ** 2).sum(-1) for r in range(3)], 1
+    )
+    keep = inertia.argmin(1)
+    assert len(keep.unique()) > 1
+    start = seeds[torch.arange(8), keep]
+    want_c, want_l, _ = lloyd(x, start, max_iter=3, tol=0.0)
+    centres, onehot = kmeans_onehot(x, 6, n_init=3, max_iter=3, seed=2, tol=0.0, prune_after=0)
+    torch.testing.assert_close(centres, want_c)
+    assert torch.equal(_onehot_labels(onehot), want_l)
