@@ -10,15 +10,16 @@ clock, and the process's CPU time beside it (``cpu_ms``: on a loaded shared host
 time includes the time the process waited for a core):
 
 - ``predict_ms[N]``: ``PGPPredictor.predict`` end to end with the defaults (K = 5 members x
-  100 samples, per-member batched torch K-means into 10 modes on the positions at 1.5 s and
+  64 samples, per-member batched torch K-means into 10 modes on the positions at 1.5 s and
   3 s, 3 seeded k-means++ restarts pruned to each set's best after the first Lloyd update,
   at most 2 updates); bar at N = 50: <= 30 ms;
 - ``grip_ms[N]``: the shipped GRIP+++ ensemble on the same scene (the baseline of this run),
   and ``predict_over_grip[N]`` the ratio of the medians (CPU time);
 - at N = 50 also: ``sample_ms`` (the network and the sampling alone), ``cluster_ms`` (the
   per-member K-means alone), ``cluster_one_start_ms`` (one k-means++ start),
-  ``unified_ms`` (the unified clustering, 50 sets of 500), ``predict_one_start_ms`` (one
+  ``unified_ms`` (the unified clustering, 50 sets of 320), ``predict_one_start_ms`` (one
   start), ``predict_restarts3_full_ms`` (the 3 restarts all iterated to the end),
+  ``predict_s100_ms`` (100 samples per member, the default until 12-17 night),
   ``predict_s200_ms`` (200 samples per member), ``predict_before_ms`` (the settings before
   12-17 afternoon: 200 samples, one start, K-means on all 12 coordinates, at most 10
   updates), and ``sklearn_cluster_ms`` (scikit-learn ``KMeans`` per agent and member, the
@@ -32,7 +33,8 @@ time includes the time the process waited for a core):
 to the scenario's network, ``ungated``, predicting every 0.1 s step, online detection off:
 ``loop_rtf`` (simulated over wall seconds of the loop's stages; bar >= 5), the per-stage ms
 per step, the same predicting every second step (``predict_every_2_loop_rtf``,
-``LoopConfig.predict_every = 2``), with one K-means start (``one_start_loop_rtf``), and the
+``LoopConfig.predict_every = 2``), with one K-means start (``one_start_loop_rtf``), with 100
+samples per member (``s100_loop_rtf``, the default until 12-17 night), and the
 same episode with the kinematic predictor in the same run (``kinematic_loop_rtf``); beside
 each, ``*loop_cpu_rtf``: simulated seconds per CPU second
 of the loop (``bench_loop.cpu_rtf``: the 20-40 s stretch of the episode, so the time spent
@@ -113,7 +115,7 @@ def _timing(quick: bool, pgp) -> dict:
     samples, ok = pgp.sample(inp)
     fns = {f"predict_ms[{n}]": (lambda x=x: pgp.predict(x)) for n, x in scenes.items()}
     one, full = pgp.with_options(**ONE_START), pgp.with_options(**RESTARTS3_FULL)
-    s200 = pgp.with_options(samples=200)
+    s100, s200 = pgp.with_options(samples=100), pgp.with_options(samples=200)
     before = pgp.with_options(samples=200, frames=None, max_iter=10, **ONE_START)
     fns |= {
         "sample_ms": lambda: pgp.sample(inp),
@@ -122,6 +124,7 @@ def _timing(quick: bool, pgp) -> dict:
         "unified_ms": lambda: pgp.cluster(samples, ok, inp.ids, unified=True),
         "predict_one_start_ms": lambda: one.predict(inp),
         "predict_restarts3_full_ms": lambda: full.predict(inp),
+        "predict_s100_ms": lambda: s100.predict(inp),
         "predict_s200_ms": lambda: s200.predict(inp),
         "predict_before_ms": lambda: before.predict(inp),
     }
@@ -198,6 +201,7 @@ def _loop(quick: bool, pgp) -> dict:
         ("", pgp, cfg),
         ("predict_every_2_", pgp, replace(cfg, predict_every=2)),
         ("one_start_", pgp.with_options(**ONE_START), cfg),
+        ("s100_", pgp.with_options(samples=100), cfg),
         ("kinematic_", KinematicPredictor(), cfg),
     )
     for prefix, pred, conf in runs:

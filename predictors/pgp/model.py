@@ -69,8 +69,11 @@ class PGPConfig:
         max_hops: edges a traversal may take (and the local graph's radius in edges).
         neighbours: road users each node attends to besides the agent.
         neighbour_radius_m: farthest neighbour considered.
-        samples: trajectories sampled per agent and member at inference (``S``; 100 since
-            12-17: on Table VIII's data 200 gave the same minADE, 50 a worse one).
+        samples: trajectories sampled per agent and member at inference (``S``; 64 since
+            12-17 night, for the speed bars; 100 before: on Table VIII's data 200 gave the
+            same minADE as 100, 64 a single-member minADE 0.6% and a meanmaxpADE 1.8%
+            higher, with a higher IS median, 0.58 against 0.56; 50 a worse one). PGP
+            itself draws 1000 from one model; we draw ``K x S`` from ``K`` members.
         clusters: K-means clusters, the modes ``Z`` of the output.
         train_latents: latent draws per agent in training (winner-takes-all ADE).
     """
@@ -83,7 +86,7 @@ class PGPConfig:
     max_hops: int = 4
     neighbours: int = 6
     neighbour_radius_m: float = 30.0
-    samples: int = 100
+    samples: int = 64
     clusters: int = 10
     train_latents: int = 8
 

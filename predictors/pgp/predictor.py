@@ -38,16 +38,18 @@ from predictors.pgp.lane_graph import LaneGraph, load_lane_graph
 from predictors.pgp.model import PGPNet
 from predictors.pgp.sampling import decode_world, draw_traversals, encode_agents
 
-# K-means defaults: 3 seeded k-means++ starts, each set's best (least inertia) kept after the
-# first Lloyd update and iterated alone, at most 2 updates (then the final assignment), on
-# the positions at 1.5 s and 3 s (frames 2 and 5 of TF = 6; the modes are the cluster means
-# of the whole trajectories). The restarts are there so that the scores do not jitter with
-# the clustering's seed: on bench_pgp's N = 50 scene (the 12-17 evening weights, the same
-# samples clustered with 8 seeds) the seed-to-seed spread of meanAPE is 0.22 of its spread
-# over agents with one start, 0.19 with these restarts (0.18 with all 3 run to the end, at
-# 1.3x the clustering time; a third update changes nothing measurable, 0.185); DE 0.43 /
-# 0.30 / 0.29 (bench_pgp ``score_jitter``). Table VIII with these settings:
-# docs/results/offline/table8_pgp.md.
+# K-means defaults: 3 seeded k-means++ starts, each set's best kept after the first Lloyd
+# update (the least k-means objective after it, from its cluster sums; until 12-17 night the
+# least inertia to the updated centres, which needed a second 3-run-wide assignment) and
+# iterated alone, at most 2 updates (then the final assignment), on the positions at 1.5 s
+# and 3 s (frames 2 and 5 of TF = 6; the modes are the cluster means of the whole
+# trajectories, as PGP's own cluster_traj averages the full trajectories of a K-means on
+# every third pose). The restarts are there so that the scores do not jitter with the
+# clustering's seed: on bench_pgp's N = 50 scene (the same samples clustered with 8 seeds,
+# 64 samples per member) the seed-to-seed spread of meanAPE is 0.19 of its spread over
+# agents with one start, 0.16 with these restarts (0.16 with all 3 run to the end); DE 0.42
+# / 0.31 / 0.33 (bench_pgp ``score_jitter``, docs/results/pgp_speed/). Table VIII with
+# these settings: docs/results/offline/table8_pgp.md.
 N_INIT = 3
 MAX_ITER = 2
 FRAMES = (2, 5)

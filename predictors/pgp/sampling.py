@@ -12,7 +12,7 @@ frame, laid out for inference (no gradients; ``K`` members, ``B`` agents, ``S`` 
   given seed the draws differ from the step-by-step sampler's;
 - the decoder's first layer, ``(w / sum w) @ agg_v + z @ W_z + (base or the off-map
   context)``, is linear in the aggregation weights ``w``: its traversal part is one batched
-  product per enumerated traversal (``P``, tens per agent, not ``S = 100`` draws), which
+  product per enumerated traversal (``P``, tens per agent, not ``S = 64`` draws), which
   each draw reads and adds its latent's product to; the output layer is a second product
   whose weights and bias hold the output scale, the constant-velocity prior, the agent's
   heading and position: it writes world-frame metres directly.
@@ -183,7 +183,7 @@ def decode_world(
 
     The decoder's first layer is linear in the aggregation weights, so its traversal part
     (``weights @ agg_v`` plus the agent's bias) is computed once per enumerated traversal
-    (``P``, tens) rather than per draw (``S = 100``), and each draw reads its traversal's row
+    (``P``, tens) rather than per draw (``S = 64``), and each draw reads its traversal's row
     and adds its latent's part.
 
     Args:
