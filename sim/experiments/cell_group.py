@@ -140,6 +140,7 @@ def cell_record(
             "cpu": round(time.process_time() - cpu0, 6),
         }
         record.update(status="ok", metrics=res.metrics, timings=timings, steps=res.steps)
+        record["ego_start"] = res.ego_start  # where and when it appeared (may be shifted)
     except KeyboardInterrupt:
         raise
     except Exception as exc:

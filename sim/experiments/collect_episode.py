@@ -143,7 +143,8 @@ def collect_windows(
     Returns:
         The windows (None when none could be cut) and stats: ``agree``/``agree_total``
         (labeler vs route on junction-crossing vehicle samples), ``steps``, and the ego's
-        ``collision`` (bool) from the loop's metrics.
+        ``collision`` (bool) from the loop's metrics, ``ego_start`` (where and when the
+        ego appeared, :attr:`sim.loop.result.EpisodeResult.ego_start`).
 
     Raises:
         SimError: a bad stride or a failing world.
@@ -168,6 +169,7 @@ def collect_windows(
     result = loop.finish()
     windows, stats = cutter.windows(episode)
     stats["collision"] = bool(result.metrics.get("collision", False))
+    stats["ego_start"] = result.ego_start
     return windows, stats
 
 

@@ -244,6 +244,7 @@ class ClosedLoop:
 
     def finish(self) -> EpisodeResult:
         """Close (:meth:`close`), score the predictions that wait, return the result."""
+        ego_start = getattr(self.world, "ego_start", None)  # SUMO worlds say (before close)
         self.close()
         if self.online is not None:  # the predictions still waiting for their batched scores
             tic = time.perf_counter()
@@ -259,6 +260,7 @@ class ClosedLoop:
             self.interrupted,
             self._t_start,
         )
+        result.ego_start = ego_start
         if result.metrics:
             ended = "interrupted" if self.interrupted else self._ended or "open"
             result.metrics["ended"] = ended

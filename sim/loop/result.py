@@ -33,6 +33,10 @@ class EpisodeResult:
         interrupted: the episode was cut short (Ctrl-C); metrics cover what ran.
         decisions: the policy's decision at every step with an ego (the log the metrics
             were computed from).
+        ego_start: where, when and how fast the ego appeared against what the scenario
+            asked (the world's ``ego_start``, e.g.
+            :meth:`sim.worlds.sumo.ego_control.EgoControl.start_record`); ``None`` where the
+            world does not say or no ego appeared.
     """
 
     metrics: dict
@@ -41,6 +45,7 @@ class EpisodeResult:
     events: list[tuple[float, str, str]] = field(default_factory=list)
     interrupted: bool = False
     decisions: DecisionLog = field(default_factory=DecisionLog)
+    ego_start: dict | None = None
 
 
 class EpisodeInterrupted(KeyboardInterrupt):

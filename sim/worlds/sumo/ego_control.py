@@ -5,15 +5,18 @@ Its state goes ``absent`` (no ego in the scenario) or ``scheduled`` (before its 
 ``pending`` (added to SUMO this step) -> ``active`` (subscribed, commanded) -> ``gone`` (arrived,
 teleported or removed at its exit).
 
-- Insertion: in the step that ends at its departure time, or in a later one once its lane is
+- Insertion: in the step that ends at its departure time, or in a later one once a spot is
   clear, with ``moveTo`` only where its footprint is clear
   (:func:`sim.worlds.sumo.runtime.insert_ego`): 1 m bumper gaps to the vehicles ahead and behind
   on its lane, room to slow to a slower leader at 4 m/s^2 or for a faster follower to slow to
   its speed, at least 3 s of closing speed (``EGO_INSERT_TTC_S``). If the nominal spot is taken
   it appears at the nearest clear spot up to ``EgoSpawn.max_shift_m`` upstream (the 0.5 m grid
-  ``EGO_INSERT_STEP_M``); if none is clear it waits and retries every step
-  (:attr:`depart_t_s`, :attr:`start_pos_m` say when and where it appeared); a lane that stays
-  blocked until the episode ends is a SimError. Deterministic (SUMO state only).
+  ``EGO_INSERT_STEP_M``, its front inside the radius); if none is clear at its speed, at the
+  highest lower speed (0.5 m/s grid, down to standing) at which one is, as a driver reaching a
+  queue's tail would be; if none is clear even standing it waits and retries every step. A
+  lane that stays blocked until the episode ends is a one-line SimError. Where, when and how
+  fast it appeared against what was asked: :meth:`EgoControl.start_record` (the cells'
+  ``ego_start``). Deterministic (SUMO state only).
 - Commands: speed mode and lane-change mode 0 (no safety checks: a bad command really
   collides); :meth:`command` sets its speed to ``max(0, v + a * dt)``, ``None`` holds it.
   On file networks ``a`` is in drawn metres and converted to its lane's metres
@@ -58,6 +61,8 @@ class EgoControl:
         """When the ego appeared (the end of its insertion step), s; NaN before."""
         self.start_pos_m = math.nan
         """Its front's lane position when it appeared, m; NaN before."""
+        self.start_speed_mps = math.nan
+        """Its speed when it appeared (SUMO's lane metres per second); NaN before."""
         self._phases: dict[str, tuple] = {}  # tls id -> its program's phases (this episode)
 
     def start_episode(self, t0: float, depart_s: float) -> None:
@@ -66,7 +71,7 @@ class EgoControl:
         self.state = "absent"
         self._speed = 0.0
         self._factor = 1.0
-        self.depart_t_s, self.start_pos_m = math.nan, math.nan
+        self.depart_t_s, self.start_pos_m, self.start_speed_mps = math.nan, math.nan, math.nan
         self._phases = {}
         if self.spawn is not None:
             self.state = "scheduled"
@@ -83,24 +88,50 @@ class EgoControl:
             return
         spawn = self.spawn
         assert spawn is not None
-        v0 = spawn.depart_speed_mps
-        front = insert_ego(
+        spot = insert_ego(
             spawn.edges,
             spawn.start_lane,
             spawn.lane_index,
             spawn.depart_pos_m,
-            v0,
+            spawn.depart_speed_mps,
             self.dt_s,
             spawn.max_shift_m,
         )
-        if front is not None:
+        if spot is not None:
+            front, v0 = spot
             self._speed, self.state = v0, "pending"
-            self.depart_t_s, self.start_pos_m = t_next, front
+            self.depart_t_s, self.start_pos_m, self.start_speed_mps = t_next, front, v0
         elif t_next >= t_end - 1e-6:
             raise SimError(
-                f"cannot insert the ego: its lane {spawn.start_lane} stayed occupied "
-                f"near its start (lane position {spawn.depart_pos_m:.1f} m) until the end"
+                f"cannot insert the ego: its lane {spawn.start_lane} had no clear spot from "
+                f"{spawn.depart_pos_m:.1f} m to {spawn.max_shift_m:.1f} m upstream (inside "
+                "the radius), even standing, until the episode's end"
             )
+
+    def start_record(self) -> dict | None:
+        """Where, when and how fast the ego appeared against what the scenario asked
+        (``None``: no ego, or not inserted yet); drawn metres on file networks:
+
+        ``due_t_s``/``depart_t_s`` (s, simulation time) and ``delay_s``; ``nominal_offset_m``
+        and ``start_offset_m``, its front's distance before the stop line asked and at its
+        appearance, and ``shift_m`` their difference (m); ``nominal_speed_mps`` and
+        ``start_speed_mps`` (m/s).
+        """
+        spawn = self.spawn
+        if spawn is None or math.isnan(self.depart_t_s):
+            return None
+        factor = self._lane_factors.get(spawn.start_lane, 1.0)
+        shift = (spawn.depart_pos_m - self.start_pos_m) * factor
+        return {
+            "due_t_s": round(self._due_t, 6),
+            "depart_t_s": round(self.depart_t_s, 6),
+            "delay_s": round(self.depart_t_s - self._due_t, 6),
+            "nominal_offset_m": round(spawn.start_offset_m, 6),
+            "start_offset_m": round(spawn.start_offset_m + shift, 6),
+            "shift_m": round(shift, 6),
+            "nominal_speed_mps": round(spawn.depart_speed_mps * factor, 6),
+            "start_speed_mps": round(self.start_speed_mps * factor, 6),
+        }
 
     def command(self, accel_mps2: float | None) -> None:
         """Set the active ego's speed for the next step (``None``: hold it)."""

@@ -11,7 +11,8 @@
 
 Either way the ego departs at ``min(ego.target_speed_mps, start lane's limit)`` and may be
 inserted up to ``max_shift_m`` upstream of its nominal start while its front stays within the
-radius (:func:`sim.worlds.sumo.runtime.max_insert_shift_m`).
+radius (:func:`sim.worlds.sumo.runtime.max_insert_shift_m`), slower where only that fits
+(:mod:`sim.worlds.sumo.ego_control`).
 """
 
 from __future__ import annotations
@@ -40,8 +41,9 @@ class EgoSpawn:
         exit_lane: the lane on which the ego leaves the simulation, at ``arrival_pos_m``
             (SUMO's lane metres).
         depart_pos_m: the nominal front position on ``start_lane`` (SUMO's lane metres).
-        depart_speed_mps: the speed it is inserted with, m/s.
+        depart_speed_mps: the speed it is inserted with where that fits, m/s (SUMO's).
         max_shift_m: how far upstream of ``depart_pos_m`` it may appear, metres.
+        start_offset_m: its nominal front's distance before the stop line (drawn metres).
     """
 
     lanes: tuple[str, ...]
@@ -55,6 +57,7 @@ class EgoSpawn:
     depart_pos_m: float
     depart_speed_mps: float
     max_shift_m: float
+    start_offset_m: float
 
 
 def generated_ego_spawn(topo: JunctionTopology, ego: Ego, radius_m: float) -> EgoSpawn:
@@ -96,6 +99,7 @@ def generated_ego_spawn(topo: JunctionTopology, ego: Ego, radius_m: float) -> Eg
         depart_pos_m=depart_pos,
         depart_speed_mps=min(ego.target_speed_mps, lane.getSpeed()),
         max_shift_m=max_insert_shift_m(lane.getShape(), depart_pos, topo.centre, radius_m),
+        start_offset_m=float(ego.start_offset_m),
     )
 
 
@@ -127,5 +131,6 @@ def file_ego_spawn(topo: JunctionTopology, ego: Ego, radius_m: float) -> tuple[E
         depart_pos_m=plan.depart_pos_m,
         depart_speed_mps=min(ego.target_speed_mps, start.getSpeed()),
         max_shift_m=max_insert_shift_m(start.getShape(), plan.depart_pos_m, topo.centre, radius_m),
+        start_offset_m=float(plan.start_offset_m),
     )
     return spawn, plan

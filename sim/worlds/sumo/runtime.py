@@ -9,6 +9,7 @@ e.g. the SSM file, when a simulation ends).
 from __future__ import annotations
 
 import contextlib
+import math
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -27,6 +28,9 @@ EGO_INSERT_GAP_M = 1.0  # bumper gap kept to the vehicles ahead of and behind th
 EGO_INSERT_MAX_SHIFT_M = 60.0  # how far upstream of its nominal start the ego may appear, m
 # (60 m: at high demand the queue can cover the nominal start for a whole episode)
 EGO_INSERT_STEP_M = 0.5  # spacing of the candidate start positions, m
+# spacing of the slower start speeds tried when no spot is clear at the ego's own speed, m/s
+# (a stem queued over its start all episode long: sumo_tee_skewed, docs/results/tee_insertion.md)
+EGO_INSERT_SPEED_STEP_MPS = 0.5
 EGO_INSERT_BRAKE_MPS2 = 4.0  # braking the ego is assumed to use to match a slower leader
 EGO_INSERT_REACTION_S = 0.5  # time before the closing vehicle starts braking, s
 # time to collision kept at insertion where the two close in: an ego dropped 5 m behind a car
@@ -152,18 +156,17 @@ def clear_front_position(
     need_behind = gap_m + close_behind * react + close_behind**2 / (2.0 * decel)
     need_ahead = np.maximum(need_ahead, close_ahead * EGO_INSERT_TTC_S)
     need_behind = np.maximum(need_behind, close_behind * EGO_INSERT_TTC_S)
-    for x in candidates:
-        ego_rear = x - ego_length_m
-        ahead = rears >= x  # wholly ahead of the ego's front
-        behind = fronts <= ego_rear  # wholly behind its rear
-        ok = np.where(
-            ahead,
-            rears - x >= need_ahead,
-            np.where(behind, ego_rear - fronts >= need_behind, False),
-        )
-        if ok.all():
-            return float(x)
-    return None
+    x = np.asarray(candidates, dtype=float)[:, None]  # (C, 1) against (M,)
+    ego_rear = x - ego_length_m
+    ahead = rears >= x  # wholly ahead of the ego's front
+    behind = fronts <= ego_rear  # wholly behind its rear
+    ok = np.where(
+        ahead,
+        rears - x >= need_ahead,
+        np.where(behind, ego_rear - fronts >= need_behind, False),
+    ).all(axis=1)
+    first = np.flatnonzero(ok)
+    return float(x[first[0], 0]) if first.size else None
 
 
 def lane_occupants(lane_id: str, exclude: str) -> tuple[np.ndarray, ...]:
@@ -198,6 +201,35 @@ def max_insert_shift_m(
     return ok
 
 
+def ego_insert_spot(
+    front_m: float,
+    speed_mps: float,
+    dt_s: float,
+    ego_length_m: float,
+    max_shift_m: float,
+    occupants: tuple[np.ndarray, ...],
+) -> tuple[float, float] | None:
+    """Where and how fast the ego can be added to its lane this step: ``(x, v)``, its front
+    lane position ``x`` (m) before the step and its speed ``v`` (m/s); ``None`` when nothing
+    fits. ``occupants``: the lane's ``(fronts, lengths, speeds, decels)`` (:func:`lane_occupants`).
+
+    First at ``speed_mps``, at the clear spot (:func:`clear_front_position`) nearest upstream of
+    ``front_m - v * dt`` within ``max_shift_m``; only if none is clear at that speed, at the
+    highest lower speed on the ``EGO_INSERT_SPEED_STEP_MPS`` grid (down to standing) at which a
+    spot there is clear, as a driver who reached the tail of a queue would be (SUMO's
+    ``departSpeed="max"``). A spot clear at ``speed_mps`` is never traded for a slower start.
+    """
+    shifts = np.arange(0.0, max(0.0, max_shift_m) + 1e-9, EGO_INSERT_STEP_M)
+    n_slower = math.ceil(speed_mps / EGO_INSERT_SPEED_STEP_MPS - 1e-9)
+    slower = [max(0.0, speed_mps - k * EGO_INSERT_SPEED_STEP_MPS) for k in range(1, n_slower + 1)]
+    for v in [speed_mps, *slower]:  # the last one is 0 (standing)
+        cands = [x for x in (front_m - v * dt_s - shifts) if x >= ego_length_m]
+        x = clear_front_position(cands, ego_length_m, v, *occupants)
+        if x is not None:
+            return x, v
+    return None
+
+
 def insert_ego(
     edges: Sequence[str],
     lane_id: str,
@@ -206,25 +238,25 @@ def insert_ego(
     speed_mps: float,
     dt_s: float,
     max_shift_m: float = EGO_INSERT_MAX_SHIFT_M,
-) -> float | None:
-    """Add the ego at the clear position nearest upstream of ``front_m`` (its front after
-    this step, lane position in m) within ``max_shift_m``; ``None`` (nothing added) when no
-    position there is clear (:func:`clear_front_position`).
+) -> tuple[float, float] | None:
+    """Add the ego at the spot and speed of :func:`ego_insert_spot` (``front_m``: its nominal
+    front after this step, lane position in m; ``speed_mps`` its nominal speed); ``None``
+    (nothing added) when no spot within ``max_shift_m`` upstream is clear even standing.
 
-    The ego is forced onto its lane with ``moveTo`` ``speed * dt`` behind the chosen spot, so
+    The ego is forced onto its lane with ``moveTo`` ``v * dt`` behind the chosen spot, so
     it reaches the spot at the end of the step; speed mode and lane-change mode 0.
 
     Returns:
-        The ego's front lane position after the step, m.
+        ``(front, v)``: the ego's front lane position after the step (m) and its speed (m/s).
     """
     define_ego_type()
     length = libsumo.vehicletype.getLength(EGO_TYPE)
-    travel = speed_mps * dt_s
-    shifts = np.arange(0.0, max(0.0, max_shift_m) + 1e-9, EGO_INSERT_STEP_M)
-    cands = [x for x in (front_m - travel - shifts) if x >= length]
-    x = clear_front_position(cands, length, speed_mps, *lane_occupants(lane_id, EGO_ID))
-    if x is None:
+    occupants = lane_occupants(lane_id, EGO_ID)
+    spot = ego_insert_spot(front_m, speed_mps, dt_s, length, max_shift_m, occupants)
+    if spot is None:
         return None
+    x, v = spot
+    travel = v * dt_s
     if EGO_ROUTE not in libsumo.route.getIDList():
         libsumo.route.add(EGO_ROUTE, list(edges))
     libsumo.vehicle.add(
@@ -234,10 +266,10 @@ def insert_ego(
         depart="now",
         departLane=str(lane_index),
         departPos=f"{x + travel:.2f}",
-        departSpeed=f"{speed_mps:.2f}",
+        departSpeed=f"{v:.2f}",
     )
     libsumo.vehicle.setSpeedMode(EGO_ID, 0)
     libsumo.vehicle.setLaneChangeMode(EGO_ID, 0)
     libsumo.vehicle.moveTo(EGO_ID, lane_id, x)
-    libsumo.vehicle.setSpeed(EGO_ID, speed_mps)
-    return x + travel
+    libsumo.vehicle.setSpeed(EGO_ID, v)
+    return x + travel, v

@@ -19,9 +19,10 @@ Design:
 - The ego (``ego.enabled``): vehicle ``"ego"`` (int id 0) of vType ``predguard_ego``, on the
   route and start of :mod:`sim.worlds.sumo.ego_spawn`, appearing at ``t0 + ego.depart_s`` at
   ``min(target speed, lane limit)`` where its footprint is clear, else at the nearest clear spot
-  upstream within the radius, else a step later (:mod:`sim.worlds.sumo.ego_control`;
-  :attr:`ego_depart_t_s`, :attr:`ego_start_pos_m` say when and where it appeared); a lane that
-  stays blocked until the episode ends is a SimError. Speed mode and lane-change mode 0: no
+  upstream within the radius, else there at the highest lower speed that fits (joining a
+  queue), else a step later (:mod:`sim.worlds.sumo.ego_control`; :attr:`ego_start` records
+  where, when and how fast it appeared against what was asked); a lane that stays blocked
+  until the episode ends is a SimError. Speed mode and lane-change mode 0: no
   safety checks, so a bad command really collides. ``step(a)`` sets its speed to
   ``max(0, v + a * dt)``; ``None`` holds the current speed. The ego is always in the snapshot
   while it is in the network, even outside the radius. It leaves the simulation on its exit,
@@ -188,6 +189,12 @@ class SumoWorld:
     def ego_start_pos_m(self) -> float:
         """Its front's lane position when it appeared, m; NaN before (or without an ego)."""
         return self._ego.start_pos_m
+
+    @property
+    def ego_start(self) -> dict | None:
+        """Where, when and how fast the ego appeared against what the scenario asked
+        (:meth:`sim.worlds.sumo.ego_control.EgoControl.start_record`); ``None`` before."""
+        return self._ego.start_record()
 
     @property
     def road_map(self) -> RoadMap:

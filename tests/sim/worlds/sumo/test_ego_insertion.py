@@ -9,6 +9,7 @@ import pytest
 
 from scenarios.loader import load_scenario
 from scenarios.spec import Demand, Ego, Episode, Mix, Network, Scenario, Signals, TurnRatios
+from sim.errors import SimError
 from sim.metrics.episode import corners, footprint_gap
 from sim.worlds.sumo.runtime import EGO_INSERT_GAP_M, EGO_INSERT_MAX_SHIFT_M, clear_front_position
 
@@ -118,3 +119,125 @@ def test_max_insert_shift_keeps_the_front_inside_the_radius() -> None:
     assert max_insert_shift_m(lane, 150.0, centre, 70.0) == pytest.approx(20.0)
     assert max_insert_shift_m(lane, 150.0, centre, 500.0) == EGO_INSERT_MAX_SHIFT_M
     assert max_insert_shift_m(lane, 100.0, centre, 70.0) == 0.0  # already outside
+
+
+# -- a scripted lane: stopped cars placed over the ego's start before it is due ----------------
+
+
+def _quiet_scenario(duration_s: float = 2.0) -> Scenario:
+    """One lane, almost no traffic (the lane's occupants are the test's), the ego going
+    straight from the south 50 m before its stop line, due at the end of the warm-up."""
+    return Scenario(
+        network=Network(lanes=1, crossings=False),
+        demand=Demand(
+            flow_vph=20.0,
+            turns=TurnRatios(straight=1.0, left=0.0, right=0.0),
+            mix=Mix(car=1.0, truck=0.0, bus=0.0, motorcycle=0.0, bicycle=0.0, pedestrian=0.0),
+        ),
+        ego=Ego(approach="south", turn="straight", start_offset_m=50.0),
+        episode=Episode(warmup_s=5.0, duration_s=duration_s),
+    )
+
+
+def _park_cars(world, seed: int, fronts_m: list[float]) -> None:
+    """Warm the world up for ``seed``, then stand cars with their fronts at ``fronts_m`` (lane
+    positions on the ego's start lane), held at 0 m/s; one SUMO step puts them in place."""
+    import libsumo
+
+    world.warm_up(seed)
+    spawn = world._ego.spawn
+    libsumo.route.add("parked_route", list(spawn.edges))
+    for i, front in enumerate(fronts_m):
+        vid = f"parked{i}"
+        libsumo.vehicle.add(
+            vid, "parked_route", depart="now", departLane=str(spawn.lane_index),
+            departPos=f"{front:.2f}", departSpeed="0",
+        )  # fmt: skip
+        libsumo.vehicle.setSpeedMode(vid, 0)
+        libsumo.vehicle.setSpeed(vid, 0.0)
+    libsumo.simulationStep()
+    placed = sorted(libsumo.vehicle.getLanePosition(f"parked{i}") for i in range(len(fronts_m)))
+    assert placed == pytest.approx(sorted(fronts_m), abs=0.01)
+
+
+def test_occupied_start_inserts_the_ego_upstream_and_records_where(make_world) -> None:
+    """A stopped car over the nominal start: the ego appears upstream, inside the radius,
+    slower than asked (at 10 m/s it would need 30 m to the car: outside the radius), and its
+    record says where, when and how fast, as SUMO has it."""
+    import libsumo
+
+    world = make_world(_quiet_scenario())
+    spawn = world._ego.spawn
+    nominal = spawn.depart_pos_m
+    assert spawn.max_shift_m > 5.0  # room upstream inside the radius
+    _park_cars(world, 0, [nominal + 1.2])  # rear 3.3 m behind the nominal front
+    snap = world.reset(0)
+    assert snap.has_ego
+    rec = world.ego_start
+    lane_len = libsumo.lane.getLength(spawn.start_lane)
+    front = libsumo.vehicle.getLanePosition("ego")
+    assert rec["shift_m"] > 0.5 and rec["shift_m"] <= spawn.max_shift_m + 1e-6
+    assert rec["start_offset_m"] == pytest.approx(lane_len - front, abs=1e-3)
+    assert rec["start_offset_m"] == pytest.approx(50.0 + rec["shift_m"], abs=1e-6)
+    assert rec["nominal_offset_m"] == 50.0 and rec["nominal_speed_mps"] == 10.0
+    assert 0.0 <= rec["start_speed_mps"] < 10.0
+    assert libsumo.vehicle.getSpeed("ego") == pytest.approx(rec["start_speed_mps"], abs=1e-6)
+    assert rec["depart_t_s"] == pytest.approx(snap.t_s) and rec["delay_s"] >= 0.0
+    # behind the car, when placed (a step before ``front``), with the bumper gap and the room
+    # to stop from its speed (braking rule, 3 s time to collision)
+    rear_of_car = nominal + 1.2 - libsumo.vehicle.getLength("parked0")
+    v = rec["start_speed_mps"]
+    placed = front - v * world.dt_s
+    need = max(EGO_INSERT_GAP_M + 0.5 * v + v * v / 8.0, 3.0 * v)
+    assert rear_of_car - placed >= need - 1e-6
+    assert _ego_gap(snap) >= EGO_INSERT_GAP_M - 1e-6
+    assert not snap.collisions
+
+
+def test_free_start_keeps_the_nominal_spot_and_speed(make_world) -> None:
+    """Nothing near the start: the record says exactly what the scenario asked."""
+    world = make_world(_quiet_scenario())
+    _park_cars(world, 1, [])
+    world.reset(1)
+    rec = world.ego_start
+    assert rec["shift_m"] == pytest.approx(0.0, abs=1e-6)
+    assert rec["start_offset_m"] == pytest.approx(50.0, abs=1e-6)
+    assert rec["start_speed_mps"] == rec["nominal_speed_mps"] == 10.0
+
+
+def test_no_clear_spot_until_the_end_is_one_line_error(make_world) -> None:
+    """Stopped cars 8 m apart from the nominal start to past the radius: the ego fits
+    nowhere, not even standing, so the episode ends in one SimError line."""
+    world = make_world(_quiet_scenario(duration_s=1.0))
+    spawn = world._ego.spawn
+    nominal = spawn.depart_pos_m
+    fronts = [nominal + 1.2 - 8.0 * k for k in range(int((spawn.max_shift_m + 16.0) // 8.0) + 1)]
+    _park_cars(world, 2, fronts)
+    snap = world.reset(2)
+    with pytest.raises(SimError) as err:
+        while not world.done:
+            assert not snap.has_ego and world.ego_start is None
+            snap = world.step(None)
+    text = str(err.value)
+    assert "\n" not in text and "no clear spot" in text and spawn.start_lane in text
+
+
+def test_insert_spot_prefers_the_asked_speed_then_the_fastest_that_fits() -> None:
+    from sim.worlds.sumo.runtime import ego_insert_spot
+
+    def lane(fronts, speeds):
+        n = len(fronts)
+        return (np.array(fronts, float), np.full(n, 4.5), np.array(speeds, float), np.full(n, 4.5))
+
+    # a car at the ego's speed just ahead: the asked speed, 1 m behind it (front 135.5 - 0.2)
+    assert ego_insert_spot(139.8, 10.0, 0.1, 4.5, 9.5, lane([141.0], [10.0])) == (135.3, 10.0)
+    # the same car standing: 10 m/s needs 30 m (TTC 3 s); the fastest speed with a clear spot
+    # in the 9.5 m window is 2 m/s (3 s * 2 m/s = 6 m to its rear at 136.5)
+    x, v = ego_insert_spot(139.8, 10.0, 0.1, 4.5, 9.5, lane([141.0], [0.0]))
+    assert v == 2.0 and x == pytest.approx(130.1)
+    # a standing queue over the whole window: nothing, even standing
+    assert ego_insert_spot(139.8, 10.0, 0.1, 4.5, 9.5, lane([141.0, 133.0, 125.0], [0] * 3)) is None
+    # a gap of exactly the ego plus two bumper gaps between standing cars: only standing
+    # fits, and the speed grid reaches 0 from an asked speed off the grid (13.89 m/s)
+    x, v = ego_insert_spot(139.5, 13.89, 0.1, 4.5, 9.5, lane([141.0, 130.0], [0.0, 0.0]))
+    assert v == 0.0 and x == pytest.approx(135.5)
