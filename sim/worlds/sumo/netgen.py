@@ -35,7 +35,7 @@ from xml.sax.saxutils import quoteattr
 from scenarios.spec import FILE_ONLY_DEFAULTS, Network, NetworkType
 from sim.errors import SimError
 
-NETGEN_VERSION = "1"
+NETGEN_VERSION = "3"  # 3: protected lefts of an unopposed stem (2: a draft never merged)
 """Bump when the generated XML changes, so stale cached nets are not reused."""
 
 JUNCTION_ID = "C"

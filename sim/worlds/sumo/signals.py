@@ -7,7 +7,13 @@ Two axes: ``A`` is the south(-north) road, ``B`` the east-west road. One cycle i
   pedestrians on the crossing they cut);
 - protected left: ``A left, A left yellow, A through, A yellow, B left, B left yellow,
   B through, B yellow``; during the left phase only the axis' left turns have ``G``, during the
-  through phase left turns have ``r``.
+  through phase left turns have ``r`` -- unless nothing opposes them: on an axis with a single
+  approach (a tee's stem) its left turns keep ``G`` through the left yellow and get ``g`` in
+  the through phase (yielding to the pedestrians, as right turns do), amber only at its end.
+  Why: the stem's one lane carries left and right turners; with its lefts red there, a left
+  turner at the head held the rights behind it and the lane discharged ~4 vehicles per 75 s
+  cycle against ~8 arriving (sumo_tee_skewed spilled back over its whole approach,
+  docs/results/tee_insertion.md). Equal consecutive phases are merged (netconvert does).
 
 Green time: ``cycle - yellows - left phases`` is split ``green_split : 1 - green_split`` between
 A and B; each green is at least :data:`MIN_GREEN_S` (so a too-short cycle is lengthened).
@@ -71,7 +77,7 @@ def _state(table: dict[int, tuple[str, str]], count: int, rule) -> str:
 def phases(
     signals: Signals, table: dict[int, tuple[str, str]], count: int
 ) -> list[tuple[float, str]]:
-    """The cycle as ``[(duration_s, state), ...]``."""
+    """The cycle as ``[(duration_s, state), ...]``, consecutive equal states merged."""
     protected = signals.left is LeftTurn.PROTECTED
     yellows = (4 if protected else 2) * signals.yellow_s
     lefts = 2 * signals.left_phase_s if protected else 0.0
@@ -80,6 +86,8 @@ def phases(
         "A": max(green_total * signals.green_split, MIN_GREEN_S),
         "B": max(green_total * (1.0 - signals.green_split), MIN_GREEN_S),
     }
+    approaches = {AXIS_OF_ARM[arm] + arm for role, arm in table.values() if role != "crossing"}
+    opposed = {axis: sum(a[0] == axis for a in approaches) > 1 for axis in ("A", "B")}
     out: list[tuple[float, str]] = []
     for axis in ("A", "B"):
         if protected:
@@ -88,7 +96,9 @@ def phases(
                 return "G" if role == "left" and AXIS_OF_ARM[arm] == axis else "r"
 
             def left_yellow(role: str, arm: str, axis: str = axis) -> str:
-                return "y" if role == "left" and AXIS_OF_ARM[arm] == axis else "r"
+                if role != "left" or AXIS_OF_ARM[arm] != axis:
+                    return "r"
+                return "y" if opposed[axis] else "G"  # unopposed: it goes on in the through phase
 
             out.append((signals.left_phase_s, _state(table, count, left_green)))
             out.append((signals.yellow_s, _state(table, count, left_yellow)))
@@ -100,7 +110,7 @@ def phases(
                 return "r"
             if role == "straight":
                 return "G"
-            if role == "left" and protected:
+            if role == "left" and protected and opposed[axis]:
                 return "r"
             return "g"
 
@@ -109,7 +119,13 @@ def phases(
 
         out.append((greens[axis], _state(table, count, through)))
         out.append((signals.yellow_s, _state(table, count, yellow)))
-    return out
+    merged: list[tuple[float, str]] = []  # as netconvert merges them (an unopposed left yellow)
+    for duration, state in out:
+        if merged and merged[-1][1] == state:
+            merged[-1] = (merged[-1][0] + duration, state)
+        else:
+            merged.append((duration, state))
+    return merged
 
 
 def write_signal_program(net_file: Path, signals: Signals, out: Path, tls_id: str = "C") -> Path:

@@ -79,6 +79,34 @@ def test_signal_program_follows_spec(left: str) -> None:
         assert program[0][0] == pytest.approx(0.6 * (70.0 - 6.0), abs=0.01)
 
 
+def test_protected_left_of_an_unopposed_stem_also_goes_with_its_through_phase() -> None:
+    """A tee's stem (south) has no opposing approach: its left turns are G in their own phase
+    and g (yielding to pedestrians) in the stem's through phase with its right turns, so a
+    left turner at the head of the one shared lane does not hold the rights behind it. The
+    east arm's left, opposed by the west's through traffic, stays red in its through phase."""
+    signals = Signals(cycle_s=75.0, green_split=0.45, left="protected", left_phase_s=10.0)
+    net_file = build_network(Network(type=NetworkType.TEE, lanes=1, signals=signals))
+    program = _tls_phases(net_file)
+    _, table = link_table(net_file)
+    links = {(role, arm): i for i, (role, arm) in table.items() if role != "crossing"}
+    stem_left, stem_right = links[("left", "S")], links[("right", "S")]
+    east_left, east_through = links[("left", "E")], links[("straight", "E")]
+    stem_left_only = [s for _, s in program if s[stem_left] == "G"]
+    assert len(stem_left_only) == 1 and stem_left_only[0][stem_right] == "r"
+    stem_through = [s for _, s in program if s[stem_right] == "g"]
+    assert len(stem_through) == 1 and stem_through[0][stem_left] == "g"
+    east_through_green = [s for _, s in program if s[east_through] == "G"]
+    assert len(east_through_green) == 1 and east_through_green[0][east_left] == "r"
+    # one go per cycle for the stem's left: G through what was its left yellow (one phase of
+    # 10 + 3 s), then g, one amber, red
+    seq = "".join(state[stem_left] for _, state in program)
+    assert seq.strip("r") == "Ggy" and seq.count("y") == 1
+    assert stem_left_only == [program[0][1]] and program[0][0] == pytest.approx(13.0)
+    assert sum(d for d, _ in program) == pytest.approx(75.0, abs=0.05)
+    count, _ = link_table(net_file)
+    assert program == [(round(d, 2), s) for d, s in phases(signals, table, count)]
+
+
 def test_tee_without_signals_is_priority() -> None:
     net_file = build_network(Network(type=NetworkType.TEE, signals=Signals(enabled=False)))
     assert _tls_phases(net_file) == []
