@@ -30,6 +30,11 @@ DEEP_TTC_S = 1.0
 SHARED = ("collision", "min_ttc_s", "hard_brakes", "crossed", "gate_fallback_fraction")
 
 
+def _num(v: float | None) -> float:
+    """A metric as a float: the cells' JSON stores NaN as null."""
+    return math.nan if v is None else float(v)
+
+
 def deep(m: dict) -> bool:
     ttc = float(m.get("min_ttc_s", math.inf))
     return bool(m.get("collision")) or (math.isfinite(ttc) and ttc < DEEP_TTC_S)
@@ -64,7 +69,7 @@ def main(study: Path, out: Path) -> None:
     for policy in ("gated:TE", twin):
         ms = [r["metrics"] for r in replay if r["resolved_policy"] == policy and deep(r["metrics"])]
         geo = Counter(m["min_ttc_geometry"] for m in ms)
-        since = [v for m in ms if math.isfinite(v := m["min_ttc_since_switch_s"])]
+        since = [v for m in ms if math.isfinite(v := _num(m["min_ttc_since_switch_s"]))]
         lines.append(
             f"| {policy} | {len(ms)} | {geo['rear']} | {geo['front']} | {geo['crossing']} | "
             f"{sum(bool(m['min_ttc_in_fallback']) for m in ms)} | "
@@ -79,7 +84,7 @@ def main(study: Path, out: Path) -> None:
                 f"- {r['seed']} {r['resolved_policy']}: {m['min_ttc_s']:.2f} s, "
                 f"{m['min_ttc_with']}, {m['min_ttc_geometry']}, "
                 f"{'fallback' if m['min_ttc_in_fallback'] else 'nominal'}, "
-                f"{m['min_ttc_since_switch_s']:.1f} s"
+                f"{_num(m['min_ttc_since_switch_s']):.1f} s"
             )
     (HERE / "replay_context.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
