@@ -93,14 +93,7 @@ def main(folders: list[Path]) -> None:
         lines += primary(cells)
     for ref, pol in ((TWIN, GATE), (TWIN, TASK), (GATE, TASK)):
         if ref in cells and pol in cells:
-            lines += [
-                f"## {pol} vs {ref}",
-                "",
-                f"| outcome | pairs | {ref} | {pol} | b/c or median difference | p |",
-                "|---|---|---|---|---|---|",
-                *study9.compare(cells[ref], cells[pol]),
-                "",
-            ]
+            lines += study9.section(cells, ref, pol)
     study9.ttc_cdf(cells, HERE / "min_ttc_cdf.png")
     lines += ["![min TTC CDF](min_ttc_cdf.png)", ""]
     (HERE / "analysis.md").write_text("\n".join(lines))

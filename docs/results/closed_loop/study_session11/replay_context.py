@@ -20,13 +20,13 @@ from collections import Counter
 from pathlib import Path
 
 import numpy as np
+from analyze import study9  # this folder's analysis (the script's folder is on sys.path)
 
 from sim.experiments.spec import RunSpec
 from sim.experiments.sweep import run_sweep
 from sim.experiments.sweep_cells import read_cells
 
 HERE = Path(__file__).resolve().parent
-DEEP_TTC_S = 1.0
 SHARED = ("collision", "min_ttc_s", "hard_brakes", "crossed", "gate_fallback_fraction")
 
 
@@ -35,15 +35,10 @@ def _num(v: float | None) -> float:
     return math.nan if v is None else float(v)
 
 
-def deep(m: dict) -> bool:
-    ttc = float(m.get("min_ttc_s", math.inf))
-    return bool(m.get("collision")) or (math.isfinite(ttc) and ttc < DEEP_TTC_S)
-
-
 def main(study: Path, out: Path) -> None:
     cells = [r for r in read_cells(study).values() if r.get("status") == "ok"]
     twin = next(r["resolved_policy"] for r in cells if r["policy"] == "random:spell")
-    seeds = sorted({int(r["seed"]) for r in cells if deep(r["metrics"])})
+    seeds = sorted({int(r["seed"]) for r in cells if study9.deep_breach(r["metrics"])})
     print(f"{len(seeds)} seeds with a TTC < 1 s episode; replaying gated:TE and {twin}")
     spec = RunSpec("sumo_cross", end_after_cleared_s=5.0)
     run_sweep(spec, [1.0], seeds, ["gated:TE", twin], out, workers=2, report=False)
@@ -67,7 +62,11 @@ def main(study: Path, out: Path) -> None:
         "|---|---|---|---|---|---|---|---|",
     ]
     for policy in ("gated:TE", twin):
-        ms = [r["metrics"] for r in replay if r["resolved_policy"] == policy and deep(r["metrics"])]
+        ms = [
+            r["metrics"]
+            for r in replay
+            if r["resolved_policy"] == policy and study9.deep_breach(r["metrics"])
+        ]
         geo = Counter(m["min_ttc_geometry"] for m in ms)
         since = [v for m in ms if math.isfinite(v := _num(m["min_ttc_since_switch_s"]))]
         lines.append(
@@ -79,7 +78,7 @@ def main(study: Path, out: Path) -> None:
     lines += ["", "Per episode (seed, policy: min TTC, foe, geometry, gate, since switch):", ""]
     for r in sorted(replay, key=lambda r: (r["seed"], r["resolved_policy"])):
         m = r["metrics"]
-        if deep(m):
+        if study9.deep_breach(m):
             lines.append(
                 f"- {r['seed']} {r['resolved_policy']}: {m['min_ttc_s']:.2f} s, "
                 f"{m['min_ttc_with']}, {m['min_ttc_geometry']}, "

@@ -52,6 +52,12 @@ car-following approaches; below 1 s lies the tail."""
 NUMBERS = (("min_ttc_s", "min TTC [s]"), ("hard_brakes", "hard brakes"))
 
 
+def deep_breach(metrics: dict) -> bool:
+    """A collision, or a minimum TTC below :data:`DEEP_TTC_S` (an undefined TTC is none)."""
+    ttc = float(metrics.get("min_ttc_s", np.nan))
+    return bool(metrics.get("collision")) or bool(np.isfinite(ttc) and ttc < DEEP_TTC_S)
+
+
 def by_seed(records: list[dict], policy: str) -> dict[int, dict]:
     """Seed -> metrics of ``policy``'s finished cells, with ``ttc_below_1s`` added (minimum
     TTC below :data:`DEEP_TTC_S`; a collision counts, an undefined TTC does not)."""
@@ -59,8 +65,7 @@ def by_seed(records: list[dict], policy: str) -> dict[int, dict]:
     for r in records:
         if r["policy"] == policy and r.get("status") == "ok":
             m = dict(r["metrics"])
-            ttc = float(m.get("min_ttc_s", np.nan))
-            m["ttc_below_1s"] = bool(m.get("collision")) or (np.isfinite(ttc) and ttc < DEEP_TTC_S)
+            m["ttc_below_1s"] = deep_breach(m)
             out[int(r["seed"])] = m
     return out
 
@@ -95,6 +100,18 @@ def compare(ref: dict[int, dict], pol: dict[int, dict]) -> list[str]:
             f"{np.median(d):+.2f} | {p:.3g} (Wilcoxon, {nz.size} non-zero) |"
         )
     return rows
+
+
+def section(cells: dict[str, dict[int, dict]], ref: str, pol: str) -> list[str]:
+    """The Markdown section of one paired comparison: a heading and :func:`compare`'s table."""
+    return [
+        f"## {pol} vs {ref}",
+        "",
+        f"| outcome | pairs | {ref} | {pol} | b/c or median difference | p |",
+        "|---|---|---|---|---|---|",
+        *compare(cells[ref], cells[pol]),
+        "",
+    ]
 
 
 def ttc_cdf(cells: dict[str, dict[int, dict]], path: Path) -> None:
@@ -155,16 +172,8 @@ def main(folders: list[Path]) -> None:
         "",
     ]
     for ref, pol in comparisons:
-        if ref not in cells or pol not in cells:
-            continue
-        lines += [
-            f"## {pol} vs {ref}",
-            "",
-            f"| outcome | pairs | {ref} | {pol} | b/c or median difference | p |",
-            "|---|---|---|---|---|---|",
-            *compare(cells[ref], cells[pol]),
-            "",
-        ]
+        if ref in cells and pol in cells:
+            lines += section(cells, ref, pol)
     ttc_cdf(cells, HERE / "min_ttc_cdf.png")
     lines += ["![min TTC CDF](min_ttc_cdf.png)", ""]
     (HERE / "analysis.md").write_text("\n".join(lines))
