@@ -24,6 +24,8 @@ pair that shares its traffic until the egos act differently. For a binary outcom
   of the reference's, the most favourable pairing: ``P(b) = p - q``, ``P(c) = 0``).
   :func:`min_detectable_halving` is the smallest reference rate ``p`` (on a 0.001 grid) whose
   halving ``p -> p / 2`` the test detects with the wanted power.
+- :func:`holm`: Holm's step-down adjustment of a family of p-values (a study's secondary
+  tests).
 
 A test rejects "no difference" at p-value <= ``alpha``. Arrays are ``(n,)`` booleans over the
 paired seeds; rates are fractions in [0, 1].
@@ -237,3 +239,19 @@ def pairs_for_power(
         else:
             lo = mid
     return hi
+
+
+def holm(p_values: list[float] | np.ndarray) -> np.ndarray:
+    """``(m,)`` Holm-adjusted p-values of ``p_values (m,)``, in their order: the step-down
+    ``max over j <= i of min(1, (m - j + 1) p_(j))`` on the ascending ``p_(j)``. Rejecting
+    where the adjusted value is ``<= alpha`` controls the family-wise error rate at
+    ``alpha`` (the closed test of Bonferroni-tested intersections). NaN inputs raise."""
+    p = np.asarray(p_values, dtype=float)
+    if p.ndim != 1 or not np.isfinite(p).all():
+        raise ValueError(f"holm needs a 1-D array of finite p-values, got {p!r}")
+    m = p.size
+    order = np.argsort(p, kind="stable")
+    steps = np.minimum(1.0, (m - np.arange(m)) * p[order])
+    out = np.empty(m)
+    out[order] = np.maximum.accumulate(steps)
+    return out

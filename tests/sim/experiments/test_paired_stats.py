@@ -12,6 +12,7 @@ from scipy.stats import binomtest
 from sim.experiments.paired_stats import (
     bootstrap_is,
     clopper_pearson,
+    holm,
     improvement_score,
     mcnemar,
     mcnemar_power,
@@ -137,3 +138,32 @@ def test_min_detectable_drop_is_the_first_drop_with_the_power():
     assert mcnemar_power(300, 0.7, round(0.7 - d + 0.01, 2)) < 0.8
     assert min_detectable_drop(40, 0.7) > d  # fewer pairs need a larger drop
     assert math.isnan(min_detectable_drop(5, 0.1))  # no drop up to 0.1 reaches the power
+
+
+def _closed_test_rejects(p: np.ndarray, alpha: float) -> np.ndarray:
+    """Brute force: H_i is rejected when every intersection containing i is rejected by
+    Bonferroni (``min p_j <= alpha / |S|`` over S)."""
+    m = p.size
+    out = np.ones(m, bool)
+    for mask in range(1, 1 << m):
+        members = [j for j in range(m) if mask >> j & 1]
+        if min(p[members]) > alpha / len(members):
+            out[members] = False
+    return out
+
+
+def test_holm_matches_the_closed_bonferroni_test() -> None:
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        p = rng.uniform(0, 0.2, size=int(rng.integers(1, 7)))
+        adjusted = holm(p)
+        assert np.all(adjusted >= p) and np.all(adjusted <= 1.0)
+        for alpha in (0.01, 0.05, 0.1):
+            assert np.array_equal(adjusted <= alpha, _closed_test_rejects(p, alpha))
+
+
+def test_holm_known_case_and_bad_input() -> None:
+    # sorted 0.01, 0.02, 0.04 -> 3 * 0.01, max(0.03, 2 * 0.02), max(0.04, 0.04)
+    assert np.allclose(holm([0.04, 0.01, 0.02]), [0.04, 0.03, 0.04])
+    with pytest.raises(ValueError):
+        holm([0.01, float("nan")])

@@ -42,9 +42,12 @@ ORDER = (GATE, TWIN, TASK)
 PRIMARY = "ttc_below_1s"
 
 
-def primary(cells: dict[str, dict[int, dict]]) -> list[str]:
-    """The preregistered result: counts, the exact McNemar test, and what 80 % power reached."""
-    ref, pol = cells[TWIN], cells[GATE]
+def primary(
+    cells: dict[str, dict[int, dict]], ref_name: str = TWIN, pol_name: str = GATE
+) -> list[str]:
+    """The preregistered result: counts, the exact McNemar test of ``pol_name`` against
+    ``ref_name`` (its twin), and what 80 % power reached."""
+    ref, pol = cells[ref_name], cells[pol_name]
     seeds = sorted(set(ref) & set(pol))
     a = np.array([bool(ref[s][PRIMARY]) for s in seeds])
     b = np.array([bool(pol[s][PRIMARY]) for s in seeds])
@@ -56,8 +59,8 @@ def primary(cells: dict[str, dict[int, dict]]) -> list[str]:
     return [
         "## Primary result (preregistered)",
         "",
-        f"TTC below 1 s (a collision counts) on {n} paired seeds: {TWIN} {t.ref_events}, "
-        f"{GATE} {t.policy_events}; pairs with the event under the twin only / the gate only "
+        f"TTC below 1 s (a collision counts) on {n} paired seeds: {ref_name} {t.ref_events}, "
+        f"{pol_name} {t.policy_events}; pairs with the event under the twin only / the gate only "
         f"{t.b}/{t.c}; exact two-sided McNemar p = {t.p_value:.3g}.",
         "",
         f"Power of this test at {n} pairs (independent pairing, alpha 0.05): to detect a "
