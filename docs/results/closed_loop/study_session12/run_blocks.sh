@@ -4,16 +4,21 @@
 #
 #   cd <a checkout at bba44e3>/docs/results/closed_loop/study_session12 && ./run_blocks.sh
 #
-# PREDGUARD: the command to run (default: `predguard`); a checkout without its own venv can
-# set it to `python -c "from sim.cli.app import main; raise SystemExit(main())"` with
-# PYTHONPATH at the checkout.
+# PYTHON: run the checkout's CLI with this interpreter (PYTHONPATH at the checkout), e.g. a
+# worktree without its own venv; default: the `predguard` on PATH.
 set -euo pipefail
 cd "$(dirname "$0")"
-PREDGUARD=${PREDGUARD:-predguard}
+pg() {
+    if [[ -n "${PYTHON:-}" ]]; then
+        "$PYTHON" -c "from sim.cli.app import main; raise SystemExit(main())" "$@"
+    else
+        predguard "$@"
+    fi
+}
 POLICIES=ungated,gated:TE,task:TE,gated:FPE_z,fallback,oracle,random:spell=gated:TE
 COMMON=(sumo_cross --levels 1 --seeds 300 --first-seed 700 --policies "$POLICIES"
         --workers 2 --share-warmup --end-after-cleared-s 5)
-$PREDGUARD sweep "${COMMON[@]}" --out sweep
+pg sweep "${COMMON[@]}" --out sweep
 for axis in behavior sensing composition demand; do
-    $PREDGUARD sweep "${COMMON[@]}" --shift-axes "$axis" --out "sweep_$axis"
+    pg sweep "${COMMON[@]}" --shift-axes "$axis" --out "sweep_$axis"
 done
