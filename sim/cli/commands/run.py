@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING, Annotated
 
 import typer
 
+from predictors.registry import families
 from sim.cli.commands.scenario import ScenarioArg, ShiftAxesOption, ShiftOption
 from sim.cli.interrupt import interruptible
 from sim.cli.options import SEED_MAX
@@ -19,7 +20,8 @@ if TYPE_CHECKING:
 PredictorOption = Annotated[
     str,
     typer.Option(
-        help="Predictor: a registered family (grip, grip_edl, kinematic) or module:attr (a class)."
+        help=f"Predictor: a registered family ({', '.join(sorted(families()))}) "
+        "or module:attr (a class)."
     ),
 ]
 WeightsOption = Annotated[

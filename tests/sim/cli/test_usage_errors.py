@@ -7,6 +7,7 @@ from pathlib import Path
 
 import pytest
 
+from predictors.registry import families
 from sim.cli.app import CLICK_ERRORS, main
 from tests.sim.cli.cases import bad_command_lines, commands
 
@@ -48,3 +49,14 @@ def test_help_exits_0(capsys: pytest.CaptureFixture[str]) -> None:
     for name in commands():
         assert main([*name.split(), "--help"]) == 0
     assert "Usage" in capsys.readouterr().out
+
+
+def test_predictor_help_names_every_registered_family(
+    capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setenv("COLUMNS", "400")  # one help line per option, unwrapped
+    for command in ("run", "sweep"):
+        assert main([command, "--help"]) == 0
+        text = capsys.readouterr().out
+        for name in families():
+            assert name in text, f"{command} --help does not name the predictor {name!r}"
