@@ -16,7 +16,7 @@ This module imports nothing of predguard's, so predictors run offline on any dat
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Protocol, runtime_checkable
 
 import numpy as np
@@ -242,6 +242,34 @@ class Prediction:
     def top_traj(self) -> np.ndarray:
         """``(N, T, 2)`` member-mean trajectory of each agent's :meth:`top_mode`, metres."""
         return self.mean_traj()[np.arange(self.num_agents), self.top_mode()]
+
+    def rank_aligned(self) -> Prediction:
+        """The same prediction with each member's modes sorted by its own probability
+        (descending, the first one on ties), so that mode ``z`` is every member's ``z``-th
+        most probable hypothesis: a definition shared by all members, which makes the member
+        means defined (``aligned_modes=True``, unnamed modes). Its :meth:`top_traj` is the
+        mean of each member's own most probable mode, the planners' primary hypothesis for
+        unaligned modes (:mod:`sim.planning.hypotheses`), and its :meth:`mean_probs` the
+        member mean of the sorted probabilities. An aligned prediction is returned as is
+        (its modes already mean one thing)."""
+        if self.modes_aligned:
+            return self
+        order = np.argsort(-self.probs, axis=-1, kind="stable")  # (K, N, Z)
+
+        def by_rank(a: np.ndarray | None) -> np.ndarray | None:
+            if a is None:
+                return None
+            index = order.reshape(order.shape + (1,) * (a.ndim - 3))
+            return np.take_along_axis(a, index, axis=2)
+
+        return replace(
+            self,
+            probs=by_rank(self.probs),
+            traj=by_rank(self.traj),
+            alpha=by_rank(self.alpha),
+            mode_names=None,
+            aligned_modes=True,
+        )
 
     def _take(self, members: slice | None, agents: np.ndarray | slice | None) -> Prediction:
         km = slice(None) if members is None else members

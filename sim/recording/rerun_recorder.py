@@ -22,7 +22,10 @@ Entity paths (static = logged once with ``static=True``):
   ``world/relevant`` (a ring round the most relevant agent, round its track with a tracker),
   ``world/observed`` (observed centres, full detail only).
 - ``pred/members/<maneuver>`` every member's trajectory of that maneuver for all drawn agents
-  (opacity = member probability; unnamed modes: ``pred/members/mode_<z>``), ``pred/mean``
+  (opacity = member probability; unnamed modes: ``pred/members/mode_<z>``; modes not
+  aligned across members, such as Trajectron++'s latent draws or PGP's per-member clusters,
+  by rank, :meth:`~predictors.base.Prediction.rank_aligned`: ``mode_<z>`` is each member's
+  ``z``-th most probable, so ``mode_0``'s mean is the planners' primary path), ``pred/mean``
   ensemble mean of the most likely mode (unlabelled: the agents' labels name the mode),
   ``pred/fpe_ellipse`` the 2-sigma ellipse of the Gaussian fitted to the K member final
   positions (the FPE behind the score);
@@ -213,9 +216,12 @@ class RerunRecorder:
             scene = observed if observed is not None else truth
             if tracks is not None:
                 scene = tracks.snapshot
-            drawn, usable = self.painter.log_prediction(t, prediction, scene, relevant_agent_id)
+            # modes that differ from member to member (latent draws, per-member clusters)
+            # are drawn by rank: mode_<z> is each member's z-th most probable one
+            shown = prediction.rank_aligned()
+            drawn, usable = self.painter.log_prediction(t, shown, scene, relevant_agent_id)
             # the labels and components follow the drawn prediction
-            info = PredictionInfo.of(prediction, scores, relevance, drawn, usable)
+            info = PredictionInfo.of(shown, scores, relevance, drawn, usable)
             agents.set_prediction(info)
             if len(status.planned_speed_mps):
                 self._columns.rows(

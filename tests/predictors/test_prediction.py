@@ -59,3 +59,30 @@ def test_unaligned_modes_refuse_member_means_but_single_members_have_them():
     aligned = latent_prediction(xy, vel, np.arange(2), members=3, aligned=True)
     assert aligned.select(np.array([1])).modes_aligned
     assert aligned.top_mode().shape == (2,)
+
+
+def test_rank_aligned_sorts_each_members_modes_by_its_own_probability():
+    rng = np.random.default_rng(3)
+    k, n, z = 4, 3, 10
+    probs = rng.dirichlet(np.ones(z), size=(k, n)).astype(np.float32)
+    traj = rng.normal(size=(k, n, z, 6, 2)).astype(np.float32)
+    samples = rng.normal(size=(k, n, 7, 6, 2)).astype(np.float32)
+    pred = Prediction(probs, traj, np.ones(n, bool), np.arange(n), mode_names=None, samples=samples)
+    ranked = pred.rank_aligned()
+    assert ranked.modes_aligned and ranked.mode_names is None
+    assert np.all(np.diff(ranked.probs, axis=-1) <= 0)  # descending in every member
+    for kk in range(k):
+        for a in range(n):
+            order = np.argsort(-probs[kk, a])
+            np.testing.assert_array_equal(ranked.probs[kk, a], probs[kk, a, order])
+            np.testing.assert_array_equal(ranked.traj[kk, a], traj[kk, a, order])
+    # the top mode's mean is the mean of each member's own most probable mode
+    own_top = traj[np.arange(k)[:, None], np.arange(n)[None, :], probs.argmax(axis=-1)]
+    assert ranked.top_mode().tolist() == [0] * n
+    np.testing.assert_allclose(ranked.top_traj(), own_top.mean(axis=0), rtol=1e-6)
+    assert ranked.samples is samples and ranked.ids is pred.ids  # agents untouched
+
+
+def test_rank_aligned_leaves_aligned_predictions_as_they_are():
+    pred = named()
+    assert pred.rank_aligned() is pred

@@ -44,3 +44,39 @@ def test_ten_unnamed_modes_are_recorded_as_generic_modes(tmp_path: Path) -> None
     bars = column(data["/relevant/maneuver_probs"], "BarChart:values")
     assert bars and bars[0][0]["shape"] == [10]
     assert "/pred/members/straight" not in data
+
+
+def permuted_per_member(pred):
+    """The same hypotheses with member ``k``'s modes rolled by ``k`` places: mode ``z`` now
+    means another path in every member (latent draws or clusters of separate members)."""
+    k = pred.num_members
+    probs = np.stack([np.roll(pred.probs[m], m, axis=-1) for m in range(k)])
+    traj = np.stack([np.roll(pred.traj[m], m, axis=1) for m in range(k)])
+    return dataclasses.replace(pred, probs=probs, traj=traj, aligned_modes=False)
+
+
+def test_modes_not_aligned_across_members_are_drawn_by_rank(tmp_path: Path) -> None:
+    steps = latent_steps(4)
+    # the same hypotheses with every member's modes in another order (what Trajectron++'s
+    # latent draws and PGP's per-member clusters are): recorded, not refused
+    shuffled = [dataclasses.replace(s, prediction=permuted_per_member(s.prediction)) for s in steps]
+    assert not shuffled[0].prediction.modes_aligned
+    paths = {}
+    for name, run in (("aligned", steps), ("shuffled", shuffled)):
+        paths[name] = tmp_path / f"{name}.rrd"
+        record(paths[name], run, detail="full")
+        result = verify(paths[name])
+        assert result.returncode == 0, result.stderr
+    aligned, shuffled_data = read_back(paths["aligned"]), read_back(paths["shuffled"])
+    # mode_0 is each member's most probable mode: its mean is the aligned top mode's mean
+    mean_a = column(aligned["/pred/mean"], "LineStrips2D:strips")
+    mean_s = column(shuffled_data["/pred/mean"], "LineStrips2D:strips")
+    assert mean_a and len(mean_a) == len(mean_s)
+    for a, s in zip(mean_a, mean_s, strict=True):
+        np.testing.assert_allclose(np.array(s, float), np.array(a, float), atol=1e-4)
+    # the relevant agent's bars are the member mean of its sorted probabilities
+    bars = column(shuffled_data["/relevant/maneuver_probs"], "BarChart:values")
+    probs = np.array(bars[0][0]["buffer"], float)
+    expected = np.sort(steps[0].prediction.probs[0, 0])[::-1]
+    assert probs.shape == (10,) and np.all(np.diff(probs) <= 1e-7)
+    np.testing.assert_allclose(np.sort(probs)[::-1], expected, atol=1e-6)
