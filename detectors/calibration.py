@@ -231,6 +231,24 @@ def calibrate(
     return Calibration(thresholds, float(rate), int(m), weights_hash, achieved, tuple(data))
 
 
+ROOT_MODELS = ("ensemble", "edl")
+"""The model folders a calibration at a weights root covers (GRIP+++ and its EDL variant,
+``predguard calibrate --weights ROOT``); other families keep their own ``calibration.json``
+in their model folder."""
+
+
+def covers(calibration_dir: Path | str, model_dir: Path | str) -> bool:
+    """Whether thresholds in ``calibration_dir`` can belong to the model in ``model_dir``:
+    the model folder itself, or a weights root (no ``config.json``) above one of the
+    :data:`ROOT_MODELS` folders."""
+    cal, model = Path(calibration_dir).resolve(), Path(model_dir).resolve()
+    if cal == model:
+        return True
+    if (cal / "config.json").is_file() or not model.is_relative_to(cal):
+        return False
+    return model.relative_to(cal).parts[0] in ROOT_MODELS
+
+
 def weights_hash(weights_dir: Path | str) -> str:
     """16-hex SHA-256 over the relative paths and contents of every weight file.
 
@@ -243,7 +261,7 @@ def weights_hash(weights_dir: Path | str) -> str:
     """
     root = Path(weights_dir)
     h = hashlib.sha256()
-    covered = None if (root / "config.json").is_file() else ("ensemble", "edl")
+    covered = None if (root / "config.json").is_file() else ROOT_MODELS
     for path in sorted(p for p in root.rglob("*") if p.is_file()):
         if not (path.suffix == ".safetensors" or path.name == "config.json"):
             continue
@@ -257,8 +275,22 @@ def weights_hash(weights_dir: Path | str) -> str:
     return h.hexdigest()[:16]
 
 
-def load_calibration(weights_dir: Path | str, check_hash: bool = True) -> Calibration:
-    """The calibration stored with the weights in ``weights_dir``, or one clear error."""
+def load_calibration(
+    weights_dir: Path | str, check_hash: bool = True, model_dir: Path | str | None = None
+) -> Calibration:
+    """The calibration stored with the weights in ``weights_dir``, or one clear error.
+
+    Args:
+        weights_dir: the folder holding ``calibration.json``.
+        check_hash: refuse a calibration whose recorded weights hash is not that of the
+            weights in ``weights_dir`` now.
+        model_dir: the model the thresholds will gate (with ``check_hash``): refused unless
+            the calibration covers it (:func:`covers`), so that one family never runs on
+            thresholds calibrated for another.
+
+    Raises:
+        DetectorError: missing or unreadable file, stale hash, or another model's thresholds.
+    """
     root = Path(weights_dir)
     path = root / CALIBRATION_FILE
     hint = f"run `predguard calibrate --weights {root} DATA`"
@@ -277,6 +309,12 @@ def load_calibration(weights_dir: Path | str, check_hash: bool = True) -> Calibr
         )
     except (json.JSONDecodeError, KeyError, TypeError, ValueError, AttributeError) as exc:
         raise DetectorError(f"{path}: not a valid calibration file ({exc}); {hint}") from None
+    if check_hash and cal.weights_hash and model_dir is not None and not covers(root, model_dir):
+        owner = root if (root / "config.json").is_file() else "/".join(ROOT_MODELS)
+        raise DetectorError(
+            f"{path} holds the thresholds of {owner}, not of the model in {model_dir}: "
+            f"calibrate that model and pass its folder as --calibration"
+        )
     if check_hash and cal.weights_hash:
         current = weights_hash(root)
         if current != cal.weights_hash:

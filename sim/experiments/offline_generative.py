@@ -137,17 +137,29 @@ def calibrate_family(
     weights: Path | str | None,
     data_name: str = "",
     rate: float = 0.05,
+    network: Path | None = None,
 ) -> Path:
     """Per-agent alarm thresholds of every trajectory score that applies to ``family``'s
     predictions on ``windows`` (in-distribution), at false-alarm ``rate``, written to the
-    family's model folder as ``calibration.json`` (with its weights hash); the gated
-    policies of ``predguard run`` read them with ``--calibration`` that folder."""
+    family's model folder as ``calibration.json`` (with its weights hash); ``predguard
+    run --predictor FAMILY`` reads them from there. ``network``: the SUMO net file of the
+    windows, for a family that predicts on a lane graph (``for_network``, PGP).
+
+    Raises:
+        PredictorError: a lane-graph family without ``network``.
+    """
     from detectors.calibration import calibrate, weights_hash
     from detectors.registry import REGISTRY, Stage
 
     model = registry.model_dir(family, weights)
     assert model is not None
-    pred = _predict(registry.load(family, model), windows, batch_scenes=8)
+    predictor = registry.load(family, model)
+    bind = getattr(predictor, "for_network", None)
+    if bind is not None:
+        if network is None:
+            raise PredictorError(f"{family} predicts on a lane graph: its data must be SUMO's")
+        predictor = bind(network)
+    pred = _predict(predictor, windows, batch_scenes=8)
     ok = pred.usable_agents()
     scores = {
         name: spec.compute(pred, None, ok)[ok]
@@ -164,14 +176,20 @@ def main(argv: list[str] | None = None) -> int:
     """``python -m sim.experiments.offline_generative calibrate FAMILY DATA [WEIGHTS]``."""
     import sys
 
-    from predictors.data.dataset import load_dataset
+    from predictors.data.dataset import load_dataset, read_manifest
+    from sim.cli.commands.train import network_file
 
     args = sys.argv[1:] if argv is None else argv
     if len(args) not in (3, 4) or args[0] != "calibrate":
         print("usage: python -m sim.experiments.offline_generative calibrate FAMILY DATA [WEIGHTS]")
         return 2
     windows, _ = load_dataset(args[2])
-    path = calibrate_family(args[1], windows, args[3] if len(args) == 4 else None, args[2])
+    try:  # the data set's own network, for the families that predict on its lane graph
+        network = network_file(read_manifest(args[2]))
+    except PredictorError:
+        network = None  # not SUMO data
+    weights = args[3] if len(args) == 4 else None
+    path = calibrate_family(args[1], windows, weights, args[2], network=network)
     print(f"wrote {path}")
     return 0
 

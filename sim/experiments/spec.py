@@ -135,15 +135,19 @@ def build_components(spec: RunSpec, need_calibration: bool) -> Components:
             one_thread()
             model_dir = registry.model_dir(family.name, spec.weights)
             assert model_dir is not None
-            if cal_dir is None:  # `predguard calibrate --weights ROOT` writes it at the root
-                cal_dir = registry.weights_root(model_dir)
+            if cal_dir is None:  # the model's own, else the root's (`calibrate --weights ROOT`)
+                own = (model_dir / registry.CALIBRATION_FILE).is_file()
+                cal_dir = model_dir if own else registry.weights_root(model_dir)
         predictor = family.loader()(model_dir)
     if need_calibration and cal_dir is None:
         raise SimError(f"gated policies with predictor {spec.predictor!r} need --calibration DIR")
     calibration = None
     if cal_dir is not None and (need_calibration or spec.calibration):
-        # the hash check ties thresholds to the weights they were calibrated for
-        calibration = load_calibration(cal_dir, check_hash=model_dir is not None)
+        # the hash check ties thresholds to the weights they were calibrated for, and to
+        # the model (family) they gate
+        calibration = load_calibration(
+            cal_dir, check_hash=model_dir is not None, model_dir=model_dir
+        )
     else:
         cal_dir = None
     built = Components(predictor, FailureDetector(), calibration, model_dir, cal_dir)

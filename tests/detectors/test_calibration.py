@@ -93,3 +93,18 @@ def test_gate_section_round_trip_and_backward_compatible(tmp_path):
     (tmp_path / "model.safetensors").write_bytes(b"other")  # the hash check still applies
     with pytest.raises(DetectorError, match="belongs to other weights"):
         load_calibration(tmp_path)
+
+
+def test_covers_the_model_folder_itself_or_a_roots_grip_models(tmp_path):
+    from detectors.calibration import covers
+
+    root = tmp_path / "w"
+    for name in ("ensemble", "edl", "pgp"):
+        (root / name).mkdir(parents=True)
+        (root / name / "config.json").write_text("{}")
+    assert covers(root, root / "ensemble") and covers(root, root / "edl")
+    assert not covers(root, root / "pgp")  # another family keeps its own calibration
+    assert covers(root / "pgp", root / "pgp")
+    assert not covers(root / "pgp", root / "ensemble")
+    assert not covers(root / "ensemble", root / "ensemble" / "x")  # a model is no root
+    assert not covers(tmp_path / "elsewhere", root / "ensemble")

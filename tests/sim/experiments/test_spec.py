@@ -38,3 +38,27 @@ def test_bad_predictor_choices_are_one_line():
         build_components(RunSpec("sumo_cross", predictor="kinematic"), need_calibration=True)
     with pytest.raises(SimError, match="cannot load predictor"):
         build_components(RunSpec("sumo_cross", predictor="no_mod:X"), need_calibration=False)
+
+
+@pytest.mark.parametrize("family", ["trajectron", "pgp"])
+def test_a_family_with_its_own_calibration_is_gated_by_it(family):
+    built = build_components(RunSpec("sumo_cross", predictor=family), need_calibration=True)
+    assert built.calibration_dir == registry.model_dir(family)
+    assert "meanAPE" in built.calibration.thresholds and "TE" not in built.calibration.thresholds
+
+
+def test_thresholds_of_another_model_are_refused(tmp_path):
+    """A family never runs on thresholds calibrated for another (before: PGP silently took
+    the root's GRIP+++ thresholds; GRIP+++ those of any folder passed as --calibration)."""
+    import shutil
+
+    from detectors.base import DetectorError
+
+    root = tmp_path / "weights"
+    shutil.copytree(registry.default_weights_root(), root)
+    (root / "pgp" / "calibration.json").unlink()  # no PGP calibration: not the root's either
+    with pytest.raises(DetectorError, match="thresholds of ensemble/edl, not of the model"):
+        build_components(RunSpec("sumo_cross", predictor="pgp", weights=str(root)), True)
+    other = str(root / "trajectron")
+    with pytest.raises(DetectorError, match="not of the model in"):
+        build_components(RunSpec("sumo_cross", predictor="grip", calibration=other), True)
