@@ -46,6 +46,12 @@ class PredictorError(Exception):
     """
 
 
+def rank_names(num_modes: int) -> tuple[str, ...]:
+    """``rank_1 ... rank_Z``: the modes of a :meth:`Prediction.rank_aligned` prediction,
+    ``rank_1`` every member's most probable one."""
+    return tuple(f"rank_{z}" for z in range(1, num_modes + 1))
+
+
 @dataclass(frozen=True)
 class PredictionInput:
     """The observed past of every agent in one scene, ready for a predictor.
@@ -247,7 +253,8 @@ class Prediction:
         """The same prediction with each member's modes sorted by its own probability
         (descending, the first one on ties), so that mode ``z`` is every member's ``z``-th
         most probable hypothesis: a definition shared by all members, which makes the member
-        means defined (``aligned_modes=True``, unnamed modes). Its :meth:`top_traj` is the
+        means defined (``aligned_modes=True``; the modes are named :func:`rank_names`,
+        ``rank_1`` the most probable). Its :meth:`top_traj` is the
         mean of each member's own most probable mode, the planners' primary hypothesis for
         unaligned modes (:mod:`sim.planning.hypotheses`), and its :meth:`mean_probs` the
         member mean of the sorted probabilities. An aligned prediction is returned as is
@@ -267,7 +274,7 @@ class Prediction:
             probs=by_rank(self.probs),
             traj=by_rank(self.traj),
             alpha=by_rank(self.alpha),
-            mode_names=None,
+            mode_names=rank_names(self.num_modes),
             aligned_modes=True,
         )
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from detectors.base import Scores
-from predictors.base import KINDS, MANEUVERS, Prediction
+from predictors.base import KINDS, MANEUVERS, Prediction, rank_names
 from sim.perception.tracker import TRACK_ID_BASE
 from sim.recording.layers import mode_keys, rows_of
 
@@ -24,10 +24,13 @@ KIND_NAMES = np.array(KINDS, dtype=object)
 
 
 def mode_tags(mode_names: tuple[str, ...] | None, num_modes: int) -> tuple[str, ...]:
-    """The label tag of each mode: :data:`MANEUVER_TAGS` for the named maneuvers, the first
-    letter of other names, ``m<z>`` for unnamed modes (latent values, clusters)."""
+    """The label tag of each mode: :data:`MANEUVER_TAGS` for the named maneuvers, none for
+    ranks (:func:`~predictors.base.rank_names`: the top rank says nothing about the agent),
+    the first letter of other names, ``m<z>`` for unnamed modes (latent values, clusters)."""
     if mode_names == MANEUVERS:
         return MANEUVER_TAGS
+    if mode_names is not None and mode_names == rank_names(num_modes):
+        return ("",) * num_modes
     if mode_names is not None:
         return tuple(m[:1].upper() for m in mode_names)
     return tuple(f"m{z}" for z in range(num_modes))

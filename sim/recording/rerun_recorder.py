@@ -24,8 +24,8 @@ Entity paths (static = logged once with ``static=True``):
 - ``pred/members/<maneuver>`` every member's trajectory of that maneuver for all drawn agents
   (opacity = member probability; unnamed modes: ``pred/members/mode_<z>``; modes not
   aligned across members, such as Trajectron++'s latent draws or PGP's per-member clusters,
-  by rank, :meth:`~predictors.base.Prediction.rank_aligned`: ``mode_<z>`` is each member's
-  ``z``-th most probable, so ``mode_0``'s mean is the planners' primary path), ``pred/mean``
+  by rank, :meth:`~predictors.base.Prediction.rank_aligned`: ``rank_<r>`` is each member's
+  ``r``-th most probable, so ``rank_1``'s mean is the planners' primary path), ``pred/mean``
   ensemble mean of the most likely mode (unlabelled: the agents' labels name the mode),
   ``pred/fpe_ellipse`` the 2-sigma ellipse of the Gaussian fitted to the K member final
   positions (the FPE behind the score);
@@ -217,7 +217,7 @@ class RerunRecorder:
             if tracks is not None:
                 scene = tracks.snapshot
             # modes that differ from member to member (latent draws, per-member clusters)
-            # are drawn by rank: mode_<z> is each member's z-th most probable one
+            # are drawn by rank: rank_<r> is each member's r-th most probable one
             shown = prediction.rank_aligned()
             drawn, usable = self.painter.log_prediction(t, shown, scene, relevant_agent_id)
             # the labels and components follow the drawn prediction

@@ -69,7 +69,7 @@ def test_rank_aligned_sorts_each_members_modes_by_its_own_probability():
     samples = rng.normal(size=(k, n, 7, 6, 2)).astype(np.float32)
     pred = Prediction(probs, traj, np.ones(n, bool), np.arange(n), mode_names=None, samples=samples)
     ranked = pred.rank_aligned()
-    assert ranked.modes_aligned and ranked.mode_names is None
+    assert ranked.modes_aligned and ranked.mode_names == tuple(f"rank_{r}" for r in range(1, 11))
     assert np.all(np.diff(ranked.probs, axis=-1) <= 0)  # descending in every member
     for kk in range(k):
         for a in range(n):

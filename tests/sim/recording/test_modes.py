@@ -68,12 +68,17 @@ def test_modes_not_aligned_across_members_are_drawn_by_rank(tmp_path: Path) -> N
         result = verify(paths[name])
         assert result.returncode == 0, result.stderr
     aligned, shuffled_data = read_back(paths["aligned"]), read_back(paths["shuffled"])
-    # mode_0 is each member's most probable mode: its mean is the aligned top mode's mean
+    # rank_1 is each member's most probable mode: its mean is the aligned top mode's mean
     mean_a = column(aligned["/pred/mean"], "LineStrips2D:strips")
     mean_s = column(shuffled_data["/pred/mean"], "LineStrips2D:strips")
     assert mean_a and len(mean_a) == len(mean_s)
     for a, s in zip(mean_a, mean_s, strict=True):
         np.testing.assert_allclose(np.array(s, float), np.array(a, float), atol=1e-4)
+    # drawn as ranks, and labelled by the id alone (the top rank says nothing)
+    assert "/pred/members/rank_1" in shuffled_data and "/pred/members/mode_0" not in shuffled_data
+    labels = column(shuffled_data["/world/agents"], "LineStrips2D:labels")
+    assert labels and all(re.fullmatch(r"10[1-4]", text) for text in labels[0]), labels[0]
+    assert len(column(shuffled_data["/world/agents"], "Prediction:p_rank_1")[0]) == 4
     # the relevant agent's bars are the member mean of its sorted probabilities
     bars = column(shuffled_data["/relevant/maneuver_probs"], "BarChart:values")
     probs = np.array(bars[0][0]["buffer"], float)

@@ -27,4 +27,4 @@ def test_a_gated_recorded_run_of_each_sampling_family(
     assert result.returncode == 0, result.stderr
     data = read_back(rrd)
     # each member's modes drawn by rank (their modes are not aligned across members)
-    assert "/pred/members/mode_0" in data and data["/pred/mean"]["batches"]
+    assert "/pred/members/rank_1" in data and data["/pred/mean"]["batches"]
