@@ -255,9 +255,10 @@ class ScenePainter:
 
         Any number of modes and horizon: named maneuvers keep their names and colours
         (``pred/members/left``), unnamed modes are drawn as ``pred/members/mode_<z>`` in
-        cycled colours (the agents' labels tag them ``m<z>``; ranks of :meth:`~predictors.base.Prediction.rank_aligned` are not tagged). ``scene`` gives the current
-        positions the trajectories start from (what the predictor saw: the observed agents,
-        or the tracks). Returns ``(keep, usable)`` of :meth:`drawn_agents`.
+        cycled colours (the agents' labels tag them ``m<z>``; the ranks of
+        :meth:`~predictors.base.Prediction.rank_aligned` are not tagged). ``scene`` gives the
+        current positions the trajectories start from (what the predictor saw: the observed
+        agents, or the tracks). Returns ``(keep, usable)`` of :meth:`drawn_agents`.
 
         Raises:
             PredictorError: an ensemble whose modes are not aligned across members (its
