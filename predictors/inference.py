@@ -26,7 +26,8 @@ def predict_windows(
 
     Returns:
         A :class:`Prediction` with ``N = M`` target samples (``probs (K, M, Z)``,
-        ``traj (K, M, Z, TF, 2)``, ``valid (M,)``, ``ids (M,)``, ``alpha`` if evidential) and
+        ``traj (K, M, Z, TF, 2)``, ``valid (M,)``, ``ids (M,)``, ``alpha`` if evidential,
+        ``samples (K, M, S, TF, 2)`` if the predictor samples trajectories) and
         ``index (M, 2)`` int64 (scene, agent slot) of each sample in ``windows``.
     """
     targets = windows.target & windows.agent_mask
@@ -62,9 +63,13 @@ def predict_windows(
                 _append(parts, "valid", pred.valid[pick])
                 if pred.alpha is not None:
                     _append(parts, "alpha", pred.alpha[:, pick])
+                if pred.samples is not None:
+                    _append(parts, "samples", pred.samples[:, pick])
     if not parts:
         raise ValueError("no target samples in the windows")
-    axis = {"probs": 1, "traj": 1, "alpha": 1, "valid": 0}
+    if len(parts.get("samples", ())) != len(parts["probs"]):
+        parts.pop("samples", None)  # only some scenes came with samples: none are kept
+    axis = {"probs": 1, "traj": 1, "alpha": 1, "samples": 1, "valid": 0}
     cat = {k: np.concatenate(v, axis=axis[k]) for k, v in parts.items()}
     pred = Prediction(
         probs=cat["probs"],
@@ -73,6 +78,7 @@ def predict_windows(
         ids=windows.ids[index[:, 0], index[:, 1]],
         alpha=cat.get("alpha"),
         source=getattr(predictor, "name", ""),
+        samples=cat.get("samples"),
     )
     return pred, index
 
