@@ -121,6 +121,16 @@ def weights_root(model: Path | str) -> Path:
     return model
 
 
+def calibration_dir(model: Path | str) -> Path:
+    """Where the thresholds of the model in ``model`` are looked for: its own folder when it
+    holds a ``calibration.json`` (the sampling families, ``offline_generative calibrate``),
+    else its :func:`weights_root` (``predguard calibrate --weights ROOT`` for GRIP+++). Whether
+    the thresholds found there belong to the model is
+    :func:`detectors.calibration.load_calibration`'s check."""
+    model = Path(model)
+    return model if (model / CALIBRATION_FILE).is_file() else weights_root(model)
+
+
 def load(name: str, weights: Path | str | None = None) -> Predictor:
     """Family ``name``'s predictor from ``weights`` (see :func:`model_dir`)."""
     return family(name).loader()(model_dir(name, weights))

@@ -135,9 +135,8 @@ def build_components(spec: RunSpec, need_calibration: bool) -> Components:
             one_thread()
             model_dir = registry.model_dir(family.name, spec.weights)
             assert model_dir is not None
-            if cal_dir is None:  # the model's own, else the root's (`calibrate --weights ROOT`)
-                own = (model_dir / registry.CALIBRATION_FILE).is_file()
-                cal_dir = model_dir if own else registry.weights_root(model_dir)
+            if cal_dir is None:
+                cal_dir = registry.calibration_dir(model_dir)
         predictor = family.loader()(model_dir)
     if need_calibration and cal_dir is None:
         raise SimError(f"gated policies with predictor {spec.predictor!r} need --calibration DIR")

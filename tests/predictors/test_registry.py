@@ -38,3 +38,11 @@ def test_unknown_names_and_broken_entry_points_are_one_line_errors():
             registry.load("broken_test_family")
     finally:
         registry._FAMILIES.pop("broken_test_family")
+
+
+def test_calibration_dir_is_the_models_own_else_the_roots():
+    root = registry.default_weights_root()
+    assert registry.calibration_dir(root / "ensemble") == root
+    assert registry.calibration_dir(root / "edl") == root
+    for family in ("trajectron", "pgp"):
+        assert registry.calibration_dir(root / family) == root / family
